@@ -1,0 +1,95 @@
+"""Loading-system (dynamometer) controller: a loading mode becomes a torque demand.
+
+Modes (paper §2.2.2): ``speed`` (n = const: PI on free-turbine speed), ``torque``
+(M = const), ``power`` (N = const: M = N/w) and ``cubic`` (N = c*n^3, the gas-compressor
+law, given by one reference point), plus ``off`` (no load demanded, the device unloads).
+In the test modes the bench control system computes the speed to hold and hands it over
+(paper §4.1); the speed setpoint is rate limited here. A device-specific torque loop
+(:mod:`hilgw.control.torque_loops`) then drives the device's actuators.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import Field
+
+from hilgw.control.pi import PiController, RateLimiter
+from hilgw.plant.params import PositiveFloat, StrictModel
+
+DynoMode = Literal["off", "speed", "torque", "power", "cubic"]
+RPM_TO_RAD_S = math.pi / 30.0
+
+
+class DynamometerParams(StrictModel):
+    """Tuning of the loading-system controller."""
+
+    speed_kp_nm_per_rpm: PositiveFloat = 6.0
+    speed_ti_s: PositiveFloat = 8.0
+    speed_rate_rpm_s: PositiveFloat = Field(25.0, description="speed setpoint ramp")
+    torque_rate_knm_s: PositiveFloat = Field(2.0, description="torque demand ramp")
+    max_torque_knm: PositiveFloat = 28.0
+    min_speed_for_power_rpm: PositiveFloat = Field(500.0, description="power modes below it")
+
+
+class DynamometerController:
+    """``update`` returns the torque demand in N*m."""
+
+    def __init__(self, params: DynamometerParams) -> None:
+        self.params = params
+        self.mode: DynoMode = "off"
+        self.speed_rpm = 0.0
+        self.torque_nm = 0.0
+        self.power_w = 0.0
+        self.cubic_ref_speed_rpm = 1.0
+        max_nm = params.max_torque_knm * 1000.0
+        self.speed_pi = PiController(params.speed_kp_nm_per_rpm, params.speed_ti_s, 0.0, max_nm)
+        self.speed_ref = RateLimiter(params.speed_rate_rpm_s)
+        self.demand = RateLimiter(params.torque_rate_knm_s * 1000.0)
+
+    def set_mode(
+        self,
+        mode: DynoMode,
+        *,
+        speed_rpm: float = 0.0,
+        torque_nm: float = 0.0,
+        power_w: float = 0.0,
+        speed_rate_rpm_s: float | None = None,
+    ) -> None:
+        """Select a mode. ``cubic`` takes ``power_w`` at ``speed_rpm`` as its reference.
+
+        ``speed_rate_rpm_s`` overrides the speed setpoint ramp for this mode.
+        """
+        self.speed_ref.rate_per_s = speed_rate_rpm_s or self.params.speed_rate_rpm_s
+        if mode == "speed" and self.mode != "speed":
+            self.speed_pi.preset(self.demand.value)
+        self.mode = mode
+        self.speed_rpm = speed_rpm
+        self.torque_nm = torque_nm
+        self.power_w = power_w
+        if mode == "cubic":
+            self.cubic_ref_speed_rpm = max(speed_rpm, 1.0)
+
+    def update(self, dt_s: float, n_fr_rpm: float) -> float:
+        """One controller step from the measured free-turbine speed."""
+        p = self.params
+        max_nm = p.max_torque_knm * 1000.0
+        if self.mode == "speed":
+            n_ref = self.speed_ref.update(self.speed_rpm, dt_s)
+            demand = self.speed_pi.update(n_fr_rpm - n_ref, dt_s)
+            self.demand.value = demand  # the speed loop is not ramp limited itself
+            return demand
+        self.speed_ref.value = n_fr_rpm
+        if self.mode == "torque":
+            target = self.torque_nm
+        elif self.mode == "power":
+            omega = max(n_fr_rpm, p.min_speed_for_power_rpm) * RPM_TO_RAD_S
+            target = self.power_w / omega
+        elif self.mode == "cubic":
+            ratio = max(n_fr_rpm, 0.0) / self.cubic_ref_speed_rpm
+            omega_ref = self.cubic_ref_speed_rpm * RPM_TO_RAD_S
+            target = self.power_w / omega_ref * ratio * ratio
+        else:
+            target = 0.0
+        return self.demand.update(min(max(target, 0.0), max_nm), dt_s)

@@ -1,0 +1,102 @@
+"""Device-specific inner torque loops: a torque demand becomes actuator commands.
+
+Hydraulic brake: a PI on the relative torque error moves the outlet valve (closing it
+raises the fill and the torque), while the inlet valve is scheduled from the absorbed
+power so the water heats by the brake's design temperature rise (inlet sets throughflow,
+valve ratio sets fill, see :mod:`hilgw.plant.loads.hydraulic_brake`).
+Electric machines: a PI on the relative torque error sets the excitation control voltage.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+from pydantic import Field
+
+from hilgw.control.pi import PiController
+from hilgw.plant.loads.base import RPM_TO_RAD_S, LoadingDevice
+from hilgw.plant.loads.dc_generator import DcGenerator
+from hilgw.plant.loads.hydraulic_brake import (
+    WATER_CP_J_KG_K,
+    WATER_DENSITY_KG_M3,
+    HydraulicBrake,
+)
+from hilgw.plant.loads.synchronous_generator import SynchronousGenerator
+from hilgw.plant.params import PositiveFloat, StrictModel
+
+
+class TorqueLoopParams(StrictModel):
+    """Tuning of the inner torque loop (gain per unit of relative torque error)."""
+
+    kp: PositiveFloat = Field(0.6, description="actuator units per relative torque error")
+    ti_s: PositiveFloat = 4.0
+    torque_floor_knm: PositiveFloat = Field(1.0, description="normalises small demands")
+
+
+class TorqueLoop(ABC):
+    """Turns a torque demand into the device's commands."""
+
+    def __init__(self, params: TorqueLoopParams) -> None:
+        self.params = params
+        self._floor_nm = params.torque_floor_knm * 1000.0
+
+    def relative_error(self, demand_nm: float, torque_nm: float) -> float:
+        """(demand - measured) / max(demand, floor)."""
+        return (demand_nm - torque_nm) / max(demand_nm, self._floor_nm)
+
+    @abstractmethod
+    def update(self, dt_s: float, demand_nm: float, torque_nm: float, n_fr_rpm: float) -> None:
+        """One loop step from the measured torque and speed."""
+
+    @abstractmethod
+    def preset(self) -> None:
+        """Initialise the loop's integral from the device's current commands (bumpless)."""
+
+
+class BrakeTorqueLoop(TorqueLoop):
+    """Outlet valve from a torque PI, inlet valve scheduled on power."""
+
+    def __init__(self, params: TorqueLoopParams, brake: HydraulicBrake) -> None:
+        super().__init__(params)
+        self.brake = brake
+        self.pi = PiController(params.kp, params.ti_s, 0.0, 1.0)
+        self.pi.preset(1.0)
+
+    def update(self, dt_s: float, demand_nm: float, torque_nm: float, n_fr_rpm: float) -> None:
+        bp = self.brake.params
+        cmd = self.brake.commands
+        # too much torque -> open the outlet valve
+        cmd.outlet_valve = self.pi.update(-self.relative_error(demand_nm, torque_nm), dt_s)
+        power_w = max(torque_nm, 0.0) * max(n_fr_rpm, 0.0) * RPM_TO_RAD_S
+        flow = power_w / (WATER_DENSITY_KG_M3 * WATER_CP_J_KG_K * bp.design_temperature_rise_c)
+        cmd.inlet_valve = min(max(flow / bp.inlet_flow_max_m3_s, bp.min_inlet_opening), 1.0)
+
+    def preset(self) -> None:
+        self.pi.preset(self.brake.commands.outlet_valve)
+
+
+class ExcitationTorqueLoop(TorqueLoop):
+    """Excitation control voltage from a torque PI (DC or synchronous generator)."""
+
+    def __init__(self, params: TorqueLoopParams, machine: DcGenerator | SynchronousGenerator):
+        super().__init__(params)
+        self.machine = machine
+        limit = machine.params.excitation.control_max_v
+        self.pi = PiController(params.kp, params.ti_s, 0.0, limit)
+
+    def update(self, dt_s: float, demand_nm: float, torque_nm: float, n_fr_rpm: float) -> None:
+        self.machine.commands.excitation_control_v = self.pi.update(
+            self.relative_error(demand_nm, torque_nm), dt_s
+        )
+
+    def preset(self) -> None:
+        self.pi.preset(self.machine.commands.excitation_control_v)
+
+
+def torque_loop_for(device: LoadingDevice, params: TorqueLoopParams) -> TorqueLoop:
+    """The inner loop that fits ``device``."""
+    if isinstance(device, HydraulicBrake):
+        return BrakeTorqueLoop(params, device)
+    if isinstance(device, DcGenerator | SynchronousGenerator):
+        return ExcitationTorqueLoop(params, device)
+    raise TypeError(f"no torque loop for {type(device).__name__}")

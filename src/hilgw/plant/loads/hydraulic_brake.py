@@ -1,0 +1,308 @@
+"""Hydraulic brake (water dynamometer) with its hydroaccumulator, after the paper's Fig. 6.
+
+Model (one lumped water ring, gauge pressures in kPa):
+
+* Inlet and outlet electro-hydraulic valves: first-order lag with a rate limit, so the
+  fill cannot change quickly (the paper's "inertia of control", §2.2.2).
+* Water balance of the working chamber: d(fill)/dt = (Q_in - Q_out)/V with
+  Q_in = Q_in,max * u_in * sqrt(p_inlet/p_nominal) and the rotor pumping the water out
+  through the outlet valve, Q_out = Q_out,max * u_out * sqrt(fill) * n/n_ref (centrifugal
+  head ~ fill * n^2). sqrt(fill) is made linear below fill = 0.01 so the equation stays
+  well conditioned when the brake is nearly empty.
+  In steady state the inlet valve sets the throughflow and the valve ratio the fill.
+* Torque (Froude's law): M = k * n^2 * (e + (1 - e) * fill * c), with e the empty-brake
+  windage share and c the cavitation factor, which falls linearly from 1 at the onset
+  pressure to 0 at the collapse pressure; clipped by the envelope (max torque, max power);
+  plus bearing and seal friction.
+* Heat: the outlet water tends to T_in + P/(m_dot * c_p) with a thermal lag (about
+  30 °C rise by design; the outlet limit is a protection matter).
+* Hydroaccumulator: an air cushion above the water. Isothermal air, p = p_set * m * V_set/V_air
+  with m the air mass relative to the mass that gives p_set at V_set. A make-up pump
+  regulates the cushion volume (proportional level control), an air regulator the
+  pressure (integral action on the air mass). Losing the water supply stops the pump.
+* Torque arm with a load cell: F = M/L.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from hilgw.errors import OperatingPointError
+from hilgw.plant.loads.base import (
+    RPM_TO_RAD_S,
+    LoadingDevice,
+    coulomb_friction_nm,
+    first_order,
+)
+from hilgw.plant.params import Fraction, NonNegativeFloat, PositiveFloat, StrictModel
+
+ATMOSPHERE_KPA = 101.325
+WATER_DENSITY_KG_M3 = 998.0
+WATER_CP_J_KG_K = 4186.0
+LINEAR_FILL_BELOW = 0.01
+MIN_THROUGHFLOW_M3_S = 1e-3
+
+
+class HydroaccumulatorParams(StrictModel):
+    """Air-cushion hydroaccumulator feeding the brake inlet."""
+
+    volume_m3: PositiveFloat = 10.0
+    air_volume_set_m3: PositiveFloat = 5.0
+    pressure_set_kpa: PositiveFloat = Field(400.0, description="regulated gauge pressure")
+    level_gain_m3_s_per_m3: PositiveFloat = 0.5
+    supply_flow_max_m3_s: PositiveFloat = 0.4
+    air_regulator_time_constant_s: PositiveFloat = 30.0
+
+    @model_validator(mode="after")
+    def _check_volumes(self) -> HydroaccumulatorParams:
+        if self.air_volume_set_m3 >= self.volume_m3:
+            raise ValueError("air_volume_set_m3 must be smaller than volume_m3")
+        return self
+
+
+class HydraulicBrakeParams(StrictModel):
+    """Parameters of the water brake; defaults describe a 16 MW, 7,500 rpm machine."""
+
+    kind: Literal["hydraulic_brake"] = "hydraulic_brake"
+    torque_coefficient_nm_per_rpm2: PositiveFloat = Field(
+        8.3e-4, description="k in M = k*fill*n^2 at a full, non-cavitating brake"
+    )
+    empty_torque_share: Fraction = Field(0.015, description="windage of the empty brake")
+    max_torque_knm: PositiveFloat = 28.0
+    max_power_kw: PositiveFloat = 16000.0
+    max_speed_rpm: PositiveFloat = 7500.0
+    rotor_inertia_kg_m2: PositiveFloat = 12.0
+    friction_nm: NonNegativeFloat = 60.0
+    friction_smoothing_rpm: PositiveFloat = 5.0
+    working_volume_m3: PositiveFloat = 0.25
+    inlet_flow_max_m3_s: PositiveFloat = 0.2
+    outlet_flow_max_m3_s: PositiveFloat = 0.2
+    reference_speed_rpm: PositiveFloat = 6500.0
+    nominal_inlet_pressure_kpa: PositiveFloat = 400.0
+    valve_time_constant_s: PositiveFloat = 0.8
+    valve_rate_per_s: PositiveFloat = 0.25
+    inlet_water_temperature_c: float = 25.0
+    thermal_time_constant_s: PositiveFloat = 5.0
+    design_temperature_rise_c: PositiveFloat = Field(30.0, description="throughflow design")
+    min_inlet_opening: Fraction = Field(0.1, description="inlet never closes below this")
+    cavitation_onset_kpa: PositiveFloat = 150.0
+    cavitation_collapse_kpa: NonNegativeFloat = 30.0
+    torque_arm_m: PositiveFloat = 1.2
+    accumulator: HydroaccumulatorParams = HydroaccumulatorParams()
+
+    @model_validator(mode="after")
+    def _check_cavitation(self) -> HydraulicBrakeParams:
+        if self.cavitation_collapse_kpa >= self.cavitation_onset_kpa:
+            raise ValueError("cavitation_collapse_kpa must be below cavitation_onset_kpa")
+        return self
+
+
+@dataclass(slots=True)
+class BrakeCommands:
+    """What the loading-system controller sets (valve positions 0 = closed, 1 = open)."""
+
+    inlet_valve: float = 0.0
+    outlet_valve: float = 0.0
+    water_supply_on: bool = True
+
+
+def _sqrt_fill(fill: float) -> float:
+    if fill >= LINEAR_FILL_BELOW:
+        return math.sqrt(fill)
+    return fill / math.sqrt(LINEAR_FILL_BELOW) if fill > 0.0 else 0.0
+
+
+class HydraulicBrake(LoadingDevice):
+    """States: valve positions, fill, outlet temperature, air volume and relative air mass."""
+
+    state_names = (
+        "inlet_valve",
+        "outlet_valve",
+        "fill",
+        "outlet_water_c",
+        "air_volume_m3",
+        "air_mass_rel",
+    )
+    command_names = ("inlet_valve", "outlet_valve", "water_supply_on")
+
+    def __init__(self, params: HydraulicBrakeParams) -> None:
+        self.params = params
+        self.commands = BrakeCommands()
+        acc = params.accumulator
+        self._p_set_abs = acc.pressure_set_kpa + ATMOSPHERE_KPA
+        self._max_torque_nm = params.max_torque_knm * 1000.0
+        self._max_power_w = params.max_power_kw * 1000.0
+
+    @property
+    def inertia_kg_m2(self) -> float:
+        return self.params.rotor_inertia_kg_m2
+
+    @property
+    def min_time_constant_s(self) -> float:
+        p = self.params
+        return min(p.valve_time_constant_s, p.thermal_time_constant_s)
+
+    def initial_state(self) -> list[float]:
+        p = self.params
+        return [0.0, 0.0, 0.0, p.inlet_water_temperature_c, p.accumulator.air_volume_set_m3, 1.0]
+
+    # -- algebraic relations shared by evaluate(), measurements() and steady_state() --
+
+    def inlet_pressure_kpa(self, air_volume_m3: float, air_mass_rel: float) -> float:
+        """Gauge pressure of the air cushion, which is the brake inlet pressure."""
+        v_set = self.params.accumulator.air_volume_set_m3
+        return air_mass_rel * self._p_set_abs * v_set / air_volume_m3 - ATMOSPHERE_KPA
+
+    def cavitation_factor(self, inlet_pressure_kpa: float) -> float:
+        """1 without cavitation, falling to 0 when the inlet pressure collapses."""
+        p = self.params
+        share = (inlet_pressure_kpa - p.cavitation_collapse_kpa) / (
+            p.cavitation_onset_kpa - p.cavitation_collapse_kpa
+        )
+        return 1.0 if share >= 1.0 else (share if share > 0.0 else 0.0)
+
+    def water_torque_nm(
+        self, fill: float, n_rpm: float, cavitation: float, *, clip: bool = True
+    ) -> float:
+        """Froude torque of the water ring, clipped by the envelope unless ``clip`` is off."""
+        p = self.params
+        e = p.empty_torque_share
+        torque = p.torque_coefficient_nm_per_rpm2 * n_rpm * n_rpm * (e + (1.0 - e) * fill * cavitation)
+        if not clip:
+            return torque
+        if torque > self._max_torque_nm:
+            torque = self._max_torque_nm
+        omega = n_rpm * RPM_TO_RAD_S
+        if torque * omega > self._max_power_w:
+            torque = self._max_power_w / omega
+        return torque
+
+    def _flows(self, x: list[float], i: int, n_rpm: float) -> tuple[float, float, float]:
+        """(inlet pressure kPa, Q_in, Q_out) for the states at x[i:]."""
+        p = self.params
+        p_in = self.inlet_pressure_kpa(x[i + 4], x[i + 5])
+        q_in = p.inlet_flow_max_m3_s * x[i] * math.sqrt(max(p_in, 0.0) / p.nominal_inlet_pressure_kpa)
+        q_out = (
+            p.outlet_flow_max_m3_s * x[i + 1] * _sqrt_fill(x[i + 2]) * n_rpm / p.reference_speed_rpm
+        )
+        return p_in, q_in, q_out
+
+    def _outlet_target_c(self, water_power_w: float, q_out: float) -> float:
+        q = q_out if q_out > MIN_THROUGHFLOW_M3_S else MIN_THROUGHFLOW_M3_S
+        rise = water_power_w / (WATER_DENSITY_KG_M3 * q * WATER_CP_J_KG_K)
+        return self.params.inlet_water_temperature_c + rise
+
+    # -- LoadingDevice --
+
+    def evaluate(self, x: list[float], i: int, n_fr_rpm: float, dx: list[float]) -> float:
+        p = self.params
+        acc = p.accumulator
+        cmd = self.commands
+        fill = x[i + 2]
+        p_in, q_in, q_out = self._flows(x, i, n_fr_rpm)
+
+        dx[i] = first_order(cmd.inlet_valve, x[i], p.valve_time_constant_s, p.valve_rate_per_s)
+        dx[i + 1] = first_order(
+            cmd.outlet_valve, x[i + 1], p.valve_time_constant_s, p.valve_rate_per_s
+        )
+        dfill = (q_in - q_out) / p.working_volume_m3
+        if (fill >= 1.0 and dfill > 0.0) or (fill <= 0.0 and dfill < 0.0):
+            dfill = 0.0
+        dx[i + 2] = dfill
+
+        water_torque = self.water_torque_nm(fill, n_fr_rpm, self.cavitation_factor(p_in))
+        water_power_w = water_torque * n_fr_rpm * RPM_TO_RAD_S
+        dx[i + 3] = (self._outlet_target_c(water_power_w, q_out) - x[i + 3]) / p.thermal_time_constant_s
+
+        supply = 0.0
+        if cmd.water_supply_on:
+            supply = acc.level_gain_m3_s_per_m3 * (x[i + 4] - acc.air_volume_set_m3)
+            supply = min(max(supply, 0.0), acc.supply_flow_max_m3_s)
+        air_volume_rate = q_in - supply
+        if x[i + 4] >= acc.volume_m3 and air_volume_rate > 0.0:
+            air_volume_rate = 0.0  # accumulator empty: nothing more leaves it
+        dx[i + 4] = air_volume_rate
+        p_abs = p_in + ATMOSPHERE_KPA
+        dx[i + 5] = (self._p_set_abs - p_abs) / (self._p_set_abs * acc.air_regulator_time_constant_s)
+
+        return water_torque + coulomb_friction_nm(p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm)
+
+    def clamp(self, x: list[float], i: int) -> None:
+        for k in (i, i + 1, i + 2):
+            v = x[k]
+            x[k] = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
+        acc = self.params.accumulator
+        x[i + 4] = min(max(x[i + 4], 0.01 * acc.volume_m3), acc.volume_m3)
+        x[i + 5] = max(x[i + 5], 1e-6)
+
+    def measurements(self, x: list[float], i: int, n_fr_rpm: float) -> dict[str, float]:
+        p = self.params
+        p_in, q_in, q_out = self._flows(x, i, n_fr_rpm)
+        cav = self.cavitation_factor(p_in)
+        water_torque = self.water_torque_nm(x[i + 2], n_fr_rpm, cav)
+        torque = water_torque + coulomb_friction_nm(p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm)
+        return {
+            "brake_fill": x[i + 2],
+            "inlet_valve_pos": x[i],
+            "outlet_valve_pos": x[i + 1],
+            "inlet_pressure_kpa": p_in,
+            "water_flow_kg_s": q_out * WATER_DENSITY_KG_M3,
+            "inlet_flow_kg_s": q_in * WATER_DENSITY_KG_M3,
+            "inlet_water_c": p.inlet_water_temperature_c,
+            "outlet_water_c": x[i + 3],
+            "cavitation_factor": cav,
+            "accumulator_air_m3": x[i + 4],
+            "load_cell_force_kn": torque / p.torque_arm_m / 1000.0,
+            "envelope_exceeded": float(
+                n_fr_rpm > p.max_speed_rpm
+                or self.water_torque_nm(x[i + 2], n_fr_rpm, cav, clip=False) > water_torque
+            ),
+        }
+
+    def steady_state(self, n_fr_rpm: float, torque_nm: float) -> list[float]:
+        p = self.params
+        acc = p.accumulator
+        if n_fr_rpm <= 0.0:
+            if torque_nm > 0.0:
+                raise OperatingPointError("a brake absorbs no torque at standstill")
+            self.commands.inlet_valve = self.commands.outlet_valve = 0.0
+            return self.initial_state()
+        friction = coulomb_friction_nm(p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm)
+        water_torque = torque_nm - friction
+        full_n2 = p.torque_coefficient_nm_per_rpm2 * n_fr_rpm * n_fr_rpm
+        e = p.empty_torque_share
+        omega = n_fr_rpm * RPM_TO_RAD_S
+        capacity = min(full_n2, self._max_torque_nm, self._max_power_w / omega)
+        if water_torque > capacity * (1.0 + 1e-9):
+            raise OperatingPointError(
+                f"{torque_nm / 1000:.2f} kN*m at {n_fr_rpm:.0f} rpm exceeds the brake's "
+                f"capacity of {(capacity + friction) / 1000:.2f} kN*m there"
+            )
+        if water_torque < e * full_n2:
+            raise OperatingPointError(
+                f"{torque_nm / 1000:.2f} kN*m at {n_fr_rpm:.0f} rpm is below the empty "
+                f"brake's windage of {(e * full_n2 + friction) / 1000:.2f} kN*m"
+            )
+        fill = min((water_torque / full_n2 - e) / (1.0 - e), 1.0)
+        p_in = acc.pressure_set_kpa
+        pressure_root = math.sqrt(p_in / p.nominal_inlet_pressure_kpa)
+        water_power_w = water_torque * omega
+        q = water_power_w / (WATER_DENSITY_KG_M3 * WATER_CP_J_KG_K * p.design_temperature_rise_c)
+        u_in = min(max(q / (p.inlet_flow_max_m3_s * pressure_root), p.min_inlet_opening), 1.0)
+        q = u_in * p.inlet_flow_max_m3_s * pressure_root
+        u_out = q / (p.outlet_flow_max_m3_s * _sqrt_fill(fill) * n_fr_rpm / p.reference_speed_rpm)
+        if u_out > 1.0:
+            raise OperatingPointError(
+                f"the outlet valve cannot pass {q:.3f} m3/s at fill {fill:.2f} and {n_fr_rpm:.0f} rpm"
+            )
+        air_volume = acc.air_volume_set_m3 + q / acc.level_gain_m3_s_per_m3
+        if air_volume >= acc.volume_m3:
+            raise OperatingPointError("the make-up pump cannot keep the hydroaccumulator filled")
+        self.commands.inlet_valve = u_in
+        self.commands.outlet_valve = u_out
+        t_out = self._outlet_target_c(water_power_w, q)
+        return [u_in, u_out, fill, t_out, air_volume, air_volume / acc.air_volume_set_m3]

@@ -1,0 +1,184 @@
+"""The whole plant: gas generator, free turbine (eq. 7 or 8) and loading device.
+
+One flat state vector (a list of floats) holds every state, each component owning a
+slice of it, so the same ``evaluate`` serves the fixed-step integrator of the runtime and
+``scipy.integrate.solve_ivp`` in the benchmarks: one set of equations, two integrators.
+
+The fixed step is explicit Euler on these rates. Every time constant of the plant is at
+least twice the solver step (checked when the plant is built), the rate limits and clamps
+keep states physical, and a non-finite state raises :class:`~hilgw.errors.PlantError`
+instead of propagating NaN.
+"""
+
+from __future__ import annotations
+
+import math
+
+from hilgw.errors import ConfigError, PlantError
+from hilgw.plant.ambient import Ambient
+from hilgw.plant.gas_turbine import (
+    RPM_TO_RAD_S,
+    BenchFreeTurbine,
+    FieldFreeTurbine,
+    GasGenerator,
+    GasTurbineParams,
+)
+from hilgw.plant.loads.base import LoadingDevice
+
+GG = 0  # offset of the gas generator's states
+FT = 3  # offset of the free turbine's states
+
+
+class Plant:
+    """Gas turbine plus loading device, integrated with a fixed explicit step."""
+
+    def __init__(
+        self,
+        engine: GasTurbineParams,
+        device: LoadingDevice | None,
+        ambient: Ambient | None = None,
+    ) -> None:
+        ambient = ambient or Ambient()
+        self.engine_params = engine
+        self.gas_generator = GasGenerator(engine.gas_generator, ambient)
+        self.device = device
+        self.bench_turbine: BenchFreeTurbine | None = None
+        self.field_turbine: FieldFreeTurbine | None = None
+        if engine.model == "bench":
+            if engine.free_turbine is None:
+                raise ConfigError("model 'bench' (eq. 7) needs free_turbine", field="engine")
+            if device is None:
+                raise ConfigError("model 'bench' (eq. 7) needs a loading_device", field="engine")
+            self.bench_turbine = BenchFreeTurbine(engine.free_turbine, device.inertia_kg_m2)
+            turbine_names: tuple[str, ...] = BenchFreeTurbine.state_names
+            self.inertia_kg_m2 = self.bench_turbine.inertia_kg_m2
+        else:
+            if engine.field_unit is None:
+                raise ConfigError("model 'field' (eq. 8) needs field_unit", field="engine")
+            self.field_turbine = FieldFreeTurbine(engine.field_unit, ambient)
+            turbine_names = FieldFreeTurbine.state_names
+            self.inertia_kg_m2 = self.field_turbine.inertia_kg_m2
+        self.device_offset = FT + len(turbine_names)
+        device_names = device.state_names if device is not None and engine.model == "bench" else ()
+        self.state_names: tuple[str, ...] = (
+            GasGenerator.state_names + turbine_names + tuple(device_names)
+        )
+        self.ambient = ambient
+        self.a_diz_deg = 0.0
+        self.state = self.initial_state()
+        self._rates = [0.0] * len(self.state_names)
+        # algebraic outputs of the last evaluate(), for controllers and snapshots
+        self.n_e_w = 0.0
+        self.load_torque_nm = 0.0
+
+    # -- construction helpers --
+
+    @property
+    def uses_device(self) -> bool:
+        """True for eq. 7, where the loading device produces the load."""
+        return self.bench_turbine is not None
+
+    def min_time_constant_s(self) -> float:
+        """Smallest configured time constant, which bounds the solver step."""
+        g = self.engine_params.gas_generator
+        values = [g.t_di_s, g.t_gf_s, g.t_nt_s]
+        if self.bench_turbine is not None:
+            values.append(self.bench_turbine.params.t_n_s)
+        if self.device is not None and self.uses_device:
+            values.append(self.device.min_time_constant_s)
+        return min(values)
+
+    def initial_state(self) -> list[float]:
+        """Standstill: regulator closed, no fuel, both shafts at rest, device empty."""
+        turbine = [0.0, 0.0] if self.bench_turbine is not None else [0.0]
+        device = self.device.initial_state() if self.device is not None and self.uses_device else []
+        return [0.0, 0.0, 0.0, *turbine, *device]
+
+    def set_ambient(self, ambient: Ambient) -> None:
+        """Change the engine inlet conditions."""
+        self.ambient = ambient
+        self.gas_generator.set_ambient(ambient)
+        if self.field_turbine is not None:
+            self.field_turbine.set_ambient(ambient)
+
+    # -- the equations --
+
+    def evaluate(self, x: list[float], dx: list[float]) -> None:
+        """All state rates at ``x`` with the commands held; caches N_E and the load torque."""
+        a_max = self.engine_params.gas_generator.a_di_max_deg
+        a_diz = self.a_diz_deg
+        a_diz = 0.0 if a_diz < 0.0 else (a_max if a_diz > a_max else a_diz)
+        n_e_w = self.gas_generator.evaluate(x, GG, a_diz, dx)
+        n_fr = x[FT]
+        torque = 0.0
+        if self.bench_turbine is not None and self.device is not None:
+            torque = self.device.evaluate(x, self.device_offset, n_fr, dx)
+            self.bench_turbine.evaluate(x, FT, n_e_w, torque, dx)
+        elif self.field_turbine is not None:
+            self.field_turbine.evaluate(x, FT, n_e_w, dx)
+            load_w = self.field_turbine.implied_load_w(n_e_w, n_fr, dx[FT])
+            torque = load_w / (n_fr * RPM_TO_RAD_S) if n_fr > 1.0 else 0.0
+        self.n_e_w = n_e_w
+        self.load_torque_nm = torque
+
+    def step(self, dt_s: float) -> None:
+        """Advance the state by one explicit Euler step of ``dt_s``."""
+        x = self.state
+        dx = self._rates
+        self.evaluate(x, dx)
+        for k in range(len(x)):
+            x[k] += dt_s * dx[k]
+        self.clamp(x)
+        if not math.isfinite(sum(x)):
+            bad = [n for n, v in zip(self.state_names, x, strict=True) if not math.isfinite(v)]
+            raise PlantError(f"non-finite plant state {bad} (a model bug: please report it)")
+
+    def clamp(self, x: list[float]) -> None:
+        """Keep every state inside its physical range."""
+        for k in (GG, GG + 1, GG + 2, FT):
+            if x[k] < 0.0:
+                x[k] = 0.0
+        if self.device is not None and self.uses_device:
+            self.device.clamp(x, self.device_offset)
+
+    def rates_for_solver(self, t: float, x: list[float]) -> list[float]:
+        """``fun(t, y)`` for scipy's solve_ivp: the same equations as :meth:`step`."""
+        x = [max(v, 0.0) if k < FT + 1 else v for k, v in enumerate(x)]
+        dx = [0.0] * len(x)
+        self.evaluate(x, dx)
+        return dx
+
+    # -- outputs --
+
+    @property
+    def n_fr_rpm(self) -> float:
+        return self.state[FT]
+
+    @property
+    def n_t_rpm(self) -> float:
+        return self.state[GG + 2]
+
+    @property
+    def shaft_power_w(self) -> float:
+        """Power the load absorbs, N_G = M*w."""
+        return self.load_torque_nm * self.state[FT] * RPM_TO_RAD_S
+
+    def snapshot(self) -> dict[str, float]:
+        """Every plant quantity with its unit in the key, at the current state."""
+        x = self.state
+        self.evaluate(x, self._rates)
+        out = {
+            "a_diz_deg": self.a_diz_deg,
+            "a_di_deg": x[GG],
+            "g_f_kg_s": x[GG + 1],
+            "n_t_rpm": x[GG + 2],
+            "n_t_corr_rpm": x[GG + 2] / self.ambient.speed_factor,
+            "n_e_kw": self.n_e_w / 1000.0,
+            "n_fr_rpm": x[FT],
+            "n_g_kw": self.shaft_power_w / 1000.0,
+            "torque_knm": self.load_torque_nm / 1000.0,
+            "ambient_c": self.ambient.temperature_c,
+        }
+        if self.device is not None and self.uses_device:
+            out.update(self.device.measurements(x, self.device_offset, x[FT]))
+        return out

@@ -1,0 +1,78 @@
+"""The device profile schema (pydantic): bench identity, plant, controllers, settings.
+
+Each physics or control module owns the schema of its own parameters; this module only
+composes them, so a parameter is described once, next to the equation that uses it.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
+
+from hilgw.control.dynamometer import DynamometerParams
+from hilgw.control.governor import GovernorParams
+from hilgw.control.torque_loops import TorqueLoopParams
+from hilgw.plant.gas_turbine import GasTurbineParams
+from hilgw.plant.loads.dc_generator import DcGeneratorParams
+from hilgw.plant.loads.hydraulic_brake import HydraulicBrakeParams
+from hilgw.plant.loads.synchronous_generator import SynchronousGeneratorParams
+from hilgw.plant.params import PositiveFloat, StrictModel
+
+LoadingDeviceParams = Annotated[
+    HydraulicBrakeParams | DcGeneratorParams | SynchronousGeneratorParams,
+    Field(discriminator="kind"),
+]
+
+
+class BenchIdentity(StrictModel):
+    """Who this bench is; ``id`` becomes part of fieldbus names, so it is restricted."""
+
+    id: str = Field(pattern=r"^[a-z0-9][a-z0-9_-]{0,31}$")
+    name: str
+    description: str = ""
+
+
+class AmbientParams(StrictModel):
+    """Default engine inlet conditions (a scenario may override them)."""
+
+    temperature_c: float = Field(15.0, ge=-90.0, le=70.0)
+    pressure_kpa: float = Field(101.325, ge=50.0, le=120.0)
+
+
+class SimulationParams(StrictModel):
+    """Solver and save steps (paper §4.3); the simulation time comes from the scenario."""
+
+    solver_step_s: PositiveFloat = 0.01
+    save_step_s: PositiveFloat = 0.1
+
+
+class ControllersParams(StrictModel):
+    """The internal reference controllers."""
+
+    governor: GovernorParams = GovernorParams()
+    dynamometer: DynamometerParams = DynamometerParams()
+    torque_loop: TorqueLoopParams = TorqueLoopParams()
+
+
+class Profile(StrictModel):
+    """A whole bench."""
+
+    schema_version: Literal[1] = 1
+    bench: BenchIdentity
+    ambient: AmbientParams = AmbientParams()
+    engine: GasTurbineParams
+    loading_device: LoadingDeviceParams | None = None
+    controllers: ControllersParams = ControllersParams()
+    simulation: SimulationParams = SimulationParams()
+
+    @model_validator(mode="after")
+    def _check_model_parts(self) -> Profile:
+        if self.engine.model == "bench":
+            if self.engine.free_turbine is None:
+                raise ValueError("engine.model 'bench' (eq. 7) needs engine.free_turbine")
+            if self.loading_device is None:
+                raise ValueError("engine.model 'bench' (eq. 7) needs a loading_device")
+        elif self.engine.field_unit is None:
+            raise ValueError("engine.model 'field' (eq. 8) needs engine.field_unit")
+        return self

@@ -1,0 +1,1 @@
+"""The runtime: the bench assembled from a profile, its clock and its scheduler."""

@@ -1,0 +1,162 @@
+"""The bench: plant and internal reference controllers, built from one profile.
+
+``Bench.step()`` advances everything by one solver step: governor -> A_DIZ, loading-system
+controller -> torque demand -> device torque loop -> device commands, then the plant.
+Measurements reach the controllers one solver step late, as on a sampled controller.
+``Bench.set_steady()`` is the paper's static mode: it solves the steady state for an
+operating point and initialises plant and controllers there, bumplessly.
+Every Bench owns its objects; two benches in one process share nothing.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hilgw.control.dynamometer import DynamometerController
+from hilgw.control.governor import Governor
+from hilgw.control.torque_loops import TorqueLoop, torque_loop_for
+from hilgw.errors import ConfigError, OperatingPointError
+from hilgw.plant.ambient import Ambient
+from hilgw.plant.gas_turbine import RPM_TO_RAD_S, GasGenerator
+from hilgw.plant.loads import build_device
+from hilgw.plant.plant import FT, GG, Plant
+from hilgw.profile.schema import Profile
+
+MIN_STEPS_PER_TIME_CONSTANT = 2.0
+
+
+class Bench:
+    """One bench in one process."""
+
+    def __init__(
+        self, profile: Profile, ambient: Ambient | None = None, solver_step_s: float | None = None
+    ) -> None:
+        self.profile = profile
+        self.ambient = ambient or Ambient(
+            profile.ambient.temperature_c, profile.ambient.pressure_kpa
+        )
+        self.device = build_device(profile.loading_device) if profile.loading_device else None
+        self.plant = Plant(profile.engine, self.device, self.ambient)
+        self.dt_s = solver_step_s or profile.simulation.solver_step_s
+        t_min = self.plant.min_time_constant_s()
+        if self.dt_s * MIN_STEPS_PER_TIME_CONSTANT > t_min:
+            raise ConfigError(
+                f"solver step {self.dt_s} s is too long for the plant's smallest time "
+                f"constant {t_min} s (need at most {t_min / MIN_STEPS_PER_TIME_CONSTANT} s)",
+                field="simulation.solver_step_s",
+            )
+        controllers = profile.controllers
+        # the governor carries its own copy of the engine model, never the plant's object
+        engine_model = GasGenerator(profile.engine.gas_generator, self.ambient)
+        self.governor = Governor(controllers.governor, engine_model)
+        self.dyno = DynamometerController(controllers.dynamometer)
+        self.torque_loop: TorqueLoop | None = None
+        if self.device is not None and self.plant.uses_device:
+            self.torque_loop = torque_loop_for(self.device, controllers.torque_loop)
+        self.time_s = 0.0
+        self.steps = 0
+        self.torque_demand_nm = 0.0
+
+    def set_ambient(self, ambient: Ambient) -> None:
+        """Change the engine inlet conditions for plant and governor alike."""
+        self.ambient = ambient
+        self.plant.set_ambient(ambient)
+        self.governor.engine.set_ambient(ambient)
+
+    def step(self) -> None:
+        """Advance controllers and plant by one solver step."""
+        dt = self.dt_s
+        plant = self.plant
+        plant.a_diz_deg = self.governor.update(dt, plant.state[GG + 2])
+        if self.torque_loop is not None:
+            n_fr = plant.state[FT]
+            demand = self.dyno.update(dt, n_fr)
+            self.torque_demand_nm = demand
+            self.torque_loop.update(dt, demand, plant.load_torque_nm, n_fr)
+        plant.step(dt)
+        self.steps += 1
+        self.time_s = self.steps * dt
+
+    def run_for(self, duration_s: float) -> None:
+        """Step for ``duration_s`` (rounded to whole solver steps)."""
+        for _ in range(round(duration_s / self.dt_s)):
+            self.step()
+
+    # -- static mode --
+
+    def set_steady(
+        self,
+        *,
+        speed_rpm: float | None = None,
+        power_kw: float | None = None,
+        a_diz_deg: float | None = None,
+    ) -> dict[str, Any]:
+        """Solve the steady state and initialise plant and controllers there.
+
+        Give the free-turbine speed and either the power or the gas-regulator angle (for a
+        field unit, eq. 8, the speed follows from the power and may be left out). The
+        governor is left holding that power (or angle), the loading-system controller that
+        speed. Returns the plant snapshot.
+        """
+        if (power_kw is None) == (a_diz_deg is None):
+            raise OperatingPointError("give exactly one of power_kw and a_diz_deg")
+        plant = self.plant
+        gg = plant.gas_generator
+        if a_diz_deg is not None:
+            if not 0.0 <= a_diz_deg <= gg.params.a_di_max_deg:
+                raise OperatingPointError(
+                    f"A_DIZ {a_diz_deg} deg is outside 0..{gg.params.a_di_max_deg} deg"
+                )
+            a_di, g_f, n_t = gg.steady_from_angle(a_diz_deg)
+            n_e_w = gg.available_power_w(n_t)
+        else:
+            power = power_kw if power_kw is not None else 0.0
+            n_e_w = power * 1000.0
+            corrected_max = gg.f3.ys[-1] * gg.flow_factor * 1000.0
+            if not 0.0 <= n_e_w <= corrected_max:
+                raise OperatingPointError(
+                    f"{power} kW is outside the engine's 0..{corrected_max / 1000:.0f} kW"
+                )
+            a_di, g_f, n_t = gg.steady_state(n_e_w)
+        x = plant.initial_state()
+        x[GG : GG + 3] = [a_di, g_f, n_t]
+        if plant.field_turbine is not None:
+            n_fr = plant.field_turbine.speed_target_rpm(n_e_w)
+            if speed_rpm is not None and abs(speed_rpm - n_fr) > 1.0:
+                raise OperatingPointError(
+                    f"a field unit (eq. 8) runs at {n_fr:.0f} rpm at {n_e_w / 1000:.0f} kW, "
+                    f"not {speed_rpm:.0f} rpm"
+                )
+            x[FT] = n_fr
+        else:
+            if speed_rpm is None or speed_rpm <= 0.0:
+                raise OperatingPointError("the bench model (eq. 7) needs a positive speed_rpm")
+            if self.device is None:
+                raise ConfigError("the bench model needs a loading device", field="loading_device")
+            torque_nm = n_e_w / (speed_rpm * RPM_TO_RAD_S)
+            x[FT] = speed_rpm
+            x[FT + 1] = 0.0  # no imbalance, so its lag state is zero
+            x[plant.device_offset :] = self.device.steady_state(speed_rpm, torque_nm)
+        plant.a_diz_deg = a_di
+        plant.state = x
+        snapshot = plant.snapshot()
+        self._preset_controllers(a_diz_deg, power_kw, n_t, x[FT])
+        return snapshot
+
+    def _preset_controllers(
+        self, a_diz_deg: float | None, power_kw: float | None, n_t_rpm: float, n_fr_rpm: float
+    ) -> None:
+        governor = self.governor
+        if a_diz_deg is not None:
+            governor.set_mode("angle", a_diz_deg)
+        else:
+            governor.set_mode("power", power_kw or 0.0)
+            governor.preset(n_t_rpm, self.plant.a_diz_deg)
+        if self.torque_loop is not None:
+            torque = self.plant.load_torque_nm
+            self.dyno.set_mode("speed", speed_rpm=n_fr_rpm)
+            self.dyno.speed_ref.value = n_fr_rpm
+            self.dyno.demand.value = torque
+            self.dyno.speed_pi.preset(torque)
+            self.torque_demand_nm = torque
+            self.torque_loop.preset()
