@@ -61,15 +61,18 @@ class BrakeTorqueLoop(TorqueLoop):
         self.brake = brake
         self.pi = PiController(params.kp, params.ti_s, 0.0, 1.0)
         self.pi.preset(1.0)
+        bp = brake.params
+        heat_w_per_m3_s = WATER_DENSITY_KG_M3 * WATER_CP_J_KG_K * bp.design_temperature_rise_c
+        self._opening_per_w = 1.0 / (heat_w_per_m3_s * bp.inlet_flow_max_m3_s)
 
     def update(self, dt_s: float, demand_nm: float, torque_nm: float, n_fr_rpm: float) -> None:
         bp = self.brake.params
         cmd = self.brake.commands
         # too much torque -> open the outlet valve
         cmd.outlet_valve = self.pi.update(-self.relative_error(demand_nm, torque_nm), dt_s)
-        power_w = max(torque_nm, 0.0) * max(n_fr_rpm, 0.0) * RPM_TO_RAD_S
-        flow = power_w / (WATER_DENSITY_KG_M3 * WATER_CP_J_KG_K * bp.design_temperature_rise_c)
-        cmd.inlet_valve = min(max(flow / bp.inlet_flow_max_m3_s, bp.min_inlet_opening), 1.0)
+        power_w = torque_nm * n_fr_rpm * RPM_TO_RAD_S if torque_nm > 0.0 else 0.0
+        opening = power_w * self._opening_per_w
+        cmd.inlet_valve = min(max(opening, bp.min_inlet_opening), 1.0)
 
     def preset(self) -> None:
         self.pi.preset(self.brake.commands.outlet_valve)

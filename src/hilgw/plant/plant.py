@@ -67,6 +67,7 @@ class Plant:
         self.a_diz_deg = 0.0
         self.state = self.initial_state()
         self._rates = [0.0] * len(self.state_names)
+        self._device_clamp = device.clamp if device is not None and self.uses_device else None
         # algebraic outputs of the last evaluate(), for controllers and snapshots
         self.n_e_w = 0.0
         self.load_torque_nm = 0.0
@@ -123,23 +124,27 @@ class Plant:
 
     def step(self, dt_s: float) -> None:
         """Advance the state by one explicit Euler step of ``dt_s``."""
-        x = self.state
         dx = self._rates
-        self.evaluate(x, dx)
-        for k in range(len(x)):
-            x[k] += dt_s * dx[k]
+        self.evaluate(self.state, dx)
+        x = [value + dt_s * rate for value, rate in zip(self.state, dx)]  # noqa: B905
         self.clamp(x)
+        self.state = x
         if not math.isfinite(sum(x)):
             bad = [n for n, v in zip(self.state_names, x, strict=True) if not math.isfinite(v)]
             raise PlantError(f"non-finite plant state {bad} (a model bug: please report it)")
 
     def clamp(self, x: list[float]) -> None:
         """Keep every state inside its physical range."""
-        for k in (GG, GG + 1, GG + 2, FT):
-            if x[k] < 0.0:
-                x[k] = 0.0
-        if self.device is not None and self.uses_device:
-            self.device.clamp(x, self.device_offset)
+        if x[GG] < 0.0:
+            x[GG] = 0.0
+        if x[GG + 1] < 0.0:
+            x[GG + 1] = 0.0
+        if x[GG + 2] < 0.0:
+            x[GG + 2] = 0.0
+        if x[FT] < 0.0:
+            x[FT] = 0.0
+        if self._device_clamp is not None:
+            self._device_clamp(x, self.device_offset)
 
     def rates_for_solver(self, t: float, x: list[float]) -> list[float]:
         """``fun(t, y)`` for scipy's solve_ivp: the same equations as :meth:`step`."""

@@ -136,6 +136,11 @@ class HydraulicBrake(LoadingDevice):
         self._p_set_abs = acc.pressure_set_kpa + ATMOSPHERE_KPA
         self._max_torque_nm = params.max_torque_knm * 1000.0
         self._max_power_w = params.max_power_kw * 1000.0
+        # constants of the hot path, folded once
+        self._inlet_coef = params.inlet_flow_max_m3_s / math.sqrt(params.nominal_inlet_pressure_kpa)
+        self._outlet_coef = params.outlet_flow_max_m3_s / params.reference_speed_rpm
+        self._air_coef = self._p_set_abs * acc.air_volume_set_m3
+        self._heat_coef = 1.0 / (WATER_DENSITY_KG_M3 * WATER_CP_J_KG_K)
 
     @property
     def inertia_kg_m2(self) -> float:
@@ -154,8 +159,7 @@ class HydraulicBrake(LoadingDevice):
 
     def inlet_pressure_kpa(self, air_volume_m3: float, air_mass_rel: float) -> float:
         """Gauge pressure of the air cushion, which is the brake inlet pressure."""
-        v_set = self.params.accumulator.air_volume_set_m3
-        return air_mass_rel * self._p_set_abs * v_set / air_volume_m3 - ATMOSPHERE_KPA
+        return air_mass_rel * self._air_coef / air_volume_m3 - ATMOSPHERE_KPA
 
     def cavitation_factor(self, inlet_pressure_kpa: float) -> float:
         """1 without cavitation, falling to 0 when the inlet pressure collapses."""
@@ -181,20 +185,19 @@ class HydraulicBrake(LoadingDevice):
             torque = self._max_power_w / omega
         return torque
 
-    def _flows(self, x: list[float], i: int, n_rpm: float) -> tuple[float, float, float]:
-        """(inlet pressure kPa, Q_in, Q_out) for the states at x[i:]."""
-        p = self.params
-        p_in = self.inlet_pressure_kpa(x[i + 4], x[i + 5])
-        q_in = p.inlet_flow_max_m3_s * x[i] * math.sqrt(max(p_in, 0.0) / p.nominal_inlet_pressure_kpa)
-        q_out = (
-            p.outlet_flow_max_m3_s * x[i + 1] * _sqrt_fill(x[i + 2]) * n_rpm / p.reference_speed_rpm
-        )
-        return p_in, q_in, q_out
+    def _algebra(
+        self, x: list[float], i: int, n_rpm: float
+    ) -> tuple[float, float, float, float, float]:
+        """(inlet pressure kPa, Q_in, Q_out, cavitation factor, water torque N*m) at x[i:]."""
+        p_in = x[i + 5] * self._air_coef / x[i + 4] - ATMOSPHERE_KPA
+        q_in = self._inlet_coef * x[i] * math.sqrt(p_in) if p_in > 0.0 else 0.0
+        q_out = self._outlet_coef * x[i + 1] * _sqrt_fill(x[i + 2]) * n_rpm
+        cavitation = self.cavitation_factor(p_in)
+        return p_in, q_in, q_out, cavitation, self.water_torque_nm(x[i + 2], n_rpm, cavitation)
 
     def _outlet_target_c(self, water_power_w: float, q_out: float) -> float:
         q = q_out if q_out > MIN_THROUGHFLOW_M3_S else MIN_THROUGHFLOW_M3_S
-        rise = water_power_w / (WATER_DENSITY_KG_M3 * q * WATER_CP_J_KG_K)
-        return self.params.inlet_water_temperature_c + rise
+        return self.params.inlet_water_temperature_c + water_power_w * self._heat_coef / q
 
     # -- LoadingDevice --
 
@@ -203,18 +206,17 @@ class HydraulicBrake(LoadingDevice):
         acc = p.accumulator
         cmd = self.commands
         fill = x[i + 2]
-        p_in, q_in, q_out = self._flows(x, i, n_fr_rpm)
+        p_in, q_in, q_out, _, water_torque = self._algebra(x, i, n_fr_rpm)
 
-        dx[i] = first_order(cmd.inlet_valve, x[i], p.valve_time_constant_s, p.valve_rate_per_s)
-        dx[i + 1] = first_order(
-            cmd.outlet_valve, x[i + 1], p.valve_time_constant_s, p.valve_rate_per_s
-        )
+        t_valve = p.valve_time_constant_s
+        r_valve = p.valve_rate_per_s
+        dx[i] = first_order(cmd.inlet_valve, x[i], t_valve, r_valve)
+        dx[i + 1] = first_order(cmd.outlet_valve, x[i + 1], t_valve, r_valve)
         dfill = (q_in - q_out) / p.working_volume_m3
         if (fill >= 1.0 and dfill > 0.0) or (fill <= 0.0 and dfill < 0.0):
             dfill = 0.0
         dx[i + 2] = dfill
 
-        water_torque = self.water_torque_nm(fill, n_fr_rpm, self.cavitation_factor(p_in))
         water_power_w = water_torque * n_fr_rpm * RPM_TO_RAD_S
         dx[i + 3] = (self._outlet_target_c(water_power_w, q_out) - x[i + 3]) / p.thermal_time_constant_s
 
@@ -234,16 +236,22 @@ class HydraulicBrake(LoadingDevice):
     def clamp(self, x: list[float], i: int) -> None:
         for k in (i, i + 1, i + 2):
             v = x[k]
-            x[k] = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
-        acc = self.params.accumulator
-        x[i + 4] = min(max(x[i + 4], 0.01 * acc.volume_m3), acc.volume_m3)
-        x[i + 5] = max(x[i + 5], 1e-6)
+            if v < 0.0:
+                x[k] = 0.0
+            elif v > 1.0:
+                x[k] = 1.0
+        volume = self.params.accumulator.volume_m3
+        v = x[i + 4]
+        if v < 0.01 * volume:
+            x[i + 4] = 0.01 * volume
+        elif v > volume:
+            x[i + 4] = volume
+        if x[i + 5] < 1e-6:
+            x[i + 5] = 1e-6
 
     def measurements(self, x: list[float], i: int, n_fr_rpm: float) -> dict[str, float]:
         p = self.params
-        p_in, q_in, q_out = self._flows(x, i, n_fr_rpm)
-        cav = self.cavitation_factor(p_in)
-        water_torque = self.water_torque_nm(x[i + 2], n_fr_rpm, cav)
+        p_in, q_in, q_out, cav, water_torque = self._algebra(x, i, n_fr_rpm)
         torque = water_torque + coulomb_friction_nm(p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm)
         return {
             "brake_fill": x[i + 2],
