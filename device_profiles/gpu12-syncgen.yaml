@@ -29,6 +29,8 @@ engine:
     k_n: 0.05             # K_N [rpm^2/W]: imbalance-rate term of eq. 7
     t_n_s: 0.5
     n_floor_rpm: 300.0
+    power_knee_rpm: 7500.0  # above it the free turbine's power falls off ...
+    runaway_rpm: 13000.0    # ... to nothing at its runaway speed
 loading_device:
   kind: synchronous_generator
   reducer: {ratio: 2.1666667, efficiency: 0.98}

@@ -36,7 +36,9 @@ class ConfigError(HilgwError, ValueError):
         where = ": ".join(part for part in (source, field) if part)
         text = f"{where}: {message}" if where else message
         if problems and len(problems) > 1:
-            lines = [f"{source}: {len(problems)} problems" if source else f"{len(problems)} problems"]
+            lines = [
+                f"{source}: {len(problems)} problems" if source else f"{len(problems)} problems"
+            ]
             lines += [f"  {f or '<root>'}: {m}" for f, m in problems]
             text = "\n".join(lines)
         super().__init__(text)

@@ -73,15 +73,20 @@ def _print_table(summary: dict[str, Any]) -> None:
     for mode in summary["modes"]:
         if not mode["checked"]:
             continue
-        values = [mode.get(key, {}).get("mean", float("nan")) for key in
-                  ("speed_rpm", "torque_knm", "power_kw")]
+        values = [
+            mode.get(key, {}).get("mean", float("nan"))
+            for key in ("speed_rpm", "torque_knm", "power_kw")
+        ]
         verdict = "pass" if mode["passed"] else "FAIL " + json.dumps(_failures(mode))
         print(f"{mode['name']:24s} {values[0]:9.1f} {values[1]:12.2f} {values[2]:9.1f}  {verdict}")
     print("all checks passed" if summary["passed"] else "SOME CHECKS FAILED")
 
 
 def _failures(mode: dict[str, Any]) -> list[str]:
-    failed = [key for key in ("speed_rpm", "torque_knm", "power_kw")
-              if mode.get(key, {}).get("inside") is False]
+    failed = [
+        key
+        for key in ("speed_rpm", "torque_knm", "power_kw")
+        if mode.get(key, {}).get("inside") is False
+    ]
     failed += [limit["column"] for limit in mode.get("at_most", []) if not limit["inside"]]
     return failed

@@ -14,8 +14,13 @@ def add_parser(subparsers: Any) -> None:
         "steady", help="solve the steady state for a speed and a power (or A_DIZ)"
     )
     add_profile_argument(parser)
-    parser.add_argument("--speed-rpm", type=float, default=None, metavar="N",
-                        help="free-turbine speed (may be left out for a field unit, eq. 8)")
+    parser.add_argument(
+        "--speed-rpm",
+        type=float,
+        default=None,
+        metavar="N",
+        help="free-turbine speed (may be left out for a field unit, eq. 8)",
+    )
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument("--power-kw", type=float, metavar="P", help="engine power")
     what.add_argument("--a-diz-deg", type=float, metavar="A", help="gas-regulator angle")

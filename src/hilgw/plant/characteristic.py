@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from bisect import bisect_right
 from collections.abc import Sequence
+from itertools import pairwise
 
 from hilgw.errors import ConfigError
 
@@ -60,7 +61,7 @@ class Characteristic:
     ``name`` and ``unit`` strings only label error messages and exports.
     """
 
-    __slots__ = ("_c1", "_c2", "_c3", "name", "x_unit", "xs", "y_unit", "ys")
+    __slots__ = ("_c1", "_c2", "_c3", "_pieces", "name", "x_unit", "xs", "y_unit", "ys")
 
     def __init__(
         self,
@@ -77,7 +78,7 @@ class Characteristic:
             raise ConfigError("needs at least two points", field=name)
         if not all(math.isfinite(v) for v in (*xs, *ys)):
             raise ConfigError("values must be finite numbers", field=name)
-        if any(b <= a for a, b in zip(xs, xs[1:], strict=False)):
+        if any(b <= a for a, b in pairwise(xs)):
             raise ConfigError("x values must be strictly increasing", field=name)
         self.name = name
         self.x_unit = x_unit
@@ -94,12 +95,17 @@ class Characteristic:
             self._c1.append(d[k])
             self._c2.append((3.0 * secant - 2.0 * d[k] - d[k + 1]) / h)
             self._c3.append((d[k] + d[k + 1] - 2.0 * secant) / (h * h))
+        # one tuple per interval: the hot path unpacks it in a single lookup
+        self._pieces = [
+            (self.xs[k], self.ys[k], self._c1[k], self._c2[k], self._c3[k])
+            for k in range(len(self.xs) - 1)
+        ]
 
     @property
     def is_rising(self) -> bool:
         """True when y never falls and rises overall (so the inverse exists)."""
         ys = self.ys
-        return ys[-1] > ys[0] and all(b >= a for a, b in zip(ys, ys[1:], strict=False))
+        return ys[-1] > ys[0] and all(b >= a for a, b in pairwise(ys))
 
     def __call__(self, x: float) -> float:
         xs = self.xs
@@ -107,9 +113,9 @@ class Characteristic:
             return self.ys[0]
         if x >= xs[-1]:
             return self.ys[-1]
-        k = bisect_right(xs, x) - 1
-        t = x - xs[k]
-        return self.ys[k] + t * (self._c1[k] + t * (self._c2[k] + t * self._c3[k]))
+        x0, y0, c1, c2, c3 = self._pieces[bisect_right(xs, x) - 1]
+        t = x - x0
+        return y0 + t * (c1 + t * (c2 + t * c3))
 
     def slope(self, x: float) -> float:
         """dy/dx at x (zero outside the table, where the value is held)."""

@@ -38,7 +38,12 @@ characteristic)::
 Here T_NFR' is a different constant (s/rpm) from eq. 7's; n_FR is floored the same way.
 The load power implied by eq. 8 is reported as N_G = N_E - J*w*dw/dt.
 
-Speeds never go negative: a falling speed at zero is held at zero.
+Speeds never go negative: a falling speed at zero is held at zero. Far above its design
+speed a free turbine's power falls off (incidence losses) until it delivers none at its
+runaway speed; the printed model keeps N_E independent of n_FR, which would let an
+unloaded rotor accelerate without bound, so eq. 7 scales N_E down linearly from
+``power_knee_rpm`` to ``runaway_rpm``. Below the knee (the whole test range) eq. 7 is as
+printed.
 """
 
 from __future__ import annotations
@@ -46,7 +51,7 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from hilgw.plant.ambient import Ambient
 from hilgw.plant.params import (
@@ -84,6 +89,16 @@ class FreeTurbineParams(StrictModel):
     n_floor_rpm: PositiveFloat = Field(
         300.0, description="speed below which the turbine torque stops growing (stall)"
     )
+    power_knee_rpm: PositiveFloat = Field(
+        7500.0, description="above this speed the turbine's power starts to fall off"
+    )
+    runaway_rpm: PositiveFloat = Field(13000.0, description="speed at which it delivers none")
+
+    @model_validator(mode="after")
+    def _check_overspeed(self) -> FreeTurbineParams:
+        if self.runaway_rpm <= self.power_knee_rpm:
+            raise ValueError("runaway_rpm must be above power_knee_rpm")
+        return self
 
 
 class FieldUnitParams(StrictModel):
@@ -183,6 +198,9 @@ class BenchFreeTurbine:
         p = self.params
         n_fr = x[i]
         n_eff = n_fr if n_fr > p.n_floor_rpm else p.n_floor_rpm
+        if n_fr > p.power_knee_rpm:
+            share = (p.runaway_rpm - n_fr) / (p.runaway_rpm - p.power_knee_rpm)
+            n_e_w *= share if share > 0.0 else 0.0
         imbalance_w = n_e_w - load_torque_nm * n_fr * RPM_TO_RAD_S
         lag_error = imbalance_w - x[i + 1]
         dx[i + 1] = lag_error / p.t_n_s

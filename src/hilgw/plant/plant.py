@@ -66,6 +66,7 @@ class Plant:
         self.ambient = ambient
         self.a_diz_deg = 0.0
         self.state = self.initial_state()
+        self.evaluated_state = self.state
         self._rates = [0.0] * len(self.state_names)
         self._device_clamp = device.clamp if device is not None and self.uses_device else None
         # algebraic outputs of the last evaluate(), for controllers and snapshots
@@ -123,12 +124,19 @@ class Plant:
         self.load_torque_nm = torque
 
     def step(self, dt_s: float) -> None:
-        """Advance the state by one explicit Euler step of ``dt_s``."""
+        """Advance the state by one explicit Euler step of ``dt_s``.
+
+        The state evaluated (the one at the start of the step) stays available with its
+        outputs as :attr:`evaluated_state`, so a recorder can save it without evaluating
+        the plant a second time.
+        """
         dx = self._rates
-        self.evaluate(self.state, dx)
-        x = [value + dt_s * rate for value, rate in zip(self.state, dx)]  # noqa: B905
+        start = self.state
+        self.evaluate(start, dx)
+        x = [value + dt_s * rate for value, rate in zip(start, dx)]  # noqa: B905 (hot path)
         self.clamp(x)
         self.state = x
+        self.evaluated_state = start
         if not math.isfinite(sum(x)):
             bad = [n for n, v in zip(self.state_names, x, strict=True) if not math.isfinite(v)]
             raise PlantError(f"non-finite plant state {bad} (a model bug: please report it)")
@@ -170,8 +178,14 @@ class Plant:
 
     def snapshot(self) -> dict[str, float]:
         """Every plant quantity with its unit in the key, at the current state."""
-        x = self.state
-        self.evaluate(x, self._rates)
+        self.evaluate(self.state, self._rates)
+        return self._outputs(self.state)
+
+    def snapshot_evaluated(self) -> dict[str, float]:
+        """The snapshot of :attr:`evaluated_state`, from the outputs cached by :meth:`step`."""
+        return self._outputs(self.evaluated_state)
+
+    def _outputs(self, x: list[float]) -> dict[str, float]:
         out = {
             "a_diz_deg": self.a_diz_deg,
             "a_di_deg": x[GG],

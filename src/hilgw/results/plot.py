@@ -39,13 +39,19 @@ def write_plot(record: RunRecord, path: Path) -> None:
             ax_map.annotate(window.name, (lo_n, hi_m), fontsize=7, va="bottom")
             for ax, band in ((ax_speed, window.speed_rpm), (ax_torque, window.torque_knm)):
                 ax.fill_between(
-                    [window.start_s / 60.0, window.end_s / 60.0], *band, color="tab:green",
-                    alpha=0.12, lw=0,
+                    [window.start_s / 60.0, window.end_s / 60.0],
+                    *band,
+                    color="tab:green",
+                    alpha=0.12,
+                    lw=0,
                 )
     ax_speed.set(ylabel="speed, rpm", title=f"{record.timeline_name} ({record.ambient_c:g} °C)")
     ax_torque.set(ylabel="torque, kN·m", xlabel="time, min")
-    ax_map.set(xlabel="free-turbine speed, rpm", ylabel="torque, kN·m",
-               title="torque against speed in the test modes (bands: green)")
+    ax_map.set(
+        xlabel="free-turbine speed, rpm",
+        ylabel="torque, kN·m",
+        title="torque against speed in the test modes (bands: green)",
+    )
     for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper left", fontsize=8)

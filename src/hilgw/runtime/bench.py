@@ -63,8 +63,8 @@ class Bench:
         self.plant.set_ambient(ambient)
         self.governor.engine.set_ambient(ambient)
 
-    def step(self) -> None:
-        """Advance controllers and plant by one solver step."""
+    def control(self) -> None:
+        """One step of the internal controllers: new commands from the last measurements."""
         dt = self.dt_s
         plant = self.plant
         plant.a_diz_deg = self.governor.update(dt, plant.state[GG + 2])
@@ -73,9 +73,13 @@ class Bench:
             demand = self.dyno.update(dt, n_fr)
             self.torque_demand_nm = demand
             self.torque_loop.update(dt, demand, plant.load_torque_nm, n_fr)
-        plant.step(dt)
+
+    def step(self) -> None:
+        """Advance controllers and plant by one solver step."""
+        self.control()
+        self.plant.step(self.dt_s)
         self.steps += 1
-        self.time_s = self.steps * dt
+        self.time_s = self.steps * self.dt_s
 
     def run_for(self, duration_s: float) -> None:
         """Step for ``duration_s`` (rounded to whole solver steps)."""

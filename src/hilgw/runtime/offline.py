@@ -126,25 +126,28 @@ def run_timeline(
         record.windows.append(_window(index, step, bench.time_s, conversion))
         apply_step(bench, step, conversion)
         for _ in range(round(step.duration_s / bench.dt_s)):
-            if bench.steps % save_every == 0:
-                record.rows.append(_row(bench, index))
+            saving = bench.steps % save_every == 0
             bench.step()
+            if saving:  # the state the step started from, with the commands it applied
+                record.rows.append(_row(bench, index, bench.time_s - bench.dt_s, evaluated=True))
             done += 1
         if progress is not None:
             progress(done / total_steps)
-    record.rows.append(_row(bench, len(timeline.steps) - 1))
+    record.rows.append(_row(bench, len(timeline.steps) - 1, bench.time_s, evaluated=False))
     record.solver_steps = done
     record.wall_s = time.perf_counter() - started
     return record
 
 
-def _row(bench: Bench, step_index: int) -> list[float]:
+def _row(bench: Bench, step_index: int, time_s: float, *, evaluated: bool) -> list[float]:
     governor = bench.governor
     extra = [
-        bench.time_s,
+        time_s,
         float(step_index),
         bench.dyno.speed_ref.value,
         bench.torque_demand_nm / 1000.0,
         governor.n_t_ref.value if governor.mode in ("n_t", "power") else 0.0,
     ]
-    return extra + list(bench.plant.snapshot().values())
+    plant = bench.plant
+    values = plant.snapshot_evaluated() if evaluated else plant.snapshot()
+    return extra + list(values.values())

@@ -14,9 +14,7 @@ from pydantic import Field
 from hilgw.errors import OperatingPointError
 from hilgw.plant.params import NonNegativeFloat, PositiveFloat, RisingTableParams, StrictModel
 
-DEFAULT_MAGNETISATION = RisingTableParams(
-    x=[0.0, 0.5, 1.0, 1.5, 2.0], y=[0.0, 0.55, 1.0, 1.2, 1.3]
-)
+DEFAULT_MAGNETISATION = RisingTableParams(x=[0.0, 0.5, 1.0, 1.5, 2.0], y=[0.0, 0.55, 1.0, 1.2, 1.3])
 
 
 class ExcitationParams(StrictModel):

@@ -15,11 +15,13 @@ Model (one lumped water ring, gauge pressures in kPa):
   pressure to 0 at the collapse pressure; clipped by the envelope (max torque, max power);
   plus bearing and seal friction.
 * Heat: the outlet water tends to T_in + P/(m_dot * c_p) with a thermal lag (about
-  30 °C rise by design; the outlet limit is a protection matter).
+  30 °C rise by design; the outlet limit is a protection matter). Boiling is not
+  modelled: the outlet temperature saturates at 100 °C.
 * Hydroaccumulator: an air cushion above the water. Isothermal air, p = p_set * m * V_set/V_air
   with m the air mass relative to the mass that gives p_set at V_set. A make-up pump
   regulates the cushion volume (proportional level control), an air regulator the
-  pressure (integral action on the air mass). Losing the water supply stops the pump.
+  pressure (integral action on the air mass). Losing the water supply stops the pump;
+  once the accumulator has run dry no water reaches the brake and it empties.
 * Torque arm with a load cell: F = M/L.
 """
 
@@ -45,6 +47,7 @@ WATER_DENSITY_KG_M3 = 998.0
 WATER_CP_J_KG_K = 4186.0
 LINEAR_FILL_BELOW = 0.01
 MIN_THROUGHFLOW_M3_S = 1e-3
+BOILING_C = 100.0  # steam formation is not modelled: the outlet water never exceeds this
 
 
 class HydroaccumulatorParams(StrictModel):
@@ -175,7 +178,9 @@ class HydraulicBrake(LoadingDevice):
         """Froude torque of the water ring, clipped by the envelope unless ``clip`` is off."""
         p = self.params
         e = p.empty_torque_share
-        torque = p.torque_coefficient_nm_per_rpm2 * n_rpm * n_rpm * (e + (1.0 - e) * fill * cavitation)
+        torque = (
+            p.torque_coefficient_nm_per_rpm2 * n_rpm * n_rpm * (e + (1.0 - e) * fill * cavitation)
+        )
         if not clip:
             return torque
         if torque > self._max_torque_nm:
@@ -190,14 +195,16 @@ class HydraulicBrake(LoadingDevice):
     ) -> tuple[float, float, float, float, float]:
         """(inlet pressure kPa, Q_in, Q_out, cavitation factor, water torque N*m) at x[i:]."""
         p_in = x[i + 5] * self._air_coef / x[i + 4] - ATMOSPHERE_KPA
-        q_in = self._inlet_coef * x[i] * math.sqrt(p_in) if p_in > 0.0 else 0.0
+        water_left = x[i + 4] < self.params.accumulator.volume_m3
+        q_in = self._inlet_coef * x[i] * math.sqrt(p_in) if p_in > 0.0 and water_left else 0.0
         q_out = self._outlet_coef * x[i + 1] * _sqrt_fill(x[i + 2]) * n_rpm
         cavitation = self.cavitation_factor(p_in)
         return p_in, q_in, q_out, cavitation, self.water_torque_nm(x[i + 2], n_rpm, cavitation)
 
     def _outlet_target_c(self, water_power_w: float, q_out: float) -> float:
         q = q_out if q_out > MIN_THROUGHFLOW_M3_S else MIN_THROUGHFLOW_M3_S
-        return self.params.inlet_water_temperature_c + water_power_w * self._heat_coef / q
+        target = self.params.inlet_water_temperature_c + water_power_w * self._heat_coef / q
+        return target if target < BOILING_C else BOILING_C
 
     # -- LoadingDevice --
 
@@ -218,18 +225,19 @@ class HydraulicBrake(LoadingDevice):
         dx[i + 2] = dfill
 
         water_power_w = water_torque * n_fr_rpm * RPM_TO_RAD_S
-        dx[i + 3] = (self._outlet_target_c(water_power_w, q_out) - x[i + 3]) / p.thermal_time_constant_s
+        dx[i + 3] = (
+            self._outlet_target_c(water_power_w, q_out) - x[i + 3]
+        ) / p.thermal_time_constant_s
 
         supply = 0.0
         if cmd.water_supply_on:
             supply = acc.level_gain_m3_s_per_m3 * (x[i + 4] - acc.air_volume_set_m3)
             supply = min(max(supply, 0.0), acc.supply_flow_max_m3_s)
-        air_volume_rate = q_in - supply
-        if x[i + 4] >= acc.volume_m3 and air_volume_rate > 0.0:
-            air_volume_rate = 0.0  # accumulator empty: nothing more leaves it
-        dx[i + 4] = air_volume_rate
+        dx[i + 4] = q_in - supply  # q_in is zero once the accumulator has run dry
         p_abs = p_in + ATMOSPHERE_KPA
-        dx[i + 5] = (self._p_set_abs - p_abs) / (self._p_set_abs * acc.air_regulator_time_constant_s)
+        dx[i + 5] = (self._p_set_abs - p_abs) / (
+            self._p_set_abs * acc.air_regulator_time_constant_s
+        )
 
         return water_torque + coulomb_friction_nm(p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm)
 
@@ -252,7 +260,9 @@ class HydraulicBrake(LoadingDevice):
     def measurements(self, x: list[float], i: int, n_fr_rpm: float) -> dict[str, float]:
         p = self.params
         p_in, q_in, q_out, cav, water_torque = self._algebra(x, i, n_fr_rpm)
-        torque = water_torque + coulomb_friction_nm(p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm)
+        torque = water_torque + coulomb_friction_nm(
+            p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm
+        )
         return {
             "brake_fill": x[i + 2],
             "inlet_valve_pos": x[i],
@@ -305,7 +315,8 @@ class HydraulicBrake(LoadingDevice):
         u_out = q / (p.outlet_flow_max_m3_s * _sqrt_fill(fill) * n_fr_rpm / p.reference_speed_rpm)
         if u_out > 1.0:
             raise OperatingPointError(
-                f"the outlet valve cannot pass {q:.3f} m3/s at fill {fill:.2f} and {n_fr_rpm:.0f} rpm"
+                f"the outlet valve cannot pass {q:.3f} m3/s at fill {fill:.2f} "
+                f"and {n_fr_rpm:.0f} rpm"
             )
         air_volume = acc.air_volume_set_m3 + q / acc.level_gain_m3_s_per_m3
         if air_volume >= acc.volume_m3:

@@ -98,7 +98,9 @@ class SynchronousGenerator(LoadingDevice):
             return friction
         _, _, _, current = self._phase(flux_rel, n_fr_rpm)
         r_load = self.load_resistance_ohm()
-        power_w = 0.0 if math.isinf(r_load) else 3.0 * current**2 * (r_load + p.stator_resistance_ohm)
+        power_w = (
+            0.0 if math.isinf(r_load) else 3.0 * current**2 * (r_load + p.stator_resistance_ohm)
+        )
         return power_w / (n_fr_rpm * RPM_TO_RAD_S * p.reducer.efficiency) + friction
 
     def evaluate(self, x: list[float], i: int, n_fr_rpm: float, dx: list[float]) -> float:
@@ -141,5 +143,3 @@ class SynchronousGenerator(LoadingDevice):
         control_v, exciter_v, flux = self.excitation.steady_for_flux(flux)
         self.commands.excitation_control_v = control_v
         return [exciter_v, flux]
-
-

@@ -1,0 +1,135 @@
+"""Plant benchmark: our fixed-step plant against scipy's solve_ivp on the same equations.
+
+Prints a table with
+* the median cost of one 10 ms solver step (engine + brake + internal controllers),
+* the real-time factor of the whole Table-2 program (with recording, as ``simulate`` runs),
+* the same for ``solve_ivp`` (RK45) integrating the identical ``Plant.evaluate`` rates
+  between 10 ms controller updates (zero-order hold), over the first SEGMENT seconds of the
+  program (solve_ivp on the whole program would take minutes), and
+* how far our explicit Euler solution departs from solve_ivp's over that segment.
+
+Run: ``python bench/plant.py [--segment-s 300]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from scipy.integrate import solve_ivp
+
+from hilgw.profile.loader import load_profile
+from hilgw.runtime.bench import Bench
+from hilgw.runtime.offline import apply_step, run_timeline
+from hilgw.scenarios.timeline import Conversion, Timeline, load_timeline
+
+
+def step_cost_us(repeats: int = 30, steps: int = 2000) -> float:
+    """Median microseconds per Bench.step() at the nominal steady state."""
+    bench = Bench(load_profile())
+    bench.set_steady(speed_rpm=6500, power_kw=12000)
+    samples = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        for _ in range(steps):
+            bench.step()
+        samples.append((time.perf_counter() - started) / steps * 1e6)
+    return statistics.median(samples)
+
+
+def program_wall_s(timeline: Timeline) -> tuple[float, float]:
+    """(wall seconds, real-time factor) of the whole program, best of three."""
+    best = None
+    for _ in range(3):
+        record = run_timeline(Bench(load_profile()), timeline)
+        if best is None or record.wall_s < best.wall_s:
+            best = record
+    assert best is not None
+    return best.wall_s, best.realtime_factor
+
+
+def segment_traces(
+    timeline: Timeline, segment_s: float, use_solve_ivp: bool
+) -> tuple[list[float], list[float], float]:
+    """n_FR and torque every 0.1 s over the segment, and the wall time taken."""
+    bench = Bench(load_profile())
+    plant = bench.plant
+    conversion = Conversion(timeline.reference, bench.ambient)
+    speeds: list[float] = []
+    torques: list[float] = []
+    elapsed = 0.0
+    started = time.perf_counter()
+    for step in timeline.steps:
+        apply_step(bench, step, conversion)
+        for _ in range(round(step.duration_s / bench.dt_s)):
+            if bench.steps % 10 == 0:
+                speeds.append(plant.n_fr_rpm)
+                torques.append(plant.load_torque_nm)
+            if use_solve_ivp:
+                bench.control()
+                t0 = bench.time_s
+                sol = solve_ivp(
+                    plant.rates_for_solver,
+                    (t0, t0 + bench.dt_s),
+                    plant.state,
+                    method="RK45",
+                    rtol=1e-6,
+                    atol=1e-9,
+                )
+                x = [float(v) for v in sol.y[:, -1]]
+                plant.clamp(x)
+                plant.state = x
+                plant.evaluate(x, [0.0] * len(x))  # refresh the measurements
+                bench.steps += 1
+                bench.time_s = bench.steps * bench.dt_s
+            else:
+                bench.step()
+            if bench.time_s >= segment_s:
+                elapsed = time.perf_counter() - started
+                return speeds, torques, elapsed
+    return speeds, torques, time.perf_counter() - started
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--segment-s", type=float, default=300.0)
+    args = parser.parse_args()
+    timeline = load_timeline("table2-acceptance")
+    cost = step_cost_us()
+    wall, rtf = program_wall_s(timeline)
+    ours_n, ours_m, ours_seg_s = segment_traces(timeline, args.segment_s, use_solve_ivp=False)
+    ref_n, ref_m, ref_seg_s = segment_traces(timeline, args.segment_s, use_solve_ivp=True)
+    steps = round(args.segment_s / 0.01)
+    dn = max(abs(a - b) for a, b in zip(ours_n, ref_n, strict=True))
+    dm = max(abs(a - b) for a, b in zip(ours_m, ref_m, strict=True)) / 1000.0
+    program_s = timeline.duration_s
+    ivp_rtf = args.segment_s / ref_seg_s
+    rows = [
+        (
+            "µs per 10 ms step (plant + controllers)",
+            f"{cost:.1f}",
+            f"{ref_seg_s / steps * 1e6:.0f}",
+            f"{ref_seg_s / steps * 1e6 / cost:.0f}x",
+        ),
+        (
+            f"Table-2 program ({program_s:.0f} s bench time), wall s",
+            f"{wall:.2f}",
+            f"{program_s / ivp_rtf:.0f} (from segment)",
+            "",
+        ),
+        ("real-time factor", f"{rtf:.0f}x", f"{ivp_rtf:.0f}x", f"{rtf / ivp_rtf:.0f}x"),
+        (f"first {args.segment_s:.0f} s: wall s", f"{ours_seg_s:.2f}", f"{ref_seg_s:.2f}", ""),
+        (f"first {args.segment_s:.0f} s: max |dn_FR| vs solve_ivp, rpm", f"{dn:.2f}", "0", ""),
+        (f"first {args.segment_s:.0f} s: max |dM| vs solve_ivp, kN*m", f"{dm:.3f}", "0", ""),
+    ]
+    print(f"| {'measure':58s} | {'hilgw (Euler)':>14s} | {'solve_ivp RK45':>20s} | {'ratio':>6s} |")
+    print(f"|{'-' * 60}|{'-' * 16}|{'-' * 22}|{'-' * 8}|")
+    for name, ours, ref, ratio in rows:
+        print(f"| {name:58s} | {ours:>14s} | {ref:>20s} | {ratio:>6s} |")
+    goal = "met" if wall < 3.0 and rtf >= 1000.0 else "NOT met"
+    print(f"goal (whole program < 3 s wall, >= 1,000x real time): {goal}")
+
+
+if __name__ == "__main__":
+    main()

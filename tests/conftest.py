@@ -1,0 +1,24 @@
+"""Shared fixtures: profiles are loaded once per session, benches are always fresh."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import pytest
+
+from hilgw.profile.loader import load_profile
+from hilgw.profile.schema import Profile
+from hilgw.runtime.bench import Bench
+
+
+@pytest.fixture(scope="session")
+def default_profile() -> Profile:
+    return load_profile()
+
+
+@pytest.fixture()
+def make_bench() -> Callable[..., Bench]:
+    def make(name: str | None = None, **kwargs: object) -> Bench:
+        return Bench(load_profile(name), **kwargs)  # type: ignore[arg-type]
+
+    return make
