@@ -15,13 +15,12 @@ from pydantic import Field
 
 from hilgw.control.pi import PiController
 from hilgw.plant.loads.base import RPM_TO_RAD_S, LoadingDevice
-from hilgw.plant.loads.dc_generator import DcGenerator
+from hilgw.plant.loads.electric import ElectricMachine
 from hilgw.plant.loads.hydraulic_brake import (
     WATER_CP_J_KG_K,
     WATER_DENSITY_KG_M3,
     HydraulicBrake,
 )
-from hilgw.plant.loads.synchronous_generator import SynchronousGenerator
 from hilgw.plant.params import PositiveFloat, StrictModel
 
 
@@ -81,7 +80,7 @@ class BrakeTorqueLoop(TorqueLoop):
 class ExcitationTorqueLoop(TorqueLoop):
     """Excitation control voltage from a torque PI (DC or synchronous generator)."""
 
-    def __init__(self, params: TorqueLoopParams, machine: DcGenerator | SynchronousGenerator):
+    def __init__(self, params: TorqueLoopParams, machine: ElectricMachine) -> None:
         super().__init__(params)
         self.machine = machine
         limit = machine.params.excitation.control_max_v
@@ -100,6 +99,6 @@ def torque_loop_for(device: LoadingDevice, params: TorqueLoopParams) -> TorqueLo
     """The inner loop that fits ``device``."""
     if isinstance(device, HydraulicBrake):
         return BrakeTorqueLoop(params, device)
-    if isinstance(device, DcGenerator | SynchronousGenerator):
+    if isinstance(device, ElectricMachine):
         return ExcitationTorqueLoop(params, device)
     raise TypeError(f"no torque loop for {type(device).__name__}")

@@ -7,11 +7,13 @@ to which the eddy-current time constant adds for large machines (paper §2.1.1).
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from dataclasses import dataclass
 
 from pydantic import Field
 
 from hilgw.errors import OperatingPointError
+from hilgw.plant.loads.base import LoadingDevice, coulomb_friction_nm
 from hilgw.plant.params import NonNegativeFloat, PositiveFloat, RisingTableParams, StrictModel
 
 DEFAULT_MAGNETISATION = RisingTableParams(x=[0.0, 0.5, 1.0, 1.5, 2.0], y=[0.0, 0.55, 1.0, 1.2, 1.3])
@@ -36,13 +38,6 @@ class ReducerParams(StrictModel):
 
     ratio: PositiveFloat = Field(description="n_FR / n_G")
     efficiency: float = Field(0.98, gt=0.0, le=1.0)
-
-
-@dataclass(slots=True)
-class ExcitationCommand:
-    """The control voltage U_EC the loading-system controller sets."""
-
-    excitation_control_v: float = 0.0
 
 
 class Excitation:
@@ -84,3 +79,90 @@ class Excitation:
                 f"needs {control_v:.2f} V excitation control, above {p.control_max_v} V"
             )
         return control_v, exciter_v, flux_rel
+
+
+class ElectricMachineParams(StrictModel):
+    """What every generator load has: reducer, rotor, EMF constant, friction, excitation."""
+
+    reducer: ReducerParams
+    generator_inertia_kg_m2: PositiveFloat
+    emf_v_per_rpm: PositiveFloat = Field(description="EMF per generator rpm at rated flux")
+    friction_nm: NonNegativeFloat = 60.0
+    friction_smoothing_rpm: PositiveFloat = 5.0
+    excitation: ExcitationParams = ExcitationParams()
+
+
+@dataclass(slots=True)
+class ExcitationCommands:
+    """The control voltage U_EC the loading-system controller sets."""
+
+    excitation_control_v: float = 0.0
+
+
+class ElectricMachine(LoadingDevice):
+    """A generator load: states ``exciter_v, flux_rel``; torque from flux and speed.
+
+    Subclasses give the electromagnetic torque at unit flux scaling through
+    :meth:`electromagnetic_torque_nm`; torque is proportional to flux^2 at a fixed speed
+    and load, which the shared static mode uses.
+    """
+
+    state_names = Excitation.state_names
+    params: ElectricMachineParams
+    commands: ExcitationCommands
+
+    def __init__(self, params: ElectricMachineParams) -> None:
+        self.params = params
+        self.excitation = Excitation(params.excitation)
+
+    @property
+    def inertia_kg_m2(self) -> float:
+        return self.params.generator_inertia_kg_m2 / self.params.reducer.ratio**2
+
+    @property
+    def min_time_constant_s(self) -> float:
+        return self.excitation.min_time_constant_s
+
+    def initial_state(self) -> list[float]:
+        return [0.0, 0.0]
+
+    def generator_speed_rpm(self, n_fr_rpm: float) -> float:
+        return n_fr_rpm / self.params.reducer.ratio
+
+    def friction_nm(self, n_fr_rpm: float) -> float:
+        p = self.params
+        return coulomb_friction_nm(p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm)
+
+    @abstractmethod
+    def electromagnetic_torque_nm(self, flux_rel: float, n_fr_rpm: float) -> float:
+        """Electromagnetic torque referred to the free-turbine shaft (reducer losses in)."""
+
+    def shaft_torque_nm(self, flux_rel: float, n_fr_rpm: float) -> float:
+        """All the torque the machine puts on the free turbine."""
+        return self.electromagnetic_torque_nm(flux_rel, n_fr_rpm) + self.friction_nm(n_fr_rpm)
+
+    def evaluate(self, x: list[float], i: int, n_fr_rpm: float, dx: list[float]) -> float:
+        self.excitation.evaluate(x, i, self.commands.excitation_control_v, dx)
+        return self.shaft_torque_nm(x[i + 1], n_fr_rpm)
+
+    def clamp(self, x: list[float], i: int) -> None:
+        self.excitation.clamp(x, i)
+
+    def prepare_steady_load(self) -> None:
+        """Make sure a load is connected before the static mode solves for the flux."""
+
+    def steady_state(self, n_fr_rpm: float, torque_nm: float) -> list[float]:
+        if n_fr_rpm <= 0.0:
+            if torque_nm > 0.0:
+                raise OperatingPointError("a generator absorbs no torque at standstill")
+            self.commands.excitation_control_v = 0.0
+            return self.initial_state()
+        self.prepare_steady_load()
+        friction = self.friction_nm(n_fr_rpm)
+        if torque_nm < friction:
+            raise OperatingPointError("torque below the generator's friction")
+        unit = self.electromagnetic_torque_nm(1.0, n_fr_rpm)
+        flux = (torque_nm - friction) / unit if unit > 0.0 else float("inf")
+        control_v, exciter_v, flux = self.excitation.steady_for_flux(flux**0.5)
+        self.commands.excitation_control_v = control_v
+        return [exciter_v, flux]

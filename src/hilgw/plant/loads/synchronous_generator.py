@@ -15,63 +15,56 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
-from hilgw.errors import OperatingPointError
-from hilgw.plant.loads.base import RPM_TO_RAD_S, LoadingDevice, coulomb_friction_nm
-from hilgw.plant.loads.electric import Excitation, ExcitationParams, ReducerParams
-from hilgw.plant.params import NonNegativeFloat, PositiveFloat, StrictModel
+from hilgw.plant.loads.base import RPM_TO_RAD_S
+from hilgw.plant.loads.electric import (
+    ElectricMachine,
+    ElectricMachineParams,
+    ExcitationCommands,
+    ReducerParams,
+)
+from hilgw.plant.params import NonNegativeFloat, PositiveFloat
 
 
-class SynchronousGeneratorParams(StrictModel):
+class SynchronousGeneratorParams(ElectricMachineParams):
     """A 2-pole synchronous generator of about 15 MW with a switched resistor star."""
 
     kind: Literal["synchronous_generator"] = "synchronous_generator"
     reducer: ReducerParams = ReducerParams(ratio=6500.0 / 3000.0)
-    pole_pairs: int = Field(1, ge=1, le=8)
     generator_inertia_kg_m2: PositiveFloat = 250.0
     emf_v_per_rpm: PositiveFloat = Field(2.2, description="phase EMF per rpm at rated flux")
+    pole_pairs: int = Field(1, ge=1, le=8)
     stator_resistance_ohm: PositiveFloat = 0.005
     synchronous_inductance_h: NonNegativeFloat = 0.0005
-    section_resistance_ohm: PositiveFloat = Field(3.0, description="one resistor section")
+    section_resistance_ohm: PositiveFloat = Field(30.0, description="one resistor section")
     sections_total: int = Field(12, ge=1)
     sections_at_start: int = Field(12, ge=0)
-    friction_nm: NonNegativeFloat = 60.0
-    friction_smoothing_rpm: PositiveFloat = 5.0
-    excitation: ExcitationParams = ExcitationParams()
+
+    @model_validator(mode="after")
+    def _check_sections(self) -> SynchronousGeneratorParams:
+        if self.sections_at_start > self.sections_total:
+            raise ValueError("sections_at_start exceeds sections_total")
+        return self
 
 
 @dataclass(slots=True)
-class SynchronousGeneratorCommands:
+class SynchronousGeneratorCommands(ExcitationCommands):
     """Excitation control voltage and how many parallel resistor sections are switched in."""
 
-    excitation_control_v: float = 0.0
     sections_connected: int = 0
 
 
-class SynchronousGenerator(LoadingDevice):
+class SynchronousGenerator(ElectricMachine):
     """States: exciter voltage and relative flux."""
 
-    state_names = Excitation.state_names
     command_names = ("excitation_control_v", "sections_connected")
+    params: SynchronousGeneratorParams
+    commands: SynchronousGeneratorCommands
 
     def __init__(self, params: SynchronousGeneratorParams) -> None:
-        if params.sections_at_start > params.sections_total:
-            raise OperatingPointError("sections_at_start exceeds sections_total")
-        self.params = params
-        self.excitation = Excitation(params.excitation)
+        super().__init__(params)
         self.commands = SynchronousGeneratorCommands(sections_connected=params.sections_at_start)
-
-    @property
-    def inertia_kg_m2(self) -> float:
-        return self.params.generator_inertia_kg_m2 / self.params.reducer.ratio**2
-
-    @property
-    def min_time_constant_s(self) -> float:
-        return self.excitation.min_time_constant_s
-
-    def initial_state(self) -> list[float]:
-        return [0.0, 0.0]
 
     def load_resistance_ohm(self) -> float:
         """Per-phase load resistance (infinite with every section open)."""
@@ -81,7 +74,7 @@ class SynchronousGenerator(LoadingDevice):
     def _phase(self, flux_rel: float, n_fr_rpm: float) -> tuple[float, float, float, float]:
         """(generator rpm, frequency Hz, phase EMF V, phase current A)."""
         p = self.params
-        n_g = n_fr_rpm / p.reducer.ratio
+        n_g = self.generator_speed_rpm(n_fr_rpm)
         freq = n_g * p.pole_pairs / 60.0
         emf = p.emf_v_per_rpm * flux_rel * n_g
         r_load = self.load_resistance_ohm()
@@ -91,24 +84,18 @@ class SynchronousGenerator(LoadingDevice):
         current = emf / math.hypot(r_load + p.stator_resistance_ohm, x_s)
         return n_g, freq, emf, current
 
-    def _shaft_torque_nm(self, flux_rel: float, n_fr_rpm: float) -> float:
+    def electromagnetic_torque_nm(self, flux_rel: float, n_fr_rpm: float) -> float:
         p = self.params
-        friction = coulomb_friction_nm(p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm)
-        if n_fr_rpm <= 0.0:
-            return friction
-        _, _, _, current = self._phase(flux_rel, n_fr_rpm)
         r_load = self.load_resistance_ohm()
-        power_w = (
-            0.0 if math.isinf(r_load) else 3.0 * current**2 * (r_load + p.stator_resistance_ohm)
-        )
-        return power_w / (n_fr_rpm * RPM_TO_RAD_S * p.reducer.efficiency) + friction
+        if n_fr_rpm <= 0.0 or math.isinf(r_load):
+            return 0.0
+        _, _, _, current = self._phase(flux_rel, n_fr_rpm)
+        power_w = 3.0 * current**2 * (r_load + p.stator_resistance_ohm)
+        return power_w / (n_fr_rpm * RPM_TO_RAD_S * p.reducer.efficiency)
 
-    def evaluate(self, x: list[float], i: int, n_fr_rpm: float, dx: list[float]) -> float:
-        self.excitation.evaluate(x, i, self.commands.excitation_control_v, dx)
-        return self._shaft_torque_nm(x[i + 1], n_fr_rpm)
-
-    def clamp(self, x: list[float], i: int) -> None:
-        self.excitation.clamp(x, i)
+    def prepare_steady_load(self) -> None:
+        if math.isinf(self.load_resistance_ohm()):
+            self.commands.sections_connected = self.params.sections_total
 
     def measurements(self, x: list[float], i: int, n_fr_rpm: float) -> dict[str, float]:
         n_g, freq, _, current = self._phase(x[i + 1], n_fr_rpm)
@@ -124,22 +111,3 @@ class SynchronousGenerator(LoadingDevice):
             "electrical_power_kw": 3.0 * u_ph * current / 1000.0,
             "sections_connected": float(self.commands.sections_connected),
         }
-
-    def steady_state(self, n_fr_rpm: float, torque_nm: float) -> list[float]:
-        p = self.params
-        if n_fr_rpm <= 0.0:
-            if torque_nm > 0.0:
-                raise OperatingPointError("a generator absorbs no torque at standstill")
-            self.commands.excitation_control_v = 0.0
-            return self.initial_state()
-        if math.isinf(self.load_resistance_ohm()):
-            self.commands.sections_connected = p.sections_total
-        # torque is proportional to flux^2 at a fixed speed and load: solve on a unit flux
-        unit = self._shaft_torque_nm(1.0, n_fr_rpm)
-        friction = coulomb_friction_nm(p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm)
-        if torque_nm < friction:
-            raise OperatingPointError("torque below the generator's friction")
-        flux = math.sqrt((torque_nm - friction) / (unit - friction))
-        control_v, exciter_v, flux = self.excitation.steady_for_flux(flux)
-        self.commands.excitation_control_v = control_v
-        return [exciter_v, flux]
