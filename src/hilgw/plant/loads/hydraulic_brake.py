@@ -144,6 +144,11 @@ class HydraulicBrake(LoadingDevice):
         self._outlet_coef = params.outlet_flow_max_m3_s / params.reference_speed_rpm
         self._air_coef = self._p_set_abs * acc.air_volume_set_m3
         self._heat_coef = 1.0 / (WATER_DENSITY_KG_M3 * WATER_CP_J_KG_K)
+        self._acc_volume_m3 = acc.volume_m3
+        self._cav_zero_kpa = params.cavitation_collapse_kpa
+        self._cav_per_kpa = 1.0 / (params.cavitation_onset_kpa - params.cavitation_collapse_kpa)
+        self._k = params.torque_coefficient_nm_per_rpm2
+        self._empty_share = params.empty_torque_share
 
     @property
     def inertia_kg_m2(self) -> float:
@@ -164,42 +169,25 @@ class HydraulicBrake(LoadingDevice):
         """Gauge pressure of the air cushion, which is the brake inlet pressure."""
         return air_mass_rel * self._air_coef / air_volume_m3 - ATMOSPHERE_KPA
 
-    def cavitation_factor(self, inlet_pressure_kpa: float) -> float:
-        """1 without cavitation, falling to 0 when the inlet pressure collapses."""
-        p = self.params
-        share = (inlet_pressure_kpa - p.cavitation_collapse_kpa) / (
-            p.cavitation_onset_kpa - p.cavitation_collapse_kpa
-        )
-        return 1.0 if share >= 1.0 else (share if share > 0.0 else 0.0)
-
-    def water_torque_nm(
-        self, fill: float, n_rpm: float, cavitation: float, *, clip: bool = True
-    ) -> float:
-        """Froude torque of the water ring, clipped by the envelope unless ``clip`` is off."""
-        p = self.params
-        e = p.empty_torque_share
-        torque = (
-            p.torque_coefficient_nm_per_rpm2 * n_rpm * n_rpm * (e + (1.0 - e) * fill * cavitation)
-        )
-        if not clip:
-            return torque
-        if torque > self._max_torque_nm:
-            torque = self._max_torque_nm
-        omega = n_rpm * RPM_TO_RAD_S
-        if torque * omega > self._max_power_w:
-            torque = self._max_power_w / omega
-        return torque
-
     def _algebra(
         self, x: list[float], i: int, n_rpm: float
-    ) -> tuple[float, float, float, float, float]:
-        """(inlet pressure kPa, Q_in, Q_out, cavitation factor, water torque N*m) at x[i:]."""
+    ) -> tuple[float, float, float, float, float, float]:
+        """(inlet pressure kPa, Q_in, Q_out, cavitation factor, water torque N*m clipped by
+        the envelope, and unclipped) at x[i:]: every algebraic relation of the brake."""
         p_in = x[i + 5] * self._air_coef / x[i + 4] - ATMOSPHERE_KPA
-        water_left = x[i + 4] < self.params.accumulator.volume_m3
+        water_left = x[i + 4] < self._acc_volume_m3
         q_in = self._inlet_coef * x[i] * math.sqrt(p_in) if p_in > 0.0 and water_left else 0.0
-        q_out = self._outlet_coef * x[i + 1] * _sqrt_fill(x[i + 2]) * n_rpm
-        cavitation = self.cavitation_factor(p_in)
-        return p_in, q_in, q_out, cavitation, self.water_torque_nm(x[i + 2], n_rpm, cavitation)
+        fill = x[i + 2]
+        q_out = self._outlet_coef * x[i + 1] * _sqrt_fill(fill) * n_rpm
+        share = (p_in - self._cav_zero_kpa) * self._cav_per_kpa
+        cavitation = 1.0 if share >= 1.0 else (share if share > 0.0 else 0.0)
+        e = self._empty_share
+        unclipped = self._k * n_rpm * n_rpm * (e + (1.0 - e) * fill * cavitation)
+        torque = unclipped if unclipped < self._max_torque_nm else self._max_torque_nm
+        power = torque * n_rpm * RPM_TO_RAD_S
+        if power > self._max_power_w:
+            torque = self._max_power_w / (n_rpm * RPM_TO_RAD_S)
+        return p_in, q_in, q_out, cavitation, torque, unclipped
 
     def _outlet_target_c(self, water_power_w: float, q_out: float) -> float:
         q = q_out if q_out > MIN_THROUGHFLOW_M3_S else MIN_THROUGHFLOW_M3_S
@@ -213,7 +201,7 @@ class HydraulicBrake(LoadingDevice):
         acc = p.accumulator
         cmd = self.commands
         fill = x[i + 2]
-        p_in, q_in, q_out, _, water_torque = self._algebra(x, i, n_fr_rpm)
+        p_in, q_in, q_out, _, water_torque, _ = self._algebra(x, i, n_fr_rpm)
 
         t_valve = p.valve_time_constant_s
         r_valve = p.valve_rate_per_s
@@ -259,7 +247,7 @@ class HydraulicBrake(LoadingDevice):
 
     def measurements(self, x: list[float], i: int, n_fr_rpm: float) -> dict[str, float]:
         p = self.params
-        p_in, q_in, q_out, cav, water_torque = self._algebra(x, i, n_fr_rpm)
+        p_in, q_in, q_out, cav, water_torque, unclipped = self._algebra(x, i, n_fr_rpm)
         torque = water_torque + coulomb_friction_nm(
             p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm
         )
@@ -275,10 +263,7 @@ class HydraulicBrake(LoadingDevice):
             "cavitation_factor": cav,
             "accumulator_air_m3": x[i + 4],
             "load_cell_force_kn": torque / p.torque_arm_m / 1000.0,
-            "envelope_exceeded": float(
-                n_fr_rpm > p.max_speed_rpm
-                or self.water_torque_nm(x[i + 2], n_fr_rpm, cav, clip=False) > water_torque
-            ),
+            "envelope_exceeded": float(n_fr_rpm > p.max_speed_rpm or unclipped > water_torque),
         }
 
     def steady_state(self, n_fr_rpm: float, torque_nm: float) -> list[float]:
