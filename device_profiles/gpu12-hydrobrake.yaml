@@ -89,3 +89,217 @@ controllers:
 simulation:
   solver_step_s: 0.01
   save_step_s: 0.1
+
+# --- The bench's lower level (paper §3, Fig. 7) -------------------------------------
+# About 200 SCP signals (analog at 2-100 Hz, discrete contacts) and 24 RCP channels of a
+# PXI-4472 class system, plus the command channels a controller writes. Channel names
+# carry their unit; "count" expands an entry into numbered channels.
+acquisition:
+  seed: 20210501
+  # Quantities at sensor locations that the engine model of the paper does not give
+  # directly: plausible shapes for a 12 MW engine (value = base + f(source), lagged).
+  quantities:
+    t2_c: {source: n_t_corr_rpm, base: ambient_c, lag_s: 5.0, unit: degC, description: compressor discharge temperature,
+           table: {x: [0, 5000, 8000, 9500, 10650, 11100], y: [0, 40, 160, 280, 400, 440]}}
+    t45_c: {source: n_t_corr_rpm, base: ambient_c, lag_s: 3.0, unit: degC, description: free-turbine inlet temperature,
+            table: {x: [0, 5000, 8000, 9500, 10650, 11100], y: [0, 150, 380, 520, 640, 690]}}
+    t4_c: {source: n_t_corr_rpm, base: ambient_c, lag_s: 4.0, unit: degC, description: exhaust gas temperature,
+           table: {x: [0, 5000, 8000, 9500, 10650, 11100], y: [0, 100, 260, 350, 440, 475]}}
+    p2_kpa: {source: n_t_corr_rpm, lag_s: 0.5, unit: kPa, description: compressor discharge pressure (gauge),
+             table: {x: [0, 5000, 8000, 9500, 10650, 11100], y: [0, 60, 450, 1000, 1750, 2000]}}
+    p45_kpa: {source: n_t_corr_rpm, lag_s: 0.5, unit: kPa, description: free-turbine inlet pressure (gauge),
+              table: {x: [0, 5000, 8000, 9500, 10650, 11100], y: [0, 15, 110, 250, 420, 480]}}
+    dp_inlet_kpa: {source: n_t_corr_rpm, unit: kPa, description: inlet depression,
+                   table: {x: [0, 5000, 10650, 11100], y: [0, 0.2, 2.2, 2.5]}}
+    p_fuel_manifold_kpa: {source: g_f_kg_s, lag_s: 0.3, unit: kPa, description: fuel manifold pressure,
+                          table: {x: [0, 0.1, 0.35, 0.7, 0.95], y: [0, 400, 900, 1600, 2100]}}
+    p_fuel_supply_kpa: {source: g_f_kg_s, lag_s: 1.0, unit: kPa, description: regulated fuel supply pressure,
+                        table: {x: [0, 1], y: [2800, 2600]}}
+    p_oil_kpa: {source: n_t_rpm, lag_s: 1.0, unit: kPa, description: lube oil pressure (auxiliary pump at rest),
+                table: {x: [0, 3000, 7000, 10650, 11100], y: [150, 200, 320, 400, 410]}}
+    g_oil_kg_s: {source: n_t_rpm, lag_s: 2.0, unit: kg/s, description: lube oil flow,
+                 table: {x: [0, 3000, 10650], y: [0.5, 1.5, 4.0]}}
+    t_oil_drain_c: {source: n_e_kw, lag_s: 120.0, unit: degC, description: bearing oil drain temperature,
+                    table: {x: [0, 4000, 12000, 16000], y: [40, 55, 70, 76]}}
+    t_oil_supply_c: {source: n_e_kw, lag_s: 200.0, unit: degC, description: oil supply temperature,
+                     table: {x: [0, 16000], y: [40, 52]}}
+    t_bearing_metal_c: {source: n_fr_rpm, lag_s: 90.0, unit: degC, description: bearing metal temperature,
+                        table: {x: [0, 3000, 6500, 7500], y: [40, 55, 85, 95]}}
+    t_brake_bearing_c: {source: n_fr_rpm, lag_s: 90.0, unit: degC, description: brake bearing temperature,
+                        table: {x: [0, 3000, 6500, 7500], y: [30, 45, 70, 80]}}
+    t_fuel_c: {source: g_f_kg_s, unit: degC, description: fuel temperature, table: {x: [0, 1], y: [15, 15]}}
+    p_brake_outlet_kpa: {source: water_flow_kg_s, lag_s: 1.0, unit: kPa, description: brake outlet pressure,
+                         table: {x: [0, 50, 100, 150], y: [0, 60, 180, 350]}}
+    t_enclosure_c: {source: n_e_kw, base: ambient_c, lag_s: 600.0, unit: degC, description: enclosure air,
+                    table: {x: [0, 16000], y: [5, 25]}}
+  scp:
+    # temperatures: type K thermocouples through SCXI conditioning, 16-bit ADC
+    - {name: "t_inlet_air_{i}_c", count: 4, quantity: ambient_c, unit: degC, range: [-70, 70], rate_hz: 2,
+       sensor: {kind: thermocouple, cjc_error_c: 0.2}, time_constant_s: 5.0, noise: 0.05, description: engine inlet air}
+    - {name: "t_compressor_out_{i}_c", count: 4, quantity: t2_c, unit: degC, range: [-70, 700], rate_hz: 10,
+       spread: [0.5, -0.3, 0.8, -1.0], sensor: {kind: thermocouple, cjc_error_c: 0.3}, time_constant_s: 2.0, noise: 0.2}
+    - {name: "t_ft_inlet_{i:02d}_c", count: 12, quantity: t45_c, unit: degC, range: [0, 1000], rate_hz: 10,
+       spread: [6, -4, 9, -2, 3, -8, 5, -6, 1, 7, -3, -9], sensor: {kind: thermocouple, cjc_error_c: 0.3},
+       time_constant_s: 1.5, noise: 0.5, description: free-turbine inlet (T45) rake}
+    - {name: "t_exhaust_{i:02d}_c", count: 24, quantity: t4_c, unit: degC, range: [0, 800], rate_hz: 10,
+       spread: [8, 3, -5, -9, -4, 2, 7, 11, 6, -1, -7, -10, -6, 0, 5, 9, 4, -2, -8, -11, -5, 1, 6, 10],
+       sensor: {kind: thermocouple, cjc_error_c: 0.3}, time_constant_s: 2.0, noise: 0.5,
+       description: exhaust thermocouples around the annulus (spread shows the combustor pattern)}
+    - {name: "t_bearing_metal_{i:02d}_c", count: 12, quantity: t_bearing_metal_c, unit: degC, range: [0, 150], rate_hz: 2,
+       spread: [0, 2, -1, 3, 1, -2, 4, 0, -3, 2, 1, -1], sensor: {kind: thermocouple}, time_constant_s: 10.0, noise: 0.1}
+    - {name: "t_oil_drain_{i}_c", count: 6, quantity: t_oil_drain_c, unit: degC, range: [0, 150], rate_hz: 2,
+       spread: [0, 1.5, -1, 2, -0.5, 1], sensor: {kind: thermocouple}, time_constant_s: 8.0, noise: 0.1}
+    - {name: t_oil_supply_c, quantity: t_oil_supply_c, unit: degC, range: [0, 150], rate_hz: 2,
+       sensor: {kind: thermocouple}, time_constant_s: 8.0, noise: 0.1}
+    - {name: t_fuel_c, quantity: t_fuel_c, unit: degC, range: [-50, 100], rate_hz: 2,
+       sensor: {kind: thermocouple}, time_constant_s: 8.0, noise: 0.1}
+    - {name: "t_brake_water_in_{i}_c", count: 2, quantity: inlet_water_c, unit: degC, range: [0, 120], rate_hz: 5,
+       sensor: {kind: thermocouple}, time_constant_s: 3.0, noise: 0.1}
+    - {name: "t_brake_water_out_{i}_c", count: 2, quantity: outlet_water_c, unit: degC, range: [0, 120], rate_hz: 5,
+       sensor: {kind: thermocouple}, time_constant_s: 3.0, noise: 0.1, description: brake outlet water (limit ~70 °C)}
+    - {name: "t_brake_bearing_{i}_c", count: 4, quantity: t_brake_bearing_c, unit: degC, range: [0, 150], rate_hz: 2,
+       spread: [0, 1, -1, 2], sensor: {kind: thermocouple}, time_constant_s: 10.0, noise: 0.1}
+    - {name: "t_enclosure_{i}_c", count: 4, quantity: t_enclosure_c, unit: degC, range: [-70, 150], rate_hz: 2,
+       spread: [0, 2, -1, 3], sensor: {kind: thermocouple}, time_constant_s: 20.0, noise: 0.1}
+    # pressures: 4-20 mA transmitters (NAMUR NE43) through 250 ohm
+    - {name: p_ambient_kpa, quantity: ambient_kpa, unit: kPa, range: [80, 110], rate_hz: 2,
+       sensor: {kind: current_loop}, noise: 0.01}
+    - {name: "dp_inlet_{i}_kpa", count: 2, quantity: dp_inlet_kpa, unit: kPa, range: [0, 5], rate_hz: 10,
+       sensor: {kind: current_loop}, time_constant_s: 0.05, noise: 0.005}
+    - {name: "p_compressor_out_{i}_kpa", count: 3, quantity: p2_kpa, unit: kPa, range: [0, 2500], rate_hz: 50,
+       sensor: {kind: current_loop}, time_constant_s: 0.02, noise: 1.0}
+    - {name: "p_ft_inlet_{i}_kpa", count: 2, quantity: p45_kpa, unit: kPa, range: [0, 600], rate_hz: 50,
+       sensor: {kind: current_loop}, time_constant_s: 0.02, noise: 0.3}
+    - {name: p_fuel_supply_kpa, quantity: p_fuel_supply_kpa, unit: kPa, range: [0, 4000], rate_hz: 20,
+       sensor: {kind: current_loop}, time_constant_s: 0.05, noise: 2.0}
+    - {name: "p_fuel_manifold_{i}_kpa", count: 2, quantity: p_fuel_manifold_kpa, unit: kPa, range: [0, 4000], rate_hz: 50,
+       sensor: {kind: current_loop}, time_constant_s: 0.02, noise: 2.0}
+    - {name: p_oil_supply_kpa, quantity: p_oil_kpa, unit: kPa, range: [0, 600], rate_hz: 10,
+       sensor: {kind: current_loop}, time_constant_s: 0.05, noise: 0.5}
+    - {name: "p_oil_bearing_{i}_kpa", count: 8, quantity: p_oil_kpa, unit: kPa, range: [0, 600], rate_hz: 10,
+       spread: [-20, -25, -30, -22, -35, -28, -40, -33], sensor: {kind: current_loop}, time_constant_s: 0.05, noise: 0.5}
+    - {name: "p_brake_inlet_{i}_kpa", count: 2, quantity: inlet_pressure_kpa, unit: kPa, range: [0, 1000], rate_hz: 50,
+       sensor: {kind: current_loop}, time_constant_s: 0.02, noise: 0.5, description: brake inlet water pressure}
+    - {name: p_brake_outlet_kpa, quantity: p_brake_outlet_kpa, unit: kPa, range: [0, 1000], rate_hz: 20,
+       sensor: {kind: current_loop}, time_constant_s: 0.05, noise: 0.5}
+    - {name: p_accumulator_kpa, quantity: inlet_pressure_kpa, unit: kPa, range: [0, 1000], rate_hz: 10,
+       sensor: {kind: current_loop}, time_constant_s: 0.05, noise: 0.5, description: hydroaccumulator air cushion}
+    # speeds: redundant magnetic pickups over toothed wheels, counted over the sample period
+    - {name: "n_t_pickup_{i}_rpm", count: 3, quantity: n_t_rpm, unit: rpm, range: [0, 12000], rate_hz: 20,
+       sensor: {kind: speed_pickup, teeth: 120}, description: gas-generator speed (10 rpm per pulse at 20 Hz)}
+    - {name: "n_fr_pickup_{i}_rpm", count: 3, quantity: n_fr_rpm, unit: rpm, range: [0, 9000], rate_hz: 10,
+       sensor: {kind: speed_pickup, teeth: 60}, description: free-turbine speed (10 rpm per pulse at 10 Hz)}
+    # flows
+    - {name: g_fuel_kg_s, quantity: g_f_kg_s, unit: kg/s, range: [0, 1.2], rate_hz: 20,
+       sensor: {kind: current_loop}, time_constant_s: 0.2, noise: 0.001, description: fuel mass flow (Coriolis)}
+    - {name: q_brake_water_kg_s, quantity: water_flow_kg_s, unit: kg/s, range: [0, 200], rate_hz: 10,
+       sensor: {kind: current_loop}, time_constant_s: 0.5, noise: 0.2}
+    - {name: q_brake_inlet_kg_s, quantity: inlet_flow_kg_s, unit: kg/s, range: [0, 200], rate_hz: 10,
+       sensor: {kind: current_loop}, time_constant_s: 0.5, noise: 0.2}
+    - {name: g_oil_kg_s, quantity: g_oil_kg_s, unit: kg/s, range: [0, 6], rate_hz: 10,
+       sensor: {kind: current_loop}, time_constant_s: 0.5, noise: 0.01}
+    # force, torque, power: load cell on the torque arm (F = M/L), torque and power computed
+    - {name: f_load_cell_kn, quantity: load_cell_force_kn, unit: kN, range: [-2, 25], rate_hz: 100,
+       sensor: {kind: bridge, rated_kn: 25.0, sensitivity_mv_per_v: 2.0}, noise: 0.005,
+       encoding: {bits: 16, signed: true}, description: torque-arm load cell (dead-weight calibrated)}
+    - {name: torque_knm, quantity: torque_knm, unit: kN*m, range: [-2, 30], rate_hz: 100, noise: 0.005,
+       encoding: {bits: 16, signed: true}, description: shaft torque M = F*L}
+    - {name: power_kw, quantity: n_g_kw, unit: kW, range: [-1000, 17000], rate_hz: 10,
+       encoding: {bits: 16, signed: true}, description: absorbed power N = M*w}
+    # actuator positions: LVDTs and position transmitters
+    - {name: "a_di_pos_{i}_deg", count: 2, quantity: a_di_deg, unit: deg, range: [0, 60], rate_hz: 50,
+       sensor: {kind: voltage}, time_constant_s: 0.01, noise: 0.02, description: gas regulator angle}
+    - {name: brake_inlet_valve_pos, quantity: inlet_valve_pos, unit: "1", range: [0, 1], rate_hz: 50,
+       sensor: {kind: voltage}, noise: 0.001}
+    - {name: brake_outlet_valve_pos, quantity: outlet_valve_pos, unit: "1", range: [0, 1], rate_hz: 50,
+       sensor: {kind: voltage}, noise: 0.001}
+    - {name: accumulator_air_m3, quantity: accumulator_air_m3, unit: m3, range: [0, 10], rate_hz: 10,
+       sensor: {kind: current_loop}, noise: 0.005, description: air-cushion volume from the level sensor}
+    # overall vibration and pulsation levels: RMS of the RCP blocks
+    - {name: "acc_gg_{i}_rms_g", count: 6, quantity: "acc_gg_{i}_g_rms", unit: g, range: [0, 20], rate_hz: 10}
+    - {name: "acc_ft_{i}_rms_g", count: 6, quantity: "acc_ft_{i}_g_rms", unit: g, range: [0, 20], rate_hz: 10}
+    - {name: "acc_brake_{i}_rms_g", count: 4, quantity: "acc_brake_{i}_g_rms", unit: g, range: [0, 20], rate_hz: 10}
+    - {name: "p_pulse_cc_{i}_rms_kpa", count: 4, quantity: "p_pulse_cc_{i}_kpa_rms", unit: kPa, range: [0, 50], rate_hz: 10}
+  discrete:
+    - {name: brake_inlet_valve_open_ls, quantity: inlet_valve_pos, above: 0.98, hysteresis: 0.01}
+    - {name: brake_inlet_valve_closed_ls, quantity: inlet_valve_pos, below: 0.02, hysteresis: 0.01}
+    - {name: brake_outlet_valve_open_ls, quantity: outlet_valve_pos, above: 0.98, hysteresis: 0.01}
+    - {name: brake_outlet_valve_closed_ls, quantity: outlet_valve_pos, below: 0.02, hysteresis: 0.01}
+    - {name: brake_full, quantity: brake_fill, above: 0.95, hysteresis: 0.02}
+    - {name: brake_empty, quantity: brake_fill, below: 0.05, hysteresis: 0.02}
+    - {name: "fuel_shutoff_open_{i}", count: 2, quantity: a_di_deg, above: 0.5, hysteresis: 0.2}
+    - {name: "flame_detected_{i}", count: 2, quantity: g_f_kg_s, above: 0.02, hysteresis: 0.005}
+    - {name: gg_running, quantity: n_t_rpm, above: 3000, hysteresis: 100}
+    - {name: ft_rotating, quantity: n_fr_rpm, above: 30, hysteresis: 10}
+    - {name: oil_pressure_ok, quantity: p_oil_kpa, above: 120, hysteresis: 10}
+    - {name: "oil_pump_running_{i}", count: 2, quantity: p_oil_kpa, above: 100, hysteresis: 10}
+    - {name: accumulator_water_present, quantity: accumulator_air_m3, below: 9.9, hysteresis: 0.05}
+    - {name: accumulator_level_low, quantity: accumulator_air_m3, above: 8.0, hysteresis: 0.2}
+    - {name: accumulator_pressure_low, quantity: inlet_pressure_kpa, below: 250, hysteresis: 10}
+    - {name: brake_inlet_pressure_low, quantity: inlet_pressure_kpa, below: 150, hysteresis: 10}
+    - {name: brake_water_temp_high, quantity: outlet_water_c, above: 70, hysteresis: 2}
+    - {name: cavitation_alarm, quantity: cavitation_factor, below: 0.95, hysteresis: 0.02}
+    - {name: ft_overspeed_switch, quantity: n_fr_rpm, above: 7400, hysteresis: 50}
+    - {name: gg_overspeed_switch, quantity: n_t_rpm, above: 11000, hysteresis: 50}
+    - {name: exhaust_temp_high, quantity: t4_c, above: 520, hysteresis: 5}
+    - {name: "bearing_temp_high_{i:02d}", count: 12, quantity: t_bearing_metal_c, above: 110, hysteresis: 2}
+    - {name: vibration_alarm_gg, quantity: acc_gg_1_g_rms, above: 5.0, hysteresis: 0.2}
+    - {name: vibration_alarm_ft, quantity: acc_ft_1_g_rms, above: 5.0, hysteresis: 0.2}
+    - {name: "fire_detected_{i}", count: 2, quantity: t_enclosure_c, above: 90}
+    - {name: "gas_detected_{i}", count: 2, quantity: t_enclosure_c, above: 500,
+       description: "combustible gas detector (no gas leaks are modelled, reads clear)"}
+    - {name: "enclosure_door_closed_{i}", count: 4, quantity: ambient_c, above: -1000,
+       description: door contact (doors stay closed in the emulation)}
+    - {name: emergency_stop_released, quantity: ambient_c, above: -1000}
+    - {name: lube_oil_level_ok, quantity: ambient_c, above: -1000}
+    - {name: "filter_dp_high_{i}", count: 3, quantity: ambient_c, above: 1000,
+       description: "fuel, oil and air filter differential-pressure switches (clean filters)"}
+    - {name: "ventilation_fan_running_{i}", count: 2, quantity: ambient_c, above: -1000}
+  rcp_sample_rate_hz: 25600
+  rcp_block_s: 0.01
+  rcp:
+    - {name: "acc_gg_{i}_g", count: 6, kind: vibration, unit: g, range: [-50, 50], sensitivity_mv_per_unit: 100, noise: 0.05,
+       harmonics: [{shaft: gas_generator, order: 1, amplitude: 0.5, reference_rpm: 10650},
+                   {shaft: gas_generator, order: 2, amplitude: 0.15, reference_rpm: 10650, phase_deg: 40},
+                   {shaft: free_turbine, order: 1, amplitude: 0.1, reference_rpm: 6500, phase_deg: 75}],
+       description: IEPE accelerometers on the gas-generator casing}
+    - {name: "acc_ft_{i}_g", count: 6, kind: vibration, unit: g, range: [-50, 50], sensitivity_mv_per_unit: 100, noise: 0.05,
+       harmonics: [{shaft: free_turbine, order: 1, amplitude: 0.6, reference_rpm: 6500},
+                   {shaft: free_turbine, order: 2, amplitude: 0.2, reference_rpm: 6500, phase_deg: 110},
+                   {shaft: gas_generator, order: 1, amplitude: 0.1, reference_rpm: 10650, phase_deg: 20}],
+       description: IEPE accelerometers on the free-turbine casing}
+    - {name: "acc_brake_{i}_g", count: 4, kind: vibration, unit: g, range: [-50, 50], sensitivity_mv_per_unit: 100, noise: 0.08,
+       harmonics: [{shaft: free_turbine, order: 1, amplitude: 0.4, reference_rpm: 6500, phase_deg: 200},
+                   {shaft: free_turbine, order: 2, amplitude: 0.15, reference_rpm: 6500}],
+       description: IEPE accelerometers on the brake bearings}
+    - {name: "p_pulse_cc_{i}_kpa", count: 4, kind: pulsation, unit: kPa, range: [-100, 100], sensitivity_mv_per_unit: 50, noise: 0.5,
+       tones: [{frequency_hz: 180, amplitude: 2.0}, {frequency_hz: 420, amplitude: 0.7}],
+       harmonics: [{shaft: gas_generator, order: 1, amplitude: 0.3, reference_rpm: 10650}],
+       description: dynamic pressure in the combustor (pulsation)}
+    - {name: "strain_shaft_{i}_ue", count: 4, kind: strain, unit: ue, range: [-1000, 1000], sensitivity_mv_per_unit: 5, noise: 2.0,
+       harmonics: [{shaft: free_turbine, order: 1, amplitude: 20, reference_rpm: 6500},
+                   {shaft: free_turbine, order: 2, amplitude: 5, reference_rpm: 6500, phase_deg: 60}],
+       description: dynamic strain on the output shaft}
+  commands:
+    - {name: heartbeat, kind: counter, range: [0, 255], encoding: {bits: 8}, timeout_s: 0.5,
+       description: "controller alive counter, +1 per frame"}
+    - {name: governor_mode, kind: enum, range: [0, 3], encoding: {bits: 8}, choices: {0: "off", 1: angle, 2: n_t, 3: power}}
+    - {name: a_diz_deg, unit: deg, range: [0, 60], description: commanded gas-regulator angle (governor mode angle)}
+    - {name: n_t_setpoint_rpm, unit: rpm, range: [0, 12000], description: gas-generator speed setpoint (mode n_t)}
+    - {name: power_setpoint_kw, unit: kW, range: [0, 16000], description: engine power setpoint (mode power)}
+    - {name: loading_mode, kind: enum, range: [0, 5], encoding: {bits: 8},
+       choices: {0: "off", 1: speed, 2: torque, 3: power, 4: cubic, 5: valves}}
+    - {name: speed_setpoint_rpm, unit: rpm, range: [0, 8000], description: free-turbine speed to hold (n = const)}
+    - {name: torque_setpoint_knm, unit: kN*m, range: [0, 28], description: torque to hold (M = const)}
+    - {name: load_power_setpoint_kw, unit: kW, range: [0, 16000], description: "power to absorb (N = const, N = f(n))"}
+    - {name: brake_inlet_valve_cmd, unit: "1", range: [0, 1], description: inlet valve (loading mode valves)}
+    - {name: brake_outlet_valve_cmd, unit: "1", range: [0, 1], description: outlet valve (loading mode valves)}
+    - {name: start, kind: discrete, range: [0, 1], description: start request}
+    - {name: stop, kind: discrete, range: [0, 1], description: normal stop request}
+    - {name: trip_reset, kind: discrete, range: [0, 1], description: reset a protection trip}
+endpoints:
+  can: {enabled: true, interface: socketcan, channel: vcan0, bitrate: 500000, command_base_id: 0x100,
+        measurement_base_id: 0x200, command_cycle_ms: 10, max_bus_load: 0.7}
+  modbus: {enabled: true, host: 127.0.0.1, port: 5020, device_id: 1, analog_format: float32, word_order: big}
+  zenoh: {enabled: true, prefix: hilgw, mode: peer, listen: ["tcp/127.0.0.1:7447"],
+          multicast_scouting: false, gossip_scouting: false}

@@ -197,6 +197,7 @@ class Plant:
             "n_g_kw": self.shaft_power_w / 1000.0,
             "torque_knm": self.load_torque_nm / 1000.0,
             "ambient_c": self.ambient.temperature_c,
+            "ambient_kpa": self.ambient.pressure_kpa,
         }
         if self.device is not None and self.uses_device:
             out.update(self.device.measurements(x, self.device_offset, x[FT]))

@@ -10,9 +10,13 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
+from hilgw.channels.schema import AcquisitionParams
 from hilgw.control.dynamometer import DynamometerParams
 from hilgw.control.governor import GovernorParams
 from hilgw.control.torque_loops import TorqueLoopParams
+from hilgw.endpoints.can.params import CanParams
+from hilgw.endpoints.modbus.params import ModbusParams
+from hilgw.endpoints.zenoh.params import ZenohParams
 from hilgw.plant.gas_turbine import GasTurbineParams
 from hilgw.plant.loads.dc_generator import DcGeneratorParams
 from hilgw.plant.loads.hydraulic_brake import HydraulicBrakeParams
@@ -55,6 +59,14 @@ class ControllersParams(StrictModel):
     torque_loop: TorqueLoopParams = TorqueLoopParams()
 
 
+class EndpointsParams(StrictModel):
+    """The fieldbus endpoints; each is generated from the one channel registry."""
+
+    can: CanParams = CanParams()
+    modbus: ModbusParams = ModbusParams()
+    zenoh: ZenohParams = ZenohParams()
+
+
 class Profile(StrictModel):
     """A whole bench."""
 
@@ -65,6 +77,8 @@ class Profile(StrictModel):
     loading_device: LoadingDeviceParams | None = None
     controllers: ControllersParams = ControllersParams()
     simulation: SimulationParams = SimulationParams()
+    acquisition: AcquisitionParams = AcquisitionParams()
+    endpoints: EndpointsParams = EndpointsParams()
 
     @model_validator(mode="after")
     def _check_model_parts(self) -> Profile:

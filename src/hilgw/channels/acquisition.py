@@ -1,0 +1,66 @@
+"""The bench's lower level for one bench: auxiliary quantities, the SCP and RCP systems.
+
+``update`` is called every runtime cycle with the plant's snapshot; it derives the
+auxiliary quantities, samples the SCP channels that are due and, every RCP block,
+generates the next block of dynamic samples (whose RMS values SCP channels may read
+as ``<rcp channel>_rms``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hilgw.channels.rcp import RcpSystem
+from hilgw.channels.registry import ChannelRegistry
+from hilgw.channels.schema import AcquisitionParams
+from hilgw.channels.scp import ScpSystem
+from hilgw.plant.auxiliary import AuxiliaryQuantities
+
+
+def rms_quantity(rcp_channel: str) -> str:
+    """The quantity name under which an RCP channel's block RMS is offered to SCP."""
+    return f"{rcp_channel}_rms"
+
+
+class Acquisition:
+    """Auxiliary quantities, SCP and RCP of one bench, driven by the runtime."""
+
+    def __init__(
+        self, params: AcquisitionParams, registry: ChannelRegistry, plant_quantities: set[str]
+    ) -> None:
+        self.params = params
+        self.registry = registry
+        rcp_names = {rms_quantity(spec.name) for spec in registry.group("rcp")}
+        self.auxiliary = AuxiliaryQuantities(params.quantities, plant_quantities | rcp_names)
+        self.scp = ScpSystem(registry, params.seed)
+        self.rcp = RcpSystem(registry, params.rcp_sample_rate_hz, params.seed + 1)
+        self.block_samples = max(1, round(params.rcp_block_s * params.rcp_sample_rate_hz))
+        self.rms = {name: 0.0 for name in rcp_names}
+        self.latest_block: NDArray[np.float32] | None = None
+        self._next_block_s = 0.0
+        self.quantities: dict[str, float] = {}
+
+    def update(self, t_s: float, dt_s: float, snapshot: dict[str, float]) -> None:
+        """Advance the lower level to ``t_s`` from the plant's ``snapshot``."""
+        if self.rcp.specs and t_s + 1e-9 >= self._next_block_s:
+            self.next_rcp_block(snapshot["n_t_rpm"], snapshot["n_fr_rpm"])
+            self._next_block_s += self.block_samples / self.params.rcp_sample_rate_hz
+            if self._next_block_s <= t_s:
+                self._next_block_s = t_s + self.params.rcp_block_s
+        values = dict(snapshot)
+        values.update(self.rms)
+        self.auxiliary.update(values, dt_s)
+        self.quantities = values
+        self.scp.update(t_s, values)
+
+    def next_rcp_block(self, n_t_rpm: float, n_fr_rpm: float) -> NDArray[np.float32]:
+        """Generate the next RCP block and refresh the RMS quantities."""
+        block = self.rcp.block(self.block_samples, n_t_rpm, n_fr_rpm)
+        rms = np.sqrt(np.mean(np.square(block, dtype=np.float64), axis=1))
+        for spec, value in zip(self.rcp.specs, rms, strict=True):
+            self.rms[rms_quantity(spec.name)] = float(value) if math.isfinite(value) else 0.0
+        self.latest_block = block
+        return block

@@ -1,0 +1,122 @@
+"""The measuring chain of one channel, sampled at the channel's own rate (paper Fig. 7).
+
+physical value -> sensor lag -> offset, drift and noise (referred to the input) ->
+sensor signal -> conditioning gain -> ADC (bits, range, saturation) -> counts ->
+the DAQ's engineering value. A reading is (engineering value, ADC counts, status bits).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+
+from hilgw.channels.schema import AnalogChannelParams, DiscreteChannelParams
+from hilgw.channels.sensors import DEFAULT_GAIN, Sensor, build_sensor
+from hilgw.channels.status import STATUS_OK, STATUS_SATURATED
+
+Reading = tuple[float, int, int]
+
+
+class Adc:
+    """An ideal ``bits``-wide converter over [low_v, high_v] that saturates at its ends."""
+
+    __slots__ = ("bits", "high_v", "low_v", "max_code", "volts_per_count")
+
+    def __init__(self, bits: int, low_v: float, high_v: float) -> None:
+        self.bits = bits
+        self.low_v = low_v
+        self.high_v = high_v
+        self.max_code = (1 << bits) - 1
+        self.volts_per_count = (high_v - low_v) / self.max_code
+
+    def convert(self, volts: float) -> tuple[int, bool]:
+        """(counts, saturated)."""
+        code = round((volts - self.low_v) / self.volts_per_count)
+        if code < 0:
+            return 0, True
+        if code > self.max_code:
+            return self.max_code, True
+        return code, False
+
+    def volts(self, counts: int) -> float:
+        return self.low_v + counts * self.volts_per_count
+
+
+class AnalogChain:
+    """Sensor, conditioning and ADC of one analog channel."""
+
+    def __init__(
+        self, params: AnalogChannelParams, instance_offset: float, rng: random.Random
+    ) -> None:
+        self.params = params
+        low, high = params.range
+        self.sensor: Sensor = build_sensor(params.sensor, low, high)
+        self.gain = params.gain or DEFAULT_GAIN[params.sensor.kind]
+        self.adc = Adc(params.adc_bits, *params.adc_range_v)
+        self.offset = params.offset + instance_offset
+        self.rng = rng
+        self.period_s = 1.0 / params.rate_hz
+        tau = params.time_constant_s
+        self.alpha = 1.0 - math.exp(-self.period_s / tau) if tau > 0.0 else 1.0
+        self.lagged: float | None = None
+
+    def sample(self, value: float, t_s: float) -> Reading:
+        """One sample of the physical ``value`` at time ``t_s``."""
+        p = self.params
+        if self.lagged is None:
+            self.lagged = value
+        else:
+            self.lagged += self.alpha * (value - self.lagged)
+        measured = self.lagged + self.offset + p.drift_per_h * t_s / 3600.0
+        if p.noise > 0.0:
+            measured += self.rng.gauss(0.0, p.noise)
+        signal = self.sensor.signal(measured)
+        counts, saturated = self.adc.convert(self.gain * signal)
+        status = self.sensor.status(signal) | (STATUS_SATURATED if saturated else STATUS_OK)
+        reading = self.sensor.value(self.adc.volts(counts) / self.gain)
+        return reading, counts, status
+
+
+class SpeedPickupChain:
+    """A magnetic pickup over a toothed wheel, counted over a gate of one sample period.
+
+    Pulses are counted exactly from the accumulated wheel angle, so the gate quantises
+    the reading to 60/(teeth*gate) rpm while the mean over many gates stays exact.
+    """
+
+    def __init__(self, params: AnalogChannelParams, teeth: int, instance_offset: float) -> None:
+        self.params = params
+        self.teeth = teeth
+        self.gate_s = params.gate_s or 1.0 / params.rate_hz
+        self.period_s = 1.0 / params.rate_hz
+        self.offset = params.offset + instance_offset
+        self.pulses = 0.0  # accumulated teeth passed, fractional
+        self.rpm_per_pulse = 60.0 / (teeth * self.gate_s)
+
+    def sample(self, value: float, t_s: float) -> Reading:
+        """Count the pulses of the last gate at speed ``value`` (rpm)."""
+        before = math.floor(self.pulses)
+        self.pulses += max(value + self.offset, 0.0) * self.teeth / 60.0 * self.gate_s
+        counts = math.floor(self.pulses) - before
+        return counts * self.rpm_per_pulse, counts, STATUS_OK
+
+
+class DiscreteChain:
+    """A limit switch or status contact: 1 when the quantity passes its threshold."""
+
+    def __init__(self, params: DiscreteChannelParams) -> None:
+        self.params = params
+        self.period_s = 1.0 / params.rate_hz
+        self.state = False
+
+    def sample(self, value: float, t_s: float) -> Reading:
+        """On past the threshold; back off only ``hysteresis`` beyond it the other way."""
+        p = self.params
+        release = p.hysteresis if self.state else 0.0
+        if p.above is not None:
+            on = value > p.above - release
+        else:
+            below = p.below if p.below is not None else 0.0
+            on = value < below + release
+        self.state = on
+        return (1.0 if on else 0.0), int(on), STATUS_OK

@@ -1,0 +1,141 @@
+"""``hilgw profile``: check a profile, print its schema, export what is generated from it.
+
+* ``check``: validate and report every problem with file and field (exit 2 on any);
+* ``schema``: the JSON Schema of profiles, for editors;
+* ``export-dbc``, ``export-modbus-map``, ``export-zenoh-keys``: the fieldbus views;
+* ``export-model`` / ``export-load``: the paper's .xml plant model and .csv load model;
+* ``import-model``: a new profile YAML with a model XML (and load CSV) applied.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from hilgw.cli.common import add_profile_argument
+
+
+def add_parser(subparsers: Any) -> None:
+    parser: argparse.ArgumentParser = subparsers.add_parser(
+        "profile", help="check, export and convert device profiles"
+    )
+    actions = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
+    check = actions.add_parser("check", help="validate a profile and report every problem")
+    add_profile_argument(check)
+    actions.add_parser("schema", help="print the JSON Schema of device profiles")
+    for name, help_text in (
+        ("export-dbc", "write the DBC file"),
+        ("export-modbus-map", "write the Modbus register map (.csv or .md by suffix)"),
+        ("export-zenoh-keys", "write the Zenoh key expressions"),
+        ("export-model", "write the plant model as the paper's .xml"),
+        ("export-load", "write the load model as the paper's .csv"),
+    ):
+        action = actions.add_parser(name, help=help_text)
+        add_profile_argument(action)
+        action.add_argument(
+            "-o",
+            "--output",
+            type=Path,
+            default=None,
+            metavar="FILE",
+            help="output file (default: standard output)",
+        )
+    imp = actions.add_parser("import-model", help="apply a model .xml (and load .csv)")
+    add_profile_argument(imp)
+    imp.add_argument("--model", type=Path, required=True, metavar="MODEL.xml")
+    imp.add_argument("--load", type=Path, default=None, metavar="LOAD.csv")
+    imp.add_argument("-o", "--output", type=Path, required=True, metavar="PROFILE.yaml")
+    parser.set_defaults(run=run)
+
+
+def _emit(text: str, output: Path | None) -> None:
+    if output is None:
+        sys.stdout.write(text)
+    else:
+        output.write_text(text, encoding="utf-8")
+        print(f"wrote {output}", file=sys.stderr)
+
+
+def run(args: argparse.Namespace) -> int:
+    from hilgw.profile.loader import DEFAULT_PROFILE, load_profile, resolve
+    from hilgw.profile.schema import Profile
+
+    if args.action == "schema":
+        print(json.dumps(Profile.model_json_schema(), indent=2))
+        return 0
+    source = str(resolve(args.profile, "device_profiles", DEFAULT_PROFILE))
+    profile = load_profile(source)
+    if args.action == "import-model":
+        return _import_model(args, profile)
+    if args.action == "export-model":
+        from hilgw.profile.model_files import model_xml
+
+        _emit(model_xml(profile), args.output)
+        return 0
+    if args.action == "export-load":
+        from hilgw.profile.model_files import load_csv
+
+        _emit(load_csv(profile), args.output)
+        return 0
+    from hilgw.profile.artifacts import build_artifacts
+
+    artifacts = build_artifacts(profile, source)
+    if args.action == "check":
+        artifacts.raise_problems(source)
+        registry = artifacts.registry
+        counts = {g: len(registry.group(g)) for g in ("scp", "discrete", "rcp", "command")}
+        print(f"{source}: OK")
+        print(
+            f"  bench {profile.bench.id}: {counts['scp']} SCP analog, {counts['discrete']} "
+            f"discrete, {counts['rcp']} RCP channels, {counts['command']} commands"
+        )
+        print(
+            f"  CAN: {len(artifacts.can.frames)} frames, bus load "
+            f"{artifacts.can.bus_load():.1%} of {profile.endpoints.can.bitrate} bit/s"
+        )
+        print(
+            f"  Modbus: {len(artifacts.modbus.entries)} entries; Zenoh: {len(artifacts.zenoh)} keys"
+        )
+        return 0
+    artifacts.raise_problems(source)
+    if args.action == "export-dbc":
+        from hilgw.endpoints.can.dbc import dbc_text
+
+        _emit(dbc_text(artifacts.can), args.output)
+    elif args.action == "export-modbus-map":
+        from hilgw.endpoints.modbus.register_map import register_map_csv, register_map_markdown
+
+        markdown = args.output is not None and args.output.suffix.lower() == ".md"
+        text = (
+            register_map_markdown(artifacts.modbus, profile.bench.name)
+            if markdown
+            else register_map_csv(artifacts.modbus)
+        )
+        _emit(text, args.output)
+    else:  # export-zenoh-keys
+        lines = [
+            f"{e.key}\t{e.kind}\t{e.channel.unit if e.channel else ''}" for e in artifacts.zenoh
+        ]
+        _emit("\n".join(lines) + "\n", args.output)
+    return 0
+
+
+def _import_model(args: argparse.Namespace, profile: Any) -> int:
+    from hilgw.profile.loader import validate
+    from hilgw.profile.model_files import read_load_csv, read_model_xml
+    from hilgw.profile.schema import Profile
+
+    data = profile.model_dump(mode="json")
+    if args.load is not None:
+        data["loading_device"] = read_load_csv(args.load).model_dump(mode="json")
+        profile = validate(Profile, data, str(args.load))
+    data["engine"] = read_model_xml(args.model, profile).model_dump(mode="json")
+    validate(Profile, data, str(args.model))
+    args.output.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    print(f"wrote {args.output}", file=sys.stderr)
+    return 0

@@ -1,0 +1,1 @@
+"""Fieldbus endpoints: adapters that only translate between the registry and a bus."""

@@ -1,0 +1,24 @@
+"""CAN settings of a profile."""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from hilgw.plant.params import PositiveFloat, StrictModel
+
+
+class CanParams(StrictModel):
+    """Bus, identifiers and layout rules of the CAN endpoint."""
+
+    enabled: bool = True
+    interface: str = "socketcan"
+    channel: str = "vcan0"
+    bitrate: int = Field(500_000, ge=10_000, le=1_000_000)
+    extended_ids: bool = False
+    command_base_id: int = Field(0x100, ge=0)
+    measurement_base_id: int = Field(0x200, ge=0)
+    command_cycle_ms: PositiveFloat = Field(10.0, description="the controller's send period")
+    max_bus_load: float = Field(0.7, gt=0.0, le=1.0, description="share of the bit rate")
+    gateway_node: str = Field("HILGW", pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")
+    controller_node: str = Field("CONTROLLER", pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")
+    command_checksum: bool = Field(True, description="CRC-8 in every command frame")

@@ -1,0 +1,1 @@
+"""Modbus: the register map generated from the registry, and (later) the server."""

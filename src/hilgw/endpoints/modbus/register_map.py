@@ -1,0 +1,199 @@
+"""The Modbus register map, generated from the channel registry (pure: no server).
+
+Tables (Modbus data model): analog measurements in input registers, discrete channels in
+discrete inputs, analog/enum/counter commands in holding registers, discrete commands in
+coils. Addresses are 0-based protocol addresses allocated in registry order from each
+table's base; ``register`` is the conventional 1-based number (30001 + address for input
+registers, 40001 + for holding registers, 10001 + for discrete inputs, 1 + for coils).
+float32 takes two registers in the profile's word order (big: high word first, ABCD);
+int16 is the value's scaled code (value = code * scale + offset).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass
+from typing import Literal
+
+from hilgw.channels.registry import ChannelRegistry, ChannelSpec
+from hilgw.channels.schema import CommandParams
+from hilgw.endpoints.modbus.params import ModbusParams
+
+Table = Literal["input_register", "discrete_input", "holding_register", "coil"]
+REGISTER_OFFSET = {
+    "input_register": 30001,
+    "discrete_input": 10001,
+    "holding_register": 40001,
+    "coil": 1,
+}
+MAX_ADDRESS = 65535
+
+
+@dataclass(frozen=True, slots=True)
+class RegisterEntry:
+    """One channel in the register map."""
+
+    channel: ChannelSpec
+    table: Table
+    address: int
+    words: int
+    data_type: str  # float32, int16, uint16, bool
+
+    @property
+    def register(self) -> int:
+        return REGISTER_OFFSET[self.table] + self.address
+
+    @property
+    def writable(self) -> bool:
+        return self.table in ("holding_register", "coil")
+
+
+@dataclass(slots=True)
+class RegisterMap:
+    """Every entry, and the problems found while allocating them."""
+
+    params: ModbusParams
+    entries: list[RegisterEntry]
+    problems: list[tuple[str, str]]
+
+    def table(self, table: Table) -> list[RegisterEntry]:
+        return [e for e in self.entries if e.table == table]
+
+
+def _table_and_type(spec: ChannelSpec, params: ModbusParams) -> tuple[Table, str, int]:
+    if spec.group == "discrete":
+        return "discrete_input", "bool", 1
+    if spec.group == "command":
+        kind = spec.params.kind if isinstance(spec.params, CommandParams) else "analog"
+        if kind == "discrete":
+            return "coil", "bool", 1
+        if kind == "analog":
+            return "holding_register", "float32", 2
+        return "holding_register", "uint16", 1
+    if params.analog_format == "int16":
+        return "input_register", "int16" if spec.conversion.signed else "uint16", 1
+    return "input_register", "float32", 2
+
+
+def build_register_map(registry: ChannelRegistry, params: ModbusParams) -> RegisterMap:
+    """Allocate every SCP, discrete and command channel; collect overlaps."""
+    bases = {
+        "input_register": params.input_register_base,
+        "discrete_input": params.discrete_input_base,
+        "holding_register": params.holding_register_base,
+        "coil": params.coil_base,
+    }
+    entries: list[RegisterEntry] = []
+    problems: list[tuple[str, str]] = []
+    taken: dict[tuple[str, int], str] = {}
+    pending: list[tuple[ChannelSpec, Table, str, int]] = []
+    for spec in registry.group("scp", "discrete", "command"):
+        table, data_type, words = _table_and_type(spec, params)
+        if spec.modbus is None:
+            pending.append((spec, table, data_type, words))
+            continue
+        entries.append(RegisterEntry(spec, table, spec.modbus.address, words, data_type))
+    for spec, table, data_type, words in pending:  # explicit ones first, then fill around
+        address = bases[table]
+        while any(
+            (table, address + w) in taken or _claimed(entries, table, address + w)
+            for w in range(words)
+        ):
+            address += 1
+        entries.append(RegisterEntry(spec, table, address, words, data_type))
+        for w in range(words):
+            taken[(table, address + w)] = spec.name
+    owner: dict[tuple[str, int], RegisterEntry] = {}
+    for entry in entries:
+        for w in range(entry.words):
+            key = (entry.table, entry.address + w)
+            if entry.address + w > MAX_ADDRESS:
+                problems.append(
+                    (
+                        entry.channel.field,
+                        f"{entry.channel.name}: address "
+                        f"{entry.address + w} is beyond {MAX_ADDRESS}",
+                    )
+                )
+            if key in owner and owner[key] is not entry:
+                problems.append(
+                    (
+                        f"{entry.channel.field}.modbus",
+                        f"{entry.table} {entry.address + w}: {entry.channel.name} "
+                        f"overlaps {owner[key].channel.name}",
+                    )
+                )
+            owner.setdefault(key, entry)
+    entries.sort(key=lambda e: (list(REGISTER_OFFSET).index(e.table), e.address))
+    return RegisterMap(params, entries, problems)
+
+
+def _claimed(entries: list[RegisterEntry], table: str, address: int) -> bool:
+    return any(e.table == table and e.address <= address < e.address + e.words for e in entries)
+
+
+COLUMNS = (
+    "address",
+    "register",
+    "table",
+    "rw",
+    "words",
+    "type",
+    "unit",
+    "scale",
+    "offset",
+    "min",
+    "max",
+    "name",
+    "description",
+)
+
+
+def _row(entry: RegisterEntry) -> list[str]:
+    spec = entry.channel
+    conv = spec.conversion
+    scaled = entry.data_type in ("int16", "uint16")
+    return [
+        str(entry.address),
+        str(entry.register),
+        entry.table,
+        "RW" if entry.writable else "R",
+        str(entry.words),
+        entry.data_type,
+        spec.unit,
+        f"{conv.scale:g}" if scaled else "1",
+        f"{conv.offset:g}" if scaled else "0",
+        f"{spec.low:g}",
+        f"{spec.high:g}",
+        spec.name,
+        spec.description,
+    ]
+
+
+def register_map_csv(register_map: RegisterMap) -> str:
+    """The map as CSV, one row per channel."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(COLUMNS)
+    for entry in register_map.entries:
+        writer.writerow(_row(entry))
+    return out.getvalue()
+
+
+def register_map_markdown(register_map: RegisterMap, title: str) -> str:
+    """The map as a Markdown table, with the conventions stated above it."""
+    p = register_map.params
+    order = "high word first (ABCD)" if p.word_order == "big" else "low word first (CDAB)"
+    lines = [
+        f"# Modbus register map: {title}",
+        "",
+        f"Device id {p.device_id}. Addresses are 0-based protocol addresses; `register` is "
+        "the conventional number. float32 values take two registers, "
+        f"{order}, each word big-endian. Scaled integers: value = code x scale + offset.",
+        "",
+        "| " + " | ".join(COLUMNS) + " |",
+        "|" + "|".join("---" for _ in COLUMNS) + "|",
+    ]
+    lines += ["| " + " | ".join(_row(entry)) + " |" for entry in register_map.entries]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,1 @@
+"""Zenoh: the key expressions generated from the registry, and (later) the session."""
