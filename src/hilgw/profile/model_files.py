@@ -213,11 +213,8 @@ def _unit(name: str) -> str:
         "_h": "H",
         "_nm_per_rpm2": "N*m/rpm^2",
     }
-    best = ""
-    for suffix, unit in suffixes.items():
-        if name.endswith(suffix) and len(suffix) > len(best):
-            best = suffix
-    return suffixes.get(best, "")
+    matching = [suffix for suffix in suffixes if name.endswith(suffix)]
+    return suffixes[max(matching, key=len)] if matching else ""
 
 
 def load_csv(profile: Profile) -> str:
