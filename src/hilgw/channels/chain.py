@@ -3,6 +3,8 @@
 physical value -> sensor lag -> offset, drift and noise (referred to the input) ->
 sensor signal -> conditioning gain -> ADC (bits, range, saturation) -> counts ->
 the DAQ's engineering value. A reading is (engineering value, ADC counts, status bits).
+Computed channels (values the DAQ derives, like torque = F*L) have no ADC: their counts
+are 0 and only the fieldbus encoding quantises them.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ class AnalogChain:
         self.sensor: Sensor = build_sensor(params.sensor, low, high)
         self.gain = params.gain or DEFAULT_GAIN[params.sensor.kind]
         self.adc = Adc(params.adc_bits, *params.adc_range_v)
+        self.computed = params.sensor.kind == "computed"
         self.offset = params.offset + instance_offset
         self.rng = rng
         self.period_s = 1.0 / params.rate_hz
@@ -70,6 +73,8 @@ class AnalogChain:
         measured = self.lagged + self.offset + p.drift_per_h * t_s / 3600.0
         if p.noise > 0.0:
             measured += self.rng.gauss(0.0, p.noise)
+        if self.computed:
+            return measured, 0, STATUS_OK
         signal = self.sensor.signal(measured)
         counts, saturated = self.adc.convert(self.gain * signal)
         status = self.sensor.status(signal) | (STATUS_SATURATED if saturated else STATUS_OK)

@@ -80,7 +80,7 @@ SensorParams = Annotated[
 
 #: conditioning gain (ADC volts per signal unit) when a channel names none
 DEFAULT_GAIN = {
-    "thermocouple": 100.0,  # mV -> V: 0..1,200 °C is 0..49 mV -> 0..4.9 V
+    "thermocouple": 0.1,  # x100 amplifier, mV -> V: 0..1,200 °C is 0..49 mV -> 0..4.9 V
     "current_loop": 0.25,  # mA through 250 ohm -> 1..5 V
     "voltage": 1.0,
     "bridge": 0.2,  # mV -> V: 20 mV at rated -> 4 V
