@@ -220,7 +220,18 @@ acquisition:
     - {name: "acc_ft_{i}_rms_g", count: 6, quantity: "acc_ft_{i}_g_rms", unit: g, range: [0, 20], rate_hz: 10}
     - {name: "acc_brake_{i}_rms_g", count: 4, quantity: "acc_brake_{i}_g_rms", unit: g, range: [0, 20], rate_hz: 10}
     - {name: "p_pulse_cc_{i}_rms_kpa", count: 4, quantity: "p_pulse_cc_{i}_kpa_rms", unit: kPa, range: [0, 50], rate_hz: 10}
+    # the gateway's own status record (cycle counter, time mode, timing, rejected commands)
+    - {name: gateway_cycle, quantity: gateway_cycle, unit: "", range: [0, 4294967295], rate_hz: 100,
+       encoding: {bits: 32}, description: "runtime cycle counter (lockstep: the controller waits for it)"}
+    - {name: gateway_time_mode, quantity: gateway_time_mode, unit: "", range: [0, 255], rate_hz: 10,
+       encoding: {bits: 8}, description: "0 fast, 1 realtime, 2 lockstep"}
+    - {name: gateway_overruns, quantity: gateway_overruns, unit: "", range: [0, 65535], rate_hz: 10,
+       description: runtime deadline misses}
+    - {name: gateway_rejected_commands, quantity: gateway_rejected_commands, unit: "", range: [0, 65535],
+       rate_hz: 10, description: command frames rejected on every endpoint}
   discrete:
+    - {name: gateway_watchdog_fired, quantity: gateway_watchdog_fired, above: 0.5,
+       description: the controller heartbeat watchdog has fired (latched until trip_reset)}
     - {name: brake_inlet_valve_open_ls, quantity: inlet_valve_pos, above: 0.98, hysteresis: 0.01}
     - {name: brake_inlet_valve_closed_ls, quantity: inlet_valve_pos, below: 0.02, hysteresis: 0.01}
     - {name: brake_outlet_valve_open_ls, quantity: outlet_valve_pos, above: 0.98, hysteresis: 0.01}

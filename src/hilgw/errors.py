@@ -58,3 +58,16 @@ class PlantError(HilgwError, ArithmeticError):
 
 class OperatingPointError(HilgwError, ValueError):
     """A requested steady operating point lies outside what the bench can reach."""
+
+
+class CommandRejectedError(HilgwError, ValueError):
+    """A received command failed a check; ``reason`` names the counter it is counted under.
+
+    Raised by codecs, caught at the endpoint's edge, where it becomes a rejected-frame
+    counter (CAN, Zenoh) or a Modbus exception response.
+    """
+
+    def __init__(self, reason: str, detail: str) -> None:
+        self.reason = reason
+        self.detail = detail
+        super().__init__(f"{reason}: {detail}")

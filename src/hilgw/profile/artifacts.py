@@ -19,11 +19,22 @@ from hilgw.plant.loads import build_device
 from hilgw.plant.plant import Plant
 from hilgw.profile.schema import Profile
 
+GATEWAY_QUANTITIES = frozenset(
+    {
+        "gateway_cycle",
+        "gateway_time_mode",
+        "gateway_overruns",
+        "gateway_rejected_commands",
+        "gateway_watchdog_fired",
+    }
+)
+
 
 def plant_quantities(profile: Profile) -> set[str]:
-    """Every quantity a channel may read: the plant's snapshot keys and RCP RMS values."""
+    """Every quantity a channel may read: the plant's snapshot keys, RCP RMS values and the
+    gateway's status record."""
     device = build_device(profile.loading_device) if profile.loading_device else None
-    names = set(Plant(profile.engine, device, Ambient()).snapshot())
+    names = set(Plant(profile.engine, device, Ambient()).snapshot()) | GATEWAY_QUANTITIES
     names |= {
         rms_quantity(spec.name.format(i=k + 1) if spec.count > 1 else spec.name)
         for spec in profile.acquisition.rcp

@@ -22,6 +22,7 @@ from hilgw.plant.loads.dc_generator import DcGeneratorParams
 from hilgw.plant.loads.hydraulic_brake import HydraulicBrakeParams
 from hilgw.plant.loads.synchronous_generator import SynchronousGeneratorParams
 from hilgw.plant.params import PositiveFloat, StrictModel
+from hilgw.runtime.params import RuntimeParams
 
 LoadingDeviceParams = Annotated[
     HydraulicBrakeParams | DcGeneratorParams | SynchronousGeneratorParams,
@@ -79,6 +80,7 @@ class Profile(StrictModel):
     simulation: SimulationParams = SimulationParams()
     acquisition: AcquisitionParams = AcquisitionParams()
     endpoints: EndpointsParams = EndpointsParams()
+    runtime: RuntimeParams = RuntimeParams()
 
     @model_validator(mode="after")
     def _check_model_parts(self) -> Profile:

@@ -98,8 +98,27 @@ def _message(frame: FrameLayout, layout: CanLayout) -> Message:
 def build_database(layout: CanLayout) -> Database:
     """A cantools database of every frame."""
     p = layout.params
+    sync = Message(
+        frame_id=p.sync_id,
+        name="SYNC",
+        length=2,
+        signals=[
+            Signal(
+                "sync_cycles",
+                0,
+                16,
+                minimum=0,
+                maximum=65535,
+                receivers=[p.gateway_node],
+                comment="lockstep mode: run this many runtime cycles",
+            )
+        ],
+        senders=[p.controller_node],
+        comment="lockstep time mode only: the controller advances bench time",
+        is_extended_frame=p.extended_ids,
+    )
     db = Database(
-        messages=[_message(frame, layout) for frame in layout.frames],
+        messages=[_message(frame, layout) for frame in layout.frames] + [sync],
         nodes=[
             Node(p.gateway_node, comment="hilgw gateway (the bench)"),
             Node(p.controller_node, comment="controller under test"),

@@ -121,7 +121,14 @@ def build_layout(registry: ChannelRegistry, params: CanParams) -> CanLayout:
             )
         frame.signals.append(SignalPlacement(spec, spec.can.start_bit, spec.conversion.bits))
     frames = list(explicit.values())
-    used = set(explicit)
+    used = set(explicit) | {params.sync_id}
+    if params.sync_id in explicit:
+        problems.append(
+            (
+                "endpoints.can.sync_id",
+                f"0x{params.sync_id:X} is the lockstep sync frame and also a channel's frame",
+            )
+        )
     next_id = {"tx": params.measurement_base_id, "rx": params.command_base_id}
 
     def allocate(direction: str) -> int:

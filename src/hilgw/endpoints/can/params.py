@@ -22,3 +22,4 @@ class CanParams(StrictModel):
     gateway_node: str = Field("HILGW", pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")
     controller_node: str = Field("CONTROLLER", pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")
     command_checksum: bool = Field(True, description="CRC-8 in every command frame")
+    sync_id: int = Field(0x080, ge=0, description="lockstep: uint16 LE = cycles to advance")

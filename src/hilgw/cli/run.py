@@ -1,0 +1,99 @@
+"""``hilgw run``: the main job, the bench in real time behind its fieldbus endpoints.
+
+With ``--controller internal`` the internal reference controllers run a test program
+(``--scenario``, default: the Table-2 acceptance program) from standstill. With
+``--controller external`` the bench waits for a controller's heartbeat and then follows
+its commands. A live status line goes to stderr; Ctrl-C (SIGINT) or SIGTERM stops the
+run cleanly with everything closed. Exit code 0 after a clean stop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from typing import Any
+
+from hilgw.cli.common import add_ambient_argument, add_profile_argument
+
+
+def add_parser(subparsers: Any) -> None:
+    parser: argparse.ArgumentParser = subparsers.add_parser(
+        "run", help="run the bench in real time behind its fieldbus endpoints"
+    )
+    add_profile_argument(parser)
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="stop after S seconds of bench time (default: run until stopped)",
+    )
+    parser.add_argument("--controller", choices=("internal", "external"), default="internal")
+    parser.add_argument(
+        "--scenario", default="table2-acceptance", help="program for the internal controllers"
+    )
+    parser.add_argument("--time-mode", choices=("realtime", "fast", "lockstep"), default=None)
+    parser.add_argument(
+        "--can-interface",
+        default=None,
+        metavar="I",
+        help="python-can interface (default: the profile's)",
+    )
+    parser.add_argument("--can-channel", default=None, metavar="C")
+    parser.add_argument(
+        "--socketcand-port",
+        type=int,
+        default=None,
+        metavar="PORT",
+        help="serve CAN over TCP on 127.0.0.1:PORT (default 29536, 0: off)",
+    )
+    parser.add_argument(
+        "--start-speed-rpm",
+        type=float,
+        default=None,
+        help="start in the static mode at this speed (with --start-power-kw)",
+    )
+    parser.add_argument("--start-power-kw", type=float, default=None)
+    add_ambient_argument(parser)
+    parser.add_argument("--quiet", action="store_true", help="no live status line")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from hilgw.runtime.launch import build_gateway
+
+    logging.basicConfig(level=logging.INFO, format="hilgw run: %(message)s")
+    gateway = build_gateway(
+        args.profile,
+        controller=args.controller,
+        time_mode=args.time_mode,
+        can_interface=args.can_interface,
+        can_channel=args.can_channel,
+        socketcand_port=args.socketcand_port,
+        scenario=args.scenario if args.controller == "internal" else None,
+        ambient_c=args.ambient_c,
+        start_speed_rpm=args.start_speed_rpm,
+        start_power_kw=args.start_power_kw,
+    )
+    interactive = sys.stderr.isatty()
+    if not args.quiet:
+
+        def show(status: Any) -> None:
+            line = status.line()
+            sys.stderr.write(f"\r{line}" if interactive else f"{line}\n")
+            sys.stderr.flush()
+
+        gateway.on_status = show
+    final = gateway.run(args.duration, handle_signals=True)
+    if interactive and not args.quiet:
+        sys.stderr.write("\n")
+    stats = gateway.clock.stats.summary()
+    print(final.line())
+    print("timing: " + ", ".join(f"{k}={v:.3f}" for k, v in stats.items()))
+    for endpoint in gateway.endpoints:
+        counters = ", ".join(f"{k}={v}" for k, v in sorted(endpoint.counters.items()))
+        print(f"{endpoint.kind}: {counters}")
+    for event in gateway.commands.watchdog.events:
+        print(f"event: {event}")
+    return 0

@@ -1,0 +1,77 @@
+"""The base class every endpoint kind shares.
+
+The public methods do the common work (counting, never letting a bad frame escape) and
+call a private hook that the endpoint kind implements, the pattern of python-can's
+``BusABC.recv`` -> ``_recv_internal``. Protocol errors become counters here, at the
+endpoint's edge, and nowhere else.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections import Counter
+from dataclasses import dataclass
+
+from hilgw.errors import CommandRejectedError
+
+
+@dataclass(frozen=True, slots=True)
+class CommandUpdate:
+    """Command values that passed every check, to be applied at the next cycle boundary."""
+
+    source: str
+    values: dict[str, float]
+
+
+class Endpoint(ABC):
+    """One fieldbus endpoint of a gateway."""
+
+    kind = "endpoint"
+
+    def __init__(self) -> None:
+        self.counters: Counter[str] = Counter()
+        self.running = False
+
+    def start(self) -> None:
+        """Open the bus or socket."""
+        self._start()
+        self.running = True
+
+    def stop(self) -> None:
+        """Close it; safe to call twice."""
+        if self.running:
+            self.running = False
+            self._stop()
+
+    def poll(self, timeout_s: float = 0.0) -> list[CommandUpdate]:
+        """Every command received since the last poll; rejected ones are only counted."""
+        updates: list[CommandUpdate] = []
+        for item in self._poll_internal(timeout_s):
+            if isinstance(item, CommandRejectedError):
+                self.counters[f"rejected_{item.reason}"] += 1
+                self.counters["rejected"] += 1
+                self.last_rejection = str(item)
+            else:
+                self.counters["accepted"] += 1
+                updates.append(item)
+        return updates
+
+    def publish(self, t_s: float) -> int:
+        """Send whatever is due at bench time ``t_s``; returns how many messages went out."""
+        sent = self._publish_internal(t_s)
+        self.counters["sent"] += sent
+        return sent
+
+    last_rejection = ""
+
+    @abstractmethod
+    def _start(self) -> None: ...
+
+    @abstractmethod
+    def _stop(self) -> None: ...
+
+    @abstractmethod
+    def _poll_internal(self, timeout_s: float) -> list[CommandUpdate | CommandRejectedError]: ...
+
+    @abstractmethod
+    def _publish_internal(self, t_s: float) -> int: ...

@@ -1,0 +1,141 @@
+"""CAN frame codecs: engineering values <-> payload bytes, pure (no bus, no clock).
+
+Signals are little-endian (Intel) at the layout's start bits, raw = round((v - offset) /
+scale), saturated at the raw limits; signed signals are two's complement in their length.
+Command frames carry a 4-bit rolling counter (bits 48-51) and optionally a
+CRC-8/SAE-J1850 (poly 0x1D, init 0xFF, xor-out 0xFF) over bytes 0-6 in byte 7.
+
+:class:`CommandDecoder` checks a received command frame in this order, rejecting it whole
+(nothing applied) with a reason that the endpoint counts: ``unknown_id``, ``wrong_dlc``,
+``checksum``, ``stale_counter`` (the same counter as the last accepted frame),
+``out_of_range`` (a value outside its channel's range).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+from hilgw.endpoints.can.layout import (
+    CHECKSUM_START_BIT,
+    COUNTER_BITS,
+    COUNTER_START_BIT,
+    CanLayout,
+    FrameLayout,
+)
+from hilgw.errors import CommandRejectedError
+
+
+def _crc8_table() -> tuple[int, ...]:
+    table = []
+    for byte in range(256):
+        crc = byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+        table.append(crc)
+    return tuple(table)
+
+
+CRC8_TABLE = _crc8_table()
+
+
+def crc8_sae_j1850(data: Iterable[int]) -> int:
+    """CRC-8/SAE-J1850 (check value of b"123456789" is 0x4B)."""
+    crc = 0xFF
+    for byte in data:
+        crc = CRC8_TABLE[crc ^ byte]
+    return crc ^ 0xFF
+
+
+class FrameCodec:
+    """Packs and unpacks the signals of one frame, in the layout's signal order."""
+
+    def __init__(self, frame: FrameLayout) -> None:
+        self.frame = frame
+        self.dlc = frame.dlc
+        self._fields = [
+            (s.start_bit, s.length, (1 << s.length) - 1, s.channel.conversion)
+            for s in frame.signals
+        ]
+        self.names = [s.channel.name for s in frame.signals]
+
+    def encode(self, values: Sequence[float], counter: int | None = None) -> bytes:
+        """The payload for ``values`` (and the counter and CRC of a command frame)."""
+        payload = 0
+        for (start, _length, mask, conv), value in zip(self._fields, values, strict=True):
+            payload |= (conv.to_raw(value) & mask) << start
+        if self.frame.has_counter and counter is not None:
+            payload |= (counter & 0xF) << COUNTER_START_BIT
+        data = bytearray(payload.to_bytes(8, "little")[: self.dlc])
+        if self.frame.has_checksum:
+            data[CHECKSUM_START_BIT // 8] = crc8_sae_j1850(data[: CHECKSUM_START_BIT // 8])
+        return bytes(data)
+
+    def decode(self, data: bytes) -> list[float]:
+        """The engineering values in ``data`` (which must be ``dlc`` bytes long)."""
+        payload = int.from_bytes(data, "little")
+        values = []
+        for start, length, mask, conv in self._fields:
+            raw = (payload >> start) & mask
+            if conv.signed and raw >> (length - 1):
+                raw -= 1 << length
+            values.append(conv.to_value(raw))
+        return values
+
+    def counter(self, data: bytes) -> int:
+        return (int.from_bytes(data, "little") >> COUNTER_START_BIT) & ((1 << COUNTER_BITS) - 1)
+
+
+@dataclass(frozen=True, slots=True)
+class Decoded:
+    """A command frame that passed every check."""
+
+    frame_id: int
+    values: dict[str, float]
+    counter: int | None
+
+
+class CommandDecoder:
+    """Checks and decodes command frames; remembers each frame's last counter."""
+
+    def __init__(self, layout: CanLayout) -> None:
+        self.codecs = {f.frame_id: FrameCodec(f) for f in layout.frames if f.direction == "rx"}
+        self._last_counter: dict[int, int] = {}
+
+    def decode(self, frame_id: int, data: bytes) -> Decoded:
+        """The frame's values, or :class:`CommandRejectedError` with the reason."""
+        codec = self.codecs.get(frame_id)
+        if codec is None:
+            raise CommandRejectedError("unknown_id", f"0x{frame_id:X} is not a command frame")
+        if len(data) != codec.dlc:
+            raise CommandRejectedError(
+                "wrong_dlc", f"0x{frame_id:X}: {len(data)} bytes, not {codec.dlc}"
+            )
+        frame = codec.frame
+        if frame.has_checksum:
+            expected = crc8_sae_j1850(data[: CHECKSUM_START_BIT // 8])
+            if data[CHECKSUM_START_BIT // 8] != expected:
+                raise CommandRejectedError(
+                    "checksum", f"0x{frame_id:X}: CRC 0x{data[7]:02X}, expected 0x{expected:02X}"
+                )
+        counter = codec.counter(data) if frame.has_counter else None
+        if counter is not None and self._last_counter.get(frame_id) == counter:
+            raise CommandRejectedError(
+                "stale_counter", f"0x{frame_id:X}: counter {counter} repeated"
+            )
+        values = dict(zip(codec.names, codec.decode(data), strict=True))
+        for signal in frame.signals:
+            spec = signal.channel
+            value = values[spec.name]
+            if (
+                not spec.low - 0.5 * spec.conversion.scale
+                <= value
+                <= spec.high + 0.5 * spec.conversion.scale
+            ):
+                raise CommandRejectedError(
+                    "out_of_range",
+                    f"{spec.name} = {value:g} {spec.unit} outside {spec.low:g}..{spec.high:g}",
+                )
+        if counter is not None:
+            self._last_counter[frame_id] = counter
+        return Decoded(frame_id, values, counter)

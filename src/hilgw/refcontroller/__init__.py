@@ -1,0 +1,1 @@
+"""The reference external controller: closes the loop from the published DBC alone."""

@@ -1,0 +1,137 @@
+"""The runtime's clocks: ``realtime`` (wall clock, absolute deadlines), ``fast`` (no
+waiting) and ``lockstep`` (the external controller grants cycles with sync frames).
+
+Realtime waits by sleeping until shortly before the deadline and spinning the rest, the
+bare loop the benchmarks compare against. After a stall the clock does not replay the
+missed cycles: :meth:`RealtimeClock.wait` reports how many deadlines were skipped, the
+runtime advances bench time by all of them in one go (physics only) and counts them as
+overruns, so bench time stays within one cycle of wall time and the endpoints never see a
+burst of catch-up work.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+
+from hilgw.runtime.timing import LatenessStats
+
+SPIN_MARGIN_S = 0.0005
+
+
+class Clock(ABC):
+    """Decides when the next cycle runs; returns how many cycle periods it advances."""
+
+    mode = ""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self.stats = LatenessStats()
+        self.cycle = 0
+
+    @abstractmethod
+    def wait(self, stop: threading.Event) -> int:
+        """Block until the next cycle may run; 0 means stop. Returns periods to advance."""
+
+    @property
+    def bench_time_s(self) -> float:
+        return self.cycle * self.period_s
+
+
+class FastClock(Clock):
+    """As fast as possible: offline runs."""
+
+    mode = "fast"
+
+    def wait(self, stop: threading.Event) -> int:
+        if stop.is_set():
+            return 0
+        self.cycle += 1
+        return 1
+
+
+class RealtimeClock(Clock):
+    """Absolute deadlines start + k*period on the monotonic clock: no drift over hours."""
+
+    mode = "realtime"
+
+    def __init__(self, period_s: float) -> None:
+        super().__init__(period_s)
+        self.start_s: float | None = None
+
+    def wait(self, stop: threading.Event) -> int:
+        if stop.is_set():
+            return 0
+        now = time.perf_counter()
+        if self.start_s is None:
+            self.start_s = now
+            self.cycle += 1
+            return 1
+        deadline = self.start_s + (self.cycle + 1) * self.period_s
+        if now > deadline:  # late already: skip to the newest deadline that has passed
+            behind = math.floor((now - self.start_s) / self.period_s) - self.cycle
+            self.stats.overruns += max(0, behind - 1)
+            self.stats.add(now - (self.start_s + (self.cycle + behind) * self.period_s))
+            self.cycle += behind
+            return behind
+        remaining = deadline - now - SPIN_MARGIN_S
+        if remaining > 0:
+            stop.wait(remaining)
+            if stop.is_set():
+                return 0
+        while time.perf_counter() < deadline:
+            pass
+        self.stats.add(time.perf_counter() - deadline)
+        self.cycle += 1
+        return 1
+
+    def drift_s(self) -> float:
+        """Bench time minus wall time since start (positive: bench ahead)."""
+        if self.start_s is None:
+            return 0.0
+        return self.bench_time_s - (time.perf_counter() - self.start_s)
+
+
+class LockstepClock(Clock):
+    """Cycles run only when granted, so a run is reproducible bit for bit.
+
+    Single-threaded: while it waits, it calls ``idle(timeout_s)``, which the gateway sets
+    to poll its endpoints; a sync frame received there calls :meth:`grant`.
+    """
+
+    mode = "lockstep"
+
+    def __init__(self, period_s: float) -> None:
+        super().__init__(period_s)
+        self.granted = 0
+        self.idle: Callable[[float], None] | None = None
+
+    def grant(self, cycles: int) -> None:
+        """Allow ``cycles`` more cycles."""
+        self.granted += max(0, cycles)
+
+    def wait(self, stop: threading.Event) -> int:
+        while not stop.is_set():
+            if self.granted > 0:
+                self.granted -= 1
+                self.cycle += 1
+                return 1
+            if self.idle is not None:
+                self.idle(0.005)
+            else:
+                stop.wait(0.005)
+        return 0
+
+
+def make_clock(mode: str, period_s: float) -> Clock:
+    """The clock for a time mode name."""
+    if mode == "realtime":
+        return RealtimeClock(period_s)
+    if mode == "fast":
+        return FastClock(period_s)
+    if mode == "lockstep":
+        return LockstepClock(period_s)
+    raise ValueError(f"unknown time mode '{mode}' (realtime, fast, lockstep)")

@@ -1,0 +1,173 @@
+"""Commands from an external controller, applied to the bench at cycle boundaries, and the
+controller heartbeat watchdog.
+
+The accepted values of every command channel are kept here. At each cycle boundary the
+newest complete frames are applied at once, so a controller never sees half a command.
+The governor and loading modes are enums of the profile's ``governor_mode`` and
+``loading_mode`` commands; ``loading_mode`` 5 (``valves``) bypasses the torque loop and
+drives the brake valves directly. ``stop`` shuts the engine down normally, ``trip_reset``
+clears a watchdog trip.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import get_args
+
+from hilgw.channels.registry import ChannelRegistry
+from hilgw.control.dynamometer import DynoMode
+from hilgw.control.governor import GovernorMode
+from hilgw.control.torque_loops import TorqueLoop
+from hilgw.plant.loads.hydraulic_brake import HydraulicBrake
+from hilgw.runtime.bench import Bench
+
+GOVERNOR_MODES: tuple[GovernorMode, ...] = get_args(GovernorMode)  # off, angle, n_t, power
+DYNO_MODES: tuple[DynoMode, ...] = get_args(DynoMode)  # off, speed, torque, power, cubic
+VALVES = len(DYNO_MODES)  # loading_mode 5: the controller drives the brake valves itself
+
+
+@dataclass(slots=True)
+class WatchdogState:
+    """Heartbeat supervision: ``fired`` latches until a trip reset."""
+
+    timeout_s: float | None
+    last_beat_s: float | None = None
+    last_value: float | None = None
+    fired: bool = False
+    fired_at_s: float | None = None
+    events: list[str] = field(default_factory=list)
+
+
+class CommandState:
+    """The latest accepted command values and how they drive one bench."""
+
+    def __init__(
+        self, registry: ChannelRegistry, bench: Bench, reaction: str, idle_power_kw: float
+    ) -> None:
+        self.bench = bench
+        self.reaction = reaction
+        self.idle_power_kw = idle_power_kw
+        commands = registry.group("command")
+        self.values: dict[str, float] = {c.name: _default(c.params) for c in commands}
+        self.names = set(self.values)
+        heartbeat = next((c for c in commands if c.name == "heartbeat"), None)
+        timeout = getattr(heartbeat.params, "timeout_s", None) if heartbeat else None
+        self.watchdog = WatchdogState(timeout)
+        self.pending: dict[str, float] = {}
+        self._applied: tuple[object, ...] = ()
+        self._saved_loop = None
+        self.controller_seen = False
+
+    def receive(self, values: dict[str, float], t_s: float) -> None:
+        """Take accepted values; they are applied at the next cycle boundary."""
+        self.pending.update(values)
+        beat = values.get("heartbeat")
+        if beat is not None and beat != self.watchdog.last_value:
+            self.watchdog.last_value = beat
+            self.watchdog.last_beat_s = t_s
+            self.controller_seen = True
+
+    def apply(self, t_s: float) -> None:
+        """Apply the pending values and the watchdog's verdict to the bench."""
+        if self.pending:
+            self.values.update(self.pending)
+            self.pending.clear()
+        if self.values.get("trip_reset", 0.0) >= 0.5 and self.watchdog.fired:
+            self.watchdog.fired = False
+            self.watchdog.events.append(f"{t_s:.3f} s: watchdog trip reset")
+        self._check_watchdog(t_s)
+        if not self.controller_seen:
+            return
+        if self.watchdog.fired and self.reaction != "hold":
+            self._apply_reaction()
+            return
+        self._apply_modes()
+
+    def _check_watchdog(self, t_s: float) -> None:
+        w = self.watchdog
+        if w.timeout_s is None or w.fired or w.last_beat_s is None:
+            return
+        if t_s - w.last_beat_s > w.timeout_s:
+            w.fired = True
+            w.fired_at_s = t_s
+            w.events.append(
+                f"{t_s:.3f} s: controller heartbeat lost for more than "
+                f"{w.timeout_s} s, reaction '{self.reaction}'"
+            )
+
+    def _apply_reaction(self) -> None:
+        bench = self.bench
+        key: tuple[object, ...] = ("reaction", self.reaction)
+        if key == self._applied:
+            return
+        self._applied = key
+        if self.reaction == "idle":
+            bench.governor.set_mode("power", self.idle_power_kw)
+            bench.dyno.set_mode("speed", speed_rpm=bench.dyno.speed_ref.value)
+        else:  # trip: fuel off, brake the rotor to standstill
+            bench.governor.set_mode("off", 0.0)
+            bench.dyno.set_mode("speed", speed_rpm=0.0)
+        self._restore_torque_loop()
+
+    def _apply_modes(self) -> None:
+        v = self.values
+        bench = self.bench
+        stopping = v.get("stop", 0.0) >= 0.5
+        g_mode: GovernorMode = "off"
+        loading_code = 1  # speed
+        if not stopping:
+            g_mode = GOVERNOR_MODES[int(min(max(v.get("governor_mode", 0.0), 0), 3))]
+            loading_code = int(min(max(v.get("loading_mode", 0.0), 0), VALVES))
+        setpoint = {
+            "off": 0.0,
+            "angle": v.get("a_diz_deg", 0.0),
+            "n_t": v.get("n_t_setpoint_rpm", 0.0),
+            "power": v.get("power_setpoint_kw", 0.0),
+        }[g_mode]
+        speed = 0.0 if stopping else v.get("speed_setpoint_rpm", 0.0)
+        torque_nm = v.get("torque_setpoint_knm", 0.0) * 1000.0
+        power_w = v.get("load_power_setpoint_kw", 0.0) * 1000.0
+        if g_mode == "angle":  # the angle follows every frame: it is the control output
+            bench.governor.set_mode("angle", setpoint)
+        key = (
+            g_mode,
+            0.0 if g_mode == "angle" else setpoint,
+            loading_code,
+            speed,
+            torque_nm,
+            power_w,
+        )
+        if key != self._applied:
+            self._applied = key
+            if g_mode != "angle":
+                bench.governor.set_mode(g_mode, setpoint)
+            if loading_code == VALVES:
+                bench.dyno.set_mode("off")
+            else:
+                bench.dyno.set_mode(
+                    DYNO_MODES[loading_code], speed_rpm=speed, torque_nm=torque_nm, power_w=power_w
+                )
+                self._restore_torque_loop()
+        if loading_code == VALVES:
+            self._drive_valves()
+
+    def _drive_valves(self) -> None:
+        """Loading mode ``valves``: the controller's valve commands reach the brake."""
+        bench = self.bench
+        if not isinstance(bench.device, HydraulicBrake):
+            return
+        if bench.torque_loop is not None:
+            self._saved_loop = bench.torque_loop
+            bench.torque_loop = None
+        bench.device.commands.inlet_valve = self.values.get("brake_inlet_valve_cmd", 0.0)
+        bench.device.commands.outlet_valve = self.values.get("brake_outlet_valve_cmd", 0.0)
+
+    _saved_loop: TorqueLoop | None = None
+
+    def _restore_torque_loop(self) -> None:
+        if self.bench.torque_loop is None and self._saved_loop is not None:
+            self.bench.torque_loop = self._saved_loop
+
+
+def _default(params: object) -> float:
+    return float(getattr(params, "default", 0.0))

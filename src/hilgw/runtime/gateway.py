@@ -1,0 +1,183 @@
+"""The gateway: one bench with its lower level and endpoints, driven by one clock.
+
+One runtime cycle (1 ms by default) at bench time t:
+1. poll every endpoint; accepted commands wait in :class:`CommandState`;
+2. apply them at the cycle boundary, and the heartbeat watchdog's verdict;
+3. step the plant and its internal controllers when a solver step is due (after a stall,
+   as many solver steps as the skipped time needs: physics only);
+4. update the channels (SCP due, RCP blocks) from the plant's snapshot;
+5. publish what is due on every endpoint.
+A status record (cycle, mode, timing, rejected commands, watchdog) is offered as gateway
+quantities, so status channels in the profile reach every fieldbus like any other.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from hilgw.channels.acquisition import Acquisition
+from hilgw.endpoints.base import Endpoint
+from hilgw.profile.artifacts import ProfileArtifacts, build_artifacts, plant_quantities
+from hilgw.profile.schema import Profile
+from hilgw.runtime.bench import Bench
+from hilgw.runtime.clock import Clock, LockstepClock, RealtimeClock, make_clock
+from hilgw.runtime.commands import CommandState
+from hilgw.runtime.program import ProgramDriver
+
+ControllerKind = Literal["internal", "external"]
+MODE_CODES = {"fast": 0, "realtime": 1, "lockstep": 2}
+
+
+@dataclass(slots=True)
+class GatewayStatus:
+    """What the status line, the status channels and the Zenoh status record show."""
+
+    cycle: int
+    bench_time_s: float
+    time_mode: str
+    controller: str
+    waiting_for_controller: bool
+    overruns: int
+    rejected_commands: int
+    watchdog_fired: bool
+    n_fr_rpm: float
+    n_t_rpm: float
+    torque_knm: float
+    power_kw: float
+
+    def line(self) -> str:
+        wait = " waiting for controller heartbeat" if self.waiting_for_controller else ""
+        trip = " WATCHDOG" if self.watchdog_fired else ""
+        return (
+            f"t={self.bench_time_s:8.1f}s {self.time_mode} n_FR={self.n_fr_rpm:7.1f} "
+            f"n_T={self.n_t_rpm:7.1f} rpm M={self.torque_knm:6.2f} kN*m "
+            f"N={self.power_kw:8.1f} kW misses={self.overruns} "
+            f"rejected={self.rejected_commands}{trip}{wait}"
+        )
+
+
+class Gateway:
+    """One bench in one process: plant, channels, endpoints, clock."""
+
+    def __init__(
+        self,
+        profile: Profile,
+        *,
+        controller: ControllerKind = "internal",
+        time_mode: str | None = None,
+        endpoints: list[Endpoint] | None = None,
+        artifacts: ProfileArtifacts | None = None,
+    ) -> None:
+        self.profile = profile
+        self.artifacts = artifacts or build_artifacts(profile)
+        self.artifacts.raise_problems()
+        self.bench = Bench(profile)
+        self.controller = controller
+        runtime = profile.runtime
+        self.clock: Clock = make_clock(time_mode or runtime.time_mode, runtime.cycle_s)
+        self.acquisition = Acquisition(
+            profile.acquisition, self.artifacts.registry, plant_quantities(profile)
+        )
+        self.commands = CommandState(
+            self.artifacts.registry, self.bench, runtime.watchdog_reaction, runtime.idle_power_kw
+        )
+        self.endpoints: list[Endpoint] = list(endpoints or [])
+        self.stop_event = threading.Event()
+        self._steps_per_solver = max(1, round(self.bench.dt_s / runtime.cycle_s))
+        self.on_status: Callable[[GatewayStatus], None] | None = None
+        self.program: ProgramDriver | None = None
+        if isinstance(self.clock, LockstepClock):
+            self.clock.idle = self._poll
+
+    # -- the cycle --
+
+    def _poll(self, timeout_s: float = 0.0) -> None:
+        t_s = self.clock.bench_time_s
+        for endpoint in self.endpoints:
+            for update in endpoint.poll(timeout_s):
+                self.commands.receive(update.values, t_s)
+            timeout_s = 0.0
+
+    def cycle(self, periods: int = 1) -> None:
+        """One runtime cycle that advances bench time by ``periods`` cycle periods."""
+        self._poll()
+        t_s = self.clock.bench_time_s
+        if self.controller == "external":
+            self.commands.apply(t_s)
+        elif self.program is not None:
+            self.program.update(t_s)
+        target_steps = int(self.clock.cycle // self._steps_per_solver)
+        while self.bench.steps < target_steps:
+            self.bench.step()
+        snapshot = self.bench.plant.snapshot()
+        snapshot.update(self.status_quantities())
+        self.acquisition.update(t_s, self.clock.period_s * periods, snapshot)
+        for endpoint in self.endpoints:
+            endpoint.publish(t_s)
+
+    def status(self) -> GatewayStatus:
+        plant = self.bench.plant
+        return GatewayStatus(
+            cycle=self.clock.cycle,
+            bench_time_s=self.clock.bench_time_s,
+            time_mode=self.clock.mode,
+            controller=self.controller,
+            waiting_for_controller=self.controller == "external"
+            and not self.commands.controller_seen,
+            overruns=self.clock.stats.overruns,
+            rejected_commands=sum(e.counters["rejected"] for e in self.endpoints),
+            watchdog_fired=self.commands.watchdog.fired,
+            n_fr_rpm=plant.n_fr_rpm,
+            n_t_rpm=plant.n_t_rpm,
+            torque_knm=plant.load_torque_nm / 1000.0,
+            power_kw=plant.shaft_power_w / 1000.0,
+        )
+
+    def status_quantities(self) -> dict[str, float]:
+        """The status record as quantities that status channels may read."""
+        return {
+            "gateway_cycle": float(self.clock.cycle % 2**32),
+            "gateway_time_mode": float(MODE_CODES[self.clock.mode]),
+            "gateway_overruns": float(min(self.clock.stats.overruns, 65535)),
+            "gateway_rejected_commands": float(
+                min(sum(e.counters["rejected"] for e in self.endpoints), 65535)
+            ),
+            "gateway_watchdog_fired": 1.0 if self.commands.watchdog.fired else 0.0,
+        }
+
+    # -- running --
+
+    def run(self, duration_s: float | None = None, handle_signals: bool = False) -> GatewayStatus:
+        """Run until ``duration_s`` of bench time, a stop request or SIGINT/SIGTERM."""
+        previous: dict[signal.Signals, Any] = {}
+        if handle_signals:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                previous[sig] = signal.signal(sig, lambda *_: self.stop_event.set())
+        for endpoint in self.endpoints:
+            endpoint.start()
+        next_status = 0.0
+        try:
+            while not self.stop_event.is_set():
+                if duration_s is not None and self.clock.bench_time_s >= duration_s - 1e-9:
+                    break
+                periods = self.clock.wait(self.stop_event)
+                if periods == 0:
+                    break
+                self.cycle(periods)
+                if self.on_status is not None and time.monotonic() >= next_status:
+                    next_status = time.monotonic() + self.profile.runtime.status_line_s
+                    self.on_status(self.status())
+        finally:
+            for endpoint in self.endpoints:
+                endpoint.stop()
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+        return self.status()
+
+    def drift_s(self) -> float:
+        return self.clock.drift_s() if isinstance(self.clock, RealtimeClock) else 0.0

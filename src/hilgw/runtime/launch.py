@@ -1,0 +1,65 @@
+"""Assembling a gateway from a profile and the command line's overrides."""
+
+from __future__ import annotations
+
+from hilgw.endpoints.base import Endpoint
+from hilgw.plant.ambient import Ambient
+from hilgw.profile.loader import DEFAULT_PROFILE, load_profile, resolve
+from hilgw.runtime.clock import LockstepClock
+from hilgw.runtime.gateway import ControllerKind, Gateway
+from hilgw.runtime.program import ProgramDriver
+
+DEFAULT_SOCKETCAND_PORT = 29536
+
+
+def build_gateway(
+    profile_name: str | None = None,
+    *,
+    controller: ControllerKind = "internal",
+    time_mode: str | None = None,
+    can_interface: str | None = None,
+    can_channel: str | None = None,
+    socketcand_port: int | None = None,
+    scenario: str | None = None,
+    ambient_c: float | None = None,
+    start_speed_rpm: float | None = None,
+    start_power_kw: float | None = None,
+) -> Gateway:
+    """A gateway with the endpoints the profile enables, ready to ``run``."""
+    source = str(resolve(profile_name, "device_profiles", DEFAULT_PROFILE))
+    profile = load_profile(source)
+    gateway = Gateway(profile, controller=controller, time_mode=time_mode)
+    if ambient_c is not None:
+        gateway.bench.set_ambient(Ambient(ambient_c, profile.ambient.pressure_kpa))
+    if start_speed_rpm is not None or start_power_kw is not None:
+        gateway.bench.set_steady(speed_rpm=start_speed_rpm, power_kw=start_power_kw)
+    if scenario is not None and start_speed_rpm is None:
+        from hilgw.scenarios.timeline import load_timeline
+
+        gateway.program = ProgramDriver(gateway.bench, load_timeline(scenario, ambient_c))
+    endpoints: list[Endpoint] = []
+    can_params = profile.endpoints.can
+    if can_params.enabled:
+        from hilgw.endpoints.can.endpoint import CanEndpoint
+        from hilgw.endpoints.can.setup import choose_interface
+
+        interface, channel = choose_interface(
+            can_interface or can_params.interface, can_channel or can_params.channel
+        )
+        on_sync = gateway.clock.grant if isinstance(gateway.clock, LockstepClock) else None
+        can_endpoint = CanEndpoint(
+            gateway.artifacts.can,
+            gateway.acquisition.scp.values,
+            interface=interface,
+            channel=channel,
+            bitrate=can_params.bitrate,
+            on_sync=on_sync,
+        )
+        endpoints.append(can_endpoint)
+        port = DEFAULT_SOCKETCAND_PORT if socketcand_port is None else socketcand_port
+        if port:
+            from hilgw.endpoints.can.socketcand import SocketcandServer
+
+            endpoints.append(SocketcandServer(can_endpoint, host="127.0.0.1", port=port))
+    gateway.endpoints.extend(endpoints)
+    return gateway

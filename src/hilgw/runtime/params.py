@@ -1,0 +1,23 @@
+"""Runtime settings of a profile: the cycle, the time mode, the controller watchdog."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from hilgw.plant.params import PositiveFloat, StrictModel
+
+
+class RuntimeParams(StrictModel):
+    """How the gateway runs."""
+
+    cycle_s: PositiveFloat = Field(0.001, description="runtime cycle (1 kHz)")
+    time_mode: Literal["realtime", "fast", "lockstep"] = "realtime"
+    watchdog_reaction: Literal["hold", "idle", "trip"] = Field(
+        "trip",
+        description="when the controller's heartbeat stops: keep the last commands, "
+        "ramp the engine to idle (brake holds speed), or trip (fuel off, brake to standstill)",
+    )
+    idle_power_kw: PositiveFloat = Field(1000.0, description="engine power of 'idle'")
+    status_line_s: PositiveFloat = Field(0.5, description="period of the live status line")
