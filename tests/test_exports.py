@@ -60,6 +60,8 @@ def test_every_channel_round_trips_through_the_dbc(
     for spec in registry.group("scp", "discrete", "command"):
         assert spec.name in in_dbc, spec.name
     for message in db.messages:
+        if message.name == "SYNC":  # sent on demand in lockstep, not cyclic
+            continue
         assert message.cycle_time and message.cycle_time > 0
         assert message.senders and all(s.receivers for s in message.signals)
         assert not message.is_extended_frame
@@ -85,7 +87,7 @@ def test_dbc_carries_units_ranges_and_comments(dbc_path: Path) -> None:
     assert "[thermocouple]" in str(exhaust.comment)
     mode = next(s for m in db.messages for s in m.signals if s.name == "loading_mode")
     assert {str(v) for v in mode.choices.values()} >= {"speed", "torque", "cubic"}
-    commands = [m for m in db.messages if m.senders == ["CONTROLLER"]]
+    commands = [m for m in db.messages if m.senders == ["CONTROLLER"] and m.name != "SYNC"]
     assert commands and all(any(s.name.endswith("_Counter") for s in m.signals) for m in commands)
     assert "GenMsgCycleTime" in dbc_path.read_text()
 

@@ -19,6 +19,17 @@ from hilgw.channels.schema import AcquisitionParams
 from hilgw.channels.scp import ScpSystem
 from hilgw.plant.auxiliary import AuxiliaryQuantities
 
+#: the gateway's status record, offered to status channels (zero when run without one)
+GATEWAY_QUANTITIES = frozenset(
+    {
+        "gateway_cycle",
+        "gateway_time_mode",
+        "gateway_overruns",
+        "gateway_rejected_commands",
+        "gateway_watchdog_fired",
+    }
+)
+
 
 def rms_quantity(rcp_channel: str) -> str:
     """The quantity name under which an RCP channel's block RMS is offered to SCP."""
@@ -50,7 +61,8 @@ class Acquisition:
             self._next_block_s += self.block_samples / self.params.rcp_sample_rate_hz
             if self._next_block_s <= t_s:
                 self._next_block_s = t_s + self.params.rcp_block_s
-        values = dict(snapshot)
+        values = dict.fromkeys(GATEWAY_QUANTITIES, 0.0)
+        values.update(snapshot)
         values.update(self.rms)
         self.auxiliary.update(values, dt_s)
         self.quantities = values

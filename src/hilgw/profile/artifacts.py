@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hilgw.channels.acquisition import rms_quantity
+from hilgw.channels.acquisition import GATEWAY_QUANTITIES, rms_quantity
 from hilgw.channels.registry import ChannelRegistry
 from hilgw.endpoints.can.layout import CanLayout, build_layout
 from hilgw.endpoints.modbus.register_map import RegisterMap, build_register_map
@@ -18,16 +18,6 @@ from hilgw.plant.ambient import Ambient
 from hilgw.plant.loads import build_device
 from hilgw.plant.plant import Plant
 from hilgw.profile.schema import Profile
-
-GATEWAY_QUANTITIES = frozenset(
-    {
-        "gateway_cycle",
-        "gateway_time_mode",
-        "gateway_overruns",
-        "gateway_rejected_commands",
-        "gateway_watchdog_fired",
-    }
-)
 
 
 def plant_quantities(profile: Profile) -> set[str]:
