@@ -291,20 +291,23 @@ acquisition:
        harmonics: [{shaft: free_turbine, order: 1, amplitude: 20, reference_rpm: 6500},
                    {shaft: free_turbine, order: 2, amplitude: 5, reference_rpm: 6500, phase_deg: 60}],
        description: dynamic strain on the output shaft}
+  # Commands carry their values with headroom (e.g. 0.001 deg per count up to 65.5 deg
+  # for a 0..60 deg range), so an out-of-range command is detected and rejected.
   commands:
-    - {name: heartbeat, kind: counter, range: [0, 255], encoding: {bits: 8}, timeout_s: 0.5,
+    - {name: heartbeat, kind: counter, range: [0, 255], encoding: {bits: 8, resolution: 1}, timeout_s: 0.5,
        description: "controller alive counter, +1 per frame"}
-    - {name: governor_mode, kind: enum, range: [0, 3], encoding: {bits: 8}, choices: {0: "off", 1: angle, 2: n_t, 3: power}}
-    - {name: a_diz_deg, unit: deg, range: [0, 60], description: commanded gas-regulator angle (governor mode angle)}
-    - {name: n_t_setpoint_rpm, unit: rpm, range: [0, 12000], description: gas-generator speed setpoint (mode n_t)}
-    - {name: power_setpoint_kw, unit: kW, range: [0, 16000], description: engine power setpoint (mode power)}
-    - {name: loading_mode, kind: enum, range: [0, 5], encoding: {bits: 8},
+    - {name: governor_mode, kind: enum, range: [0, 3], encoding: {bits: 8, resolution: 1},
+       choices: {0: "off", 1: angle, 2: n_t, 3: power}}
+    - {name: a_diz_deg, unit: deg, range: [0, 60], encoding: {resolution: 0.001}, description: commanded gas-regulator angle (governor mode angle)}
+    - {name: n_t_setpoint_rpm, unit: rpm, range: [0, 12000], encoding: {resolution: 0.25}, description: gas-generator speed setpoint (mode n_t)}
+    - {name: power_setpoint_kw, unit: kW, range: [0, 16000], encoding: {resolution: 0.5}, description: engine power setpoint (mode power)}
+    - {name: loading_mode, kind: enum, range: [0, 5], encoding: {bits: 8, resolution: 1},
        choices: {0: "off", 1: speed, 2: torque, 3: power, 4: cubic, 5: valves}}
-    - {name: speed_setpoint_rpm, unit: rpm, range: [0, 8000], description: free-turbine speed to hold (n = const)}
-    - {name: torque_setpoint_knm, unit: kN*m, range: [0, 28], description: torque to hold (M = const)}
-    - {name: load_power_setpoint_kw, unit: kW, range: [0, 16000], description: "power to absorb (N = const, N = f(n))"}
-    - {name: brake_inlet_valve_cmd, unit: "1", range: [0, 1], description: inlet valve (loading mode valves)}
-    - {name: brake_outlet_valve_cmd, unit: "1", range: [0, 1], description: outlet valve (loading mode valves)}
+    - {name: speed_setpoint_rpm, unit: rpm, range: [0, 8000], encoding: {resolution: 0.2}, description: free-turbine speed to hold (n = const)}
+    - {name: torque_setpoint_knm, unit: kN*m, range: [0, 28], encoding: {resolution: 0.001}, description: torque to hold (M = const)}
+    - {name: load_power_setpoint_kw, unit: kW, range: [0, 16000], encoding: {resolution: 0.5}, description: "power to absorb (N = const, N = f(n))"}
+    - {name: brake_inlet_valve_cmd, unit: "1", range: [0, 1], encoding: {resolution: 0.0001}, description: inlet valve (loading mode valves)}
+    - {name: brake_outlet_valve_cmd, unit: "1", range: [0, 1], encoding: {resolution: 0.0001}, description: outlet valve (loading mode valves)}
     - {name: start, kind: discrete, range: [0, 1], description: start request}
     - {name: stop, kind: discrete, range: [0, 1], description: normal stop request}
     - {name: trip_reset, kind: discrete, range: [0, 1], description: reset a protection trip}

@@ -168,8 +168,12 @@ def _expand(
         elif isinstance(entry, CommandParams):
             low, high = entry.range
             unit, rate, sensor = entry.unit, 0.0, entry.kind
-            bits = 1 if entry.kind == "discrete" else entry.encoding.bits
-            conversion = _conversion(entry.encoding.model_copy(update={"bits": bits}), low, high)
+            encoding = entry.encoding
+            if entry.kind == "discrete":
+                encoding = encoding.model_copy(update={"bits": 1, "resolution": 1.0})
+            elif entry.kind in ("enum", "counter") and encoding.resolution is None:
+                encoding = encoding.model_copy(update={"resolution": 1.0})  # integers
+            conversion = _conversion(encoding, low, high)
             quantity = None
         else:  # pragma: no cover - the schema admits no other kind
             raise TypeError(type(entry).__name__)

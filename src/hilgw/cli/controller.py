@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         )
     kwargs: dict[str, Any] = {}
     if args.interface == "socketcand":
-        kwargs = {"host": args.host, "port": args.port}
+        kwargs = {"host": args.host, "port": args.port, "tcp_tune": True}  # no Nagle delay
     bus = can.Bus(interface=args.interface, channel=args.channel, **kwargs)
     controller = ReferenceController(
         db,

@@ -92,7 +92,7 @@ class Gateway:
         self.on_status: Callable[[GatewayStatus], None] | None = None
         self.program: ProgramDriver | None = None
         if isinstance(self.clock, LockstepClock):
-            self.clock.idle = self._poll
+            self.clock.idle = self._idle
 
     # -- the cycle --
 
@@ -102,6 +102,12 @@ class Gateway:
             for update in endpoint.poll(timeout_s):
                 self.commands.receive(update.values, t_s)
             timeout_s = 0.0
+
+    def _idle(self, timeout_s: float) -> None:
+        """Lockstep, between grants: receive (a SYNC grants cycles) and flush queued output."""
+        self._poll(timeout_s)
+        for endpoint in self.endpoints:
+            endpoint.flush()
 
     def cycle(self, periods: int = 1) -> None:
         """One runtime cycle that advances bench time by ``periods`` cycle periods."""

@@ -130,14 +130,14 @@ class CanEndpoint(Endpoint):
             if t_s + 1e-9 < due:
                 continue
             data = codec.encode([readings[p] for p in positions])
+            message = can.Message(arbitration_id=frame_id, data=data, is_extended_id=self.extended)
             try:
-                bus.send(
-                    can.Message(arbitration_id=frame_id, data=data, is_extended_id=self.extended),
-                    timeout=0.0,
-                )
+                bus.send(message, timeout=0.0)
                 sent += 1
             except can.CanError:
                 self.counters["send_errors"] += 1
+            for tap in self.taps:
+                tap(message)
             due += period
             if due <= t_s:  # after a stall: once, then back on the grid
                 due = (int(t_s / period) + 1) * period

@@ -11,8 +11,10 @@ channel=...)``. The server speaks the rawmode subset python-can uses:
 Frames a client sends are handled by the gateway's CAN endpoint as if they came from the
 bus (checked and counted the same way), put on the real bus and relayed to the other
 clients; frames on the bus reach every client. python-can's handshake read fails when
-``< ok >`` and the first frame arrive in one TCP segment, so a client gets frames only
-after a short pause. Loopback only by default; a slow client is dropped, never waited for.
+``< ok >`` and the first frame arrive in one read, so a client's frames are held back
+(queued, not dropped) for a short pause after its handshake. Loopback only by default;
+a slow client is dropped, never waited for. Clients should set TCP_NODELAY (python-can's
+``tcp_tune=True``): with Nagle's algorithm each small frame waits for a delayed ACK.
 """
 
 from __future__ import annotations
@@ -176,9 +178,8 @@ class SocketcandServer(Endpoint):
         stamp = message.timestamp or time.time()
         data = bytes(message.data).hex().upper()
         encoded = f"< frame {message.arbitration_id:0{width}X} {stamp:.6f} {data} >".encode()
-        now = time.monotonic()
         for client in self.clients:
-            if client is not exclude and client.state == "raw" and now >= client.ready_at:
+            if client is not exclude and client.state == "raw":
                 client.outbox += encoded
 
     def _reply(self, client: _Client, text: bytes) -> None:
@@ -189,10 +190,14 @@ class SocketcandServer(Endpoint):
             self._drop(client)
 
     def _publish_internal(self, t_s: float) -> int:
+        return self._flush_internal()
+
+    def _flush_internal(self) -> int:  # type: ignore[override]
         self._accept()
         sent = 0
+        now = time.monotonic()
         for client in list(self.clients):
-            if not client.outbox:
+            if not client.outbox or now < client.ready_at:  # let the handshake be read first
                 continue
             try:
                 n = client.sock.send(client.outbox)

@@ -1,0 +1,211 @@
+"""The gateway on a CAN bus with an external controller: closed loop, reproducibility,
+bad frames, the heartbeat watchdog, and the socketcand server across processes."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+
+import can
+import cantools
+import pytest
+
+from hilgw.endpoints.can.codec import FrameCodec
+from hilgw.endpoints.can.dbc import dbc_text
+from hilgw.refcontroller.controller import ReferenceController, parse_schedule
+from hilgw.runtime.gateway import Gateway
+from hilgw.runtime.launch import build_gateway
+
+CHANNELS = iter(range(10_000))
+
+
+def _gateway(**kwargs: object) -> tuple[Gateway, str]:
+    channel = f"hilgw-test-{os.getpid()}-{next(CHANNELS)}"
+    gateway = build_gateway(
+        None,
+        controller="external",
+        can_interface="virtual",
+        can_channel=channel,
+        socketcand_port=kwargs.pop("socketcand_port", 0),
+        **kwargs,  # type: ignore[arg-type]
+    )
+    return gateway, channel
+
+
+class Running:
+    """A gateway in a background thread, stopped and joined on exit."""
+
+    def __init__(self, gateway: Gateway, duration_s: float | None = None) -> None:
+        self.gateway = gateway
+        self.thread = threading.Thread(target=gateway.run, args=(duration_s,), daemon=True)
+
+    def __enter__(self) -> Gateway:
+        self.thread.start()
+        time.sleep(0.05)
+        return self.gateway
+
+    def __exit__(self, *exc: object) -> None:
+        self.gateway.stop_event.set()
+        self.thread.join(5.0)
+        assert not self.thread.is_alive()
+
+
+@pytest.fixture()
+def lockstep() -> Iterator[tuple[Gateway, str]]:
+    # start steady in mode 10,500 (6,200 rpm, 10.3 MW), one mode below nominal
+    gateway, channel = _gateway(time_mode="lockstep", start_speed_rpm=6200, start_power_kw=10343)
+    yield gateway, channel
+
+
+def _controller(gateway: Gateway, bus: can.BusABC, schedule: str) -> ReferenceController:
+    db = cantools.database.load_string(dbc_text(gateway.artifacts.can), "dbc")
+    return ReferenceController(db, bus, parse_schedule(schedule), lockstep_cycles=10)
+
+
+def test_external_controller_holds_nominal_after_a_mode_change(
+    lockstep: tuple[Gateway, str],
+) -> None:
+    gateway, channel = lockstep
+    with Running(gateway), can.Bus(interface="virtual", channel=channel) as bus:
+        controller = _controller(gateway, bus, "0:mode-10500,5:nominal")
+        speeds, torques = [], []
+        for _ in range(6000):  # 60 s of bench time, the bench clock granted by SYNC
+            controller.step()
+            if controller.time_s > 40.0:
+                status = gateway.status()
+                speeds.append(status.n_fr_rpm)
+                torques.append(status.torque_knm)
+    assert min(speeds) > 6400.0 and max(speeds) < 6600.0  # 6,500 ± 100 rpm
+    assert min(torques) > 15.5 and max(torques) < 22.5  # Table 2's nominal band
+    assert gateway.endpoints[0].counters["rejected"] == 0
+    assert controller.latest["power_kw"] == pytest.approx(12000.0, rel=0.02)
+
+
+def _capture(steps: int) -> list[tuple[int, bytes]]:
+    gateway, channel = _gateway(time_mode="lockstep", start_speed_rpm=6500, start_power_kw=12000)
+    frames: list[tuple[int, bytes]] = []
+    with (
+        Running(gateway),
+        can.Bus(interface="virtual", channel=channel) as bus,
+        can.Bus(interface="virtual", channel=channel) as listener,
+    ):
+        controller = _controller(gateway, bus, "0:nominal")
+        for _ in range(steps):
+            controller.step()
+            message = listener.recv(timeout=0.0)
+            while message is not None:
+                frames.append((message.arbitration_id, bytes(message.data)))
+                message = listener.recv(timeout=0.0)
+    return frames
+
+
+def test_lockstep_runs_are_bit_for_bit_reproducible() -> None:
+    first, second = _capture(300), _capture(300)
+    assert len(first) > 1000
+    assert first == second
+
+
+def _inject(bus: can.BusABC, frame_id: int, data: bytes) -> None:
+    bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False))
+
+
+def test_bad_frames_are_rejected_counted_and_harmless() -> None:
+    gateway, channel = _gateway(time_mode="realtime", start_speed_rpm=6500, start_power_kw=12000)
+    layout = gateway.artifacts.can
+    codec = FrameCodec(layout.frame(0x100))
+    good = codec.encode([1, 1, 30.0, 0.0], counter=1)
+    with Running(gateway), can.Bus(interface="virtual", channel=channel) as bus:
+        _inject(bus, 0x7F0, bytes(8))  # unknown ID
+        _inject(bus, 0x100, good[:5])  # wrong DLC
+        _inject(bus, 0x100, good[:7] + bytes([good[7] ^ 0xFF]))  # corrupted CRC
+        _inject(bus, 0x100, codec.encode([1, 1, 65.0, 0.0], counter=2))  # 65 deg > 60
+        _inject(bus, 0x100, codec.encode([1, 9, 30.0, 0.0], counter=3))  # mode 9 of 0..3
+        _inject(bus, 0x100, good)  # the one good frame, then the same counter again
+        _inject(bus, 0x100, good)
+        bus.send(can.Message(arbitration_id=0x100, is_remote_frame=True, is_extended_id=False))
+        time.sleep(0.3)
+        counters = gateway.endpoints[0].counters
+        assert counters["rejected_unknown_id"] == 1
+        assert counters["rejected_wrong_dlc"] == 1
+        assert counters["rejected_checksum"] == 1
+        assert counters["rejected_out_of_range"] == 2
+        assert counters["rejected_stale_counter"] == 1
+        assert counters["accepted"] == 1
+        assert gateway.status().rejected_commands == 6
+        n_fr = gateway.status().n_fr_rpm
+    assert 6000.0 < n_fr < 7000.0  # the bench kept running
+
+
+@pytest.mark.parametrize(("reaction", "governor_mode"), [("trip", "off"), ("hold", "angle")])
+def test_heartbeat_watchdog(reaction: str, governor_mode: str) -> None:
+    gateway, channel = _gateway(time_mode="lockstep", start_speed_rpm=6500, start_power_kw=12000)
+    gateway.commands.reaction = reaction
+    with Running(gateway), can.Bus(interface="virtual", channel=channel) as bus:
+        controller = _controller(gateway, bus, "0:nominal")
+        for _ in range(100):  # 1 s with heartbeats
+            controller.step()
+        assert not gateway.commands.watchdog.fired
+        sync = controller.sync
+        assert sync is not None
+        for _ in range(100):  # 1 s more of bench time without any command frame
+            target = controller.latest["gateway_cycle"] + 10
+            bus.send(
+                can.Message(
+                    arbitration_id=sync.frame_id,
+                    data=sync.encode({"sync_cycles": 10}),
+                    is_extended_id=False,
+                )
+            )
+            while controller.latest.get("gateway_cycle", 0) < target:
+                controller.receive(timeout_s=0.05)
+    watchdog = gateway.commands.watchdog
+    assert watchdog.fired
+    assert watchdog.fired_at_s is not None and 1.45 < watchdog.fired_at_s < 1.6  # 0.5 s timeout
+    assert any("heartbeat lost" in event for event in watchdog.events)
+    assert gateway.bench.governor.mode == governor_mode
+    assert controller.latest["gateway_watchdog_fired"] == 1.0  # the status reached the bus
+
+
+def test_controller_in_another_process_through_socketcand() -> None:
+    gateway, _ = _gateway(
+        time_mode="lockstep",
+        start_speed_rpm=6200,
+        start_power_kw=10343,
+        socketcand_port=29536 + (os.getpid() % 1000) + 1,
+    )
+    port = 29536 + (os.getpid() % 1000) + 1
+    with Running(gateway):
+        done = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "hilgw.cli",
+                "controller",
+                "--interface",
+                "socketcand",
+                "--port",
+                str(port),
+                "--schedule",
+                "0:mode-10500,2:nominal",
+                "--duration",
+                "30",
+                "--lockstep-cycles",
+                "10",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=240,
+            check=False,
+        )
+        status = gateway.status()
+    assert done.returncode == 0, done.stderr
+    assert status.bench_time_s == pytest.approx(30.0, abs=0.02)
+    assert 6400.0 < status.n_fr_rpm < 6600.0
+    socketcand = gateway.endpoints[1]
+    assert socketcand.counters["clients"] == 1
+    assert socketcand.counters["accepted"] > 5000
+    assert socketcand.counters["rejected"] == 0
