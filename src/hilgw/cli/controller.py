@@ -35,6 +35,13 @@ def add_parser(subparsers: Any) -> None:
         metavar="N",
         help="lockstep: grant N runtime cycles per period (0: real time)",
     )
+    parser.add_argument(
+        "--sync-timeout",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="lockstep: how long to wait for the bench per SYNC",
+    )
     parser.set_defaults(run=run)
 
 
@@ -63,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
         bus,
         parse_schedule(args.schedule),
         period_s=args.period,
+        sync_timeout_s=args.sync_timeout,
         lockstep_cycles=args.lockstep_cycles,
     )
     try:

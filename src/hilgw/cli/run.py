@@ -10,8 +10,11 @@ run cleanly with everything closed. Exit code 0 after a clean stop.
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
+from dataclasses import asdict
+from pathlib import Path
 from typing import Any
 
 from hilgw.cli.common import add_ambient_argument, add_profile_argument
@@ -57,6 +60,13 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument("--start-power-kw", type=float, default=None)
     add_ambient_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no live status line")
+    parser.add_argument(
+        "--status-json",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="write the final status, timing, counters and events as JSON",
+    )
     parser.set_defaults(run=run)
 
 
@@ -96,4 +106,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"{endpoint.kind}: {counters}")
     for event in gateway.commands.watchdog.events:
         print(f"event: {event}")
+    if args.status_json is not None:
+        record = {
+            "status": asdict(final),
+            "timing": stats,
+            "drift_s": gateway.drift_s(),
+            "governor_mode": gateway.bench.governor.mode,
+            "dyno_mode": gateway.bench.dyno.mode,
+            "endpoints": {e.kind: dict(e.counters) for e in gateway.endpoints},
+            "events": list(gateway.commands.watchdog.events),
+        }
+        args.status_json.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
     return 0

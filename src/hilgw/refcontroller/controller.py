@@ -70,12 +70,14 @@ class ReferenceController:
         *,
         period_s: float = 0.01,
         lockstep_cycles: int = 0,
+        sync_timeout_s: float = 5.0,
     ) -> None:
         self.db = db
         self.bus = bus
         self.schedule = list(schedule)
         self.period_s = period_s
         self.lockstep_cycles = lockstep_cycles
+        self.sync_timeout_s = sync_timeout_s
         self.rx = {m.frame_id: m for m in db.messages if m.senders != ["CONTROLLER"]}
         self.tx = [m for m in db.messages if m.senders == ["CONTROLLER"] and m.name != "SYNC"]
         self.sync = next((m for m in db.messages if m.name == "SYNC"), None)
@@ -171,23 +173,34 @@ class ReferenceController:
         if all(name in self.latest for name in MEASURED[:4]):
             self.send(self.commands())
         if self.lockstep_cycles and self.sync is not None:
-            import can
+            self._advance(self.latest.get("gateway_cycle", 0.0) + self.lockstep_cycles)
+        self.time_s += self.period_s
 
-            target = self.latest.get("gateway_cycle", 0.0) + self.lockstep_cycles
-            data = self.sync.encode({"sync_cycles": self.lockstep_cycles})
-            self.bus.send(
-                can.Message(
-                    arbitration_id=self.sync.frame_id,
-                    data=data,
-                    is_extended_id=self.sync.is_extended_frame,
-                )
-            )
-            deadline = time.monotonic() + 5.0
+    def _advance(self, target: float) -> None:
+        """Grant the bench its cycles with SYNC and wait until its counter shows them.
+
+        A SYNC lost before the gateway listened is sent again (three tries)."""
+        import can
+
+        sync = self.sync
+        if sync is None:
+            return
+        data = sync.encode({"sync_cycles": self.lockstep_cycles})
+        frame = can.Message(
+            arbitration_id=sync.frame_id,
+            data=data,
+            is_extended_id=sync.is_extended_frame,
+        )
+        for _ in range(3):
+            self.bus.send(frame)
+            deadline = time.monotonic() + self.sync_timeout_s
             while self.latest.get("gateway_cycle", -1.0) < target:
                 if time.monotonic() > deadline:
-                    raise TimeoutError(f"gateway did not reach cycle {target:.0f}")
+                    break
                 self.receive(timeout_s=0.05)
-        self.time_s += self.period_s
+            else:
+                return
+        raise TimeoutError(f"gateway did not reach cycle {target:.0f}")
 
     def run(self, duration_s: float, realtime: bool = True) -> None:
         """Run for ``duration_s`` of controller time."""

@@ -1,0 +1,195 @@
+"""Real-time loop benchmark: the gateway at 1 kHz with the reference controller in another
+process (through the socketcand server), beside a bare loop measured in the same run.
+
+Prints, for the bare loop (sleep-then-spin to absolute 1 ms deadlines, no work; measured
+before and after the gateway) and for the gateway: deadline misses, cycle lateness
+p50/p99/max, drift of bench time against wall time, and the gateway's closed-loop latency
+(command frame received -> first measurement frame sent after it was applied) p50/p99;
+then the most CAN frames/s the gateway's encode+send path sustains beside bare python-can
+on the same virtual bus. Goals are ratios to the bare loop (this is a shared VM).
+
+Run: ``python bench/loop.py [--seconds 60]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import can
+
+from hilgw.endpoints.base import CommandUpdate, Endpoint
+from hilgw.runtime.clock import RealtimeClock
+from hilgw.runtime.launch import build_gateway
+from hilgw.runtime.timing import LatenessStats
+
+
+def bare_loop(seconds: float) -> LatenessStats:
+    """The bare loop: only the realtime clock's waiting."""
+    clock = RealtimeClock(0.001)
+    stop = threading.Event()
+    for _ in range(round(seconds * 1000)):
+        clock.wait(stop)
+    return clock.stats
+
+
+class Stamped:
+    """Wraps an endpoint to stamp when a command arrives and when the next frame leaves."""
+
+    def __init__(self, endpoint: Endpoint) -> None:
+        self.endpoint = endpoint
+        self.waiting_since: float | None = None
+        self.latencies: list[float] = []
+        poll, publish = endpoint.poll, endpoint.publish
+
+        def stamped_poll(timeout_s: float = 0.0) -> list[CommandUpdate]:
+            updates = poll(timeout_s)
+            if updates and self.waiting_since is None:
+                self.waiting_since = time.perf_counter()
+            return updates
+
+        def stamped_publish(t_s: float) -> int:
+            sent = publish(t_s)
+            if sent and self.waiting_since is not None:
+                self.latencies.append(time.perf_counter() - self.waiting_since)
+                self.waiting_since = None
+            return sent
+
+        endpoint.poll = stamped_poll  # type: ignore[method-assign]
+        endpoint.publish = stamped_publish  # type: ignore[method-assign]
+
+
+def percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(q / 100 * len(ordered)))] if ordered else float("nan")
+
+
+def gateway_loop(seconds: float, port: int) -> tuple[LatenessStats, float, list[float], int]:
+    """(lateness, max |drift| s, closed-loop latencies s, rejected) with the controller."""
+    gateway = build_gateway(
+        None,
+        controller="external",
+        time_mode="realtime",
+        can_interface="virtual",
+        can_channel=f"bench-{os.getpid()}",
+        socketcand_port=port,
+        start_speed_rpm=6500,
+        start_power_kw=12000,
+    )
+    stamped = Stamped(gateway.endpoints[1])  # the socketcand server carries the commands
+    drift = [0.0]
+
+    def watch(_: object) -> None:
+        drift[0] = max(drift[0], abs(gateway.drift_s()))
+
+    gateway.on_status = watch  # type: ignore[assignment]
+    controller = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hilgw.cli",
+            "controller",
+            "--interface",
+            "socketcand",
+            "--port",
+            str(port),
+            "--schedule",
+            "0:nominal",
+            "--duration",
+            str(seconds + 30),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        gateway.run(seconds)
+    finally:
+        controller.terminate()
+        controller.wait(10)
+    watch(None)
+    rejected = sum(e.counters["rejected"] for e in gateway.endpoints)
+    return gateway.clock.stats, drift[0], stamped.latencies, rejected
+
+
+def frame_rate(seconds: float) -> tuple[float, float]:
+    """(gateway frames/s, bare python-can frames/s) on one virtual bus, sender + receiver."""
+    gateway = build_gateway(
+        None,
+        time_mode="fast",
+        can_interface="virtual",
+        can_channel=f"rate-{os.getpid()}",
+        socketcand_port=0,
+    )
+    endpoint = gateway.endpoints[0]
+    with can.Bus(interface="virtual", channel=f"rate-{os.getpid()}") as receiver:
+        endpoint.start()
+        sent, t = 0, 0.0
+        started = time.perf_counter()
+        while time.perf_counter() - started < seconds:
+            t += 1.0  # every frame due
+            sent += endpoint.publish(t)
+            while receiver.recv(timeout=0.0) is not None:
+                pass
+        ours = sent / (time.perf_counter() - started)
+        endpoint.stop()
+    with (
+        can.Bus(interface="virtual", channel=f"bare-{os.getpid()}") as tx,
+        can.Bus(interface="virtual", channel=f"bare-{os.getpid()}") as rx,
+    ):
+        message = can.Message(arbitration_id=0x200, data=bytes(8), is_extended_id=False)
+        sent = 0
+        started = time.perf_counter()
+        while time.perf_counter() - started < seconds:
+            for _ in range(43):
+                tx.send(message)
+            sent += 43
+            while rx.recv(timeout=0.0) is not None:
+                pass
+        bare = sent / (time.perf_counter() - started)
+    return ours, bare
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--port", type=int, default=29601)
+    args = parser.parse_args()
+    bare_before = bare_loop(args.seconds / 4)
+    ours, drift, latencies, rejected = gateway_loop(args.seconds, args.port)
+    bare_after = bare_loop(args.seconds / 4)
+    bare = LatenessStats()
+    for sample in bare_before.samples + bare_after.samples:
+        bare.add(sample)
+    bare.overruns = bare_before.overruns + bare_after.overruns
+    bare.max_s = max(bare_before.max_s, bare_after.max_s)
+    rate, bare_rate = frame_rate(3.0)
+    b, g = bare.summary(), ours.summary()
+    print("| measure | bare loop | gateway | ratio |")
+    print("|---|---|---|---|")
+    for key in ("lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms"):
+        ratio = g[key] / b[key] if b[key] > 0 else float("nan")
+        print(f"| {key} | {b[key]:.3f} | {g[key]:.3f} | {ratio:.2f}x |")
+    print(
+        f"| deadline misses | {b['overruns']:.0f} of {b['cycles']:.0f} | "
+        f"{g['overruns']:.0f} of {g['cycles']:.0f} | |"
+    )
+    print(f"| max drift bench vs wall, ms | | {1000 * drift:.3f} | |")
+    lat50, lat99 = percentile(latencies, 50), percentile(latencies, 99)
+    goal = 2.0 + b["lateness_p99_ms"]
+    print(
+        f"| loop latency p50 / p99, ms | | {1000 * lat50:.3f} / {1000 * lat99:.3f} "
+        f"(goal p99 <= {goal:.3f}) | |"
+    )
+    print(
+        f"| CAN frames/s (encode+send+recv) | {bare_rate:.0f} (bare python-can) | "
+        f"{rate:.0f} | {rate / bare_rate:.2f}x |"
+    )
+    print(f"| rejected commands | | {rejected} | |")
+
+
+if __name__ == "__main__":
+    main()
