@@ -1,0 +1,55 @@
+"""``hilgw run`` end to end: a clean stop after a duration and on SIGINT/SIGTERM."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+RUN = [sys.executable, "-m", "hilgw.cli", "run", "--socketcand-port", "0"]
+
+
+def test_fast_run_writes_its_status(tmp_path: Path) -> None:
+    status = tmp_path / "status.json"
+    done = subprocess.run(
+        [*RUN, "--time-mode", "fast", "--duration", "2", "--quiet", "--status-json", str(status)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "virtual bus" in done.stderr  # no AF_CAN here: said in the log
+    record = json.loads(status.read_text())
+    assert record["status"]["bench_time_s"] == pytest.approx(2.0)
+    assert record["endpoints"]["can"]["sent"] > 500
+    assert record["status"]["n_t_rpm"] > 0.0  # the internal start-up program is running
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_stops_the_realtime_run_cleanly(tmp_path: Path, sig: signal.Signals) -> None:
+    status = tmp_path / "status.json"
+    process = subprocess.Popen(
+        [*RUN, "--status-json", str(status)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert process.stderr is not None
+    deadline = time.monotonic() + 60
+    seen = ""
+    while "misses=" not in seen and time.monotonic() < deadline:  # the live status line
+        seen += process.stderr.readline()
+    time.sleep(0.5)
+    process.send_signal(sig)
+    out, _ = process.communicate(timeout=30)
+    assert process.returncode == 0
+    assert "timing: cycles=" in out
+    record = json.loads(status.read_text())
+    assert record["status"]["bench_time_s"] > 0.5
+    assert record["timing"]["cycles"] > 400
