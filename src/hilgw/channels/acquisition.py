@@ -40,13 +40,17 @@ class Acquisition:
     """Auxiliary quantities, SCP and RCP of one bench, driven by the runtime."""
 
     def __init__(
-        self, params: AcquisitionParams, registry: ChannelRegistry, plant_quantities: set[str]
+        self,
+        params: AcquisitionParams,
+        registry: ChannelRegistry,
+        plant_quantities: set[str],
+        stagger_s: float = 0.0,
     ) -> None:
         self.params = params
         self.registry = registry
         rcp_names = {rms_quantity(spec.name) for spec in registry.group("rcp")}
         self.auxiliary = AuxiliaryQuantities(params.quantities, plant_quantities | rcp_names)
-        self.scp = ScpSystem(registry, params.seed)
+        self.scp = ScpSystem(registry, params.seed, stagger_s)
         self.rcp = RcpSystem(registry, params.rcp_sample_rate_hz, params.seed + 1)
         self.block_samples = max(1, round(params.rcp_block_s * params.rcp_sample_rate_hz))
         self.rms = {name: 0.0 for name in rcp_names}

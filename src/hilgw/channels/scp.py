@@ -1,5 +1,7 @@
 """The SCP system (slowly changing parameters): analog and discrete channels at their own
-rates, sampled on absolute deadlines of the bench clock.
+rates, sampled on absolute deadlines of the bench clock. With ``stagger_s`` (the runtime
+cycle) the channels of one rate are spread over the cycles of their period, so the
+gateway does an even share of the sampling in every cycle.
 
 Latest readings live in flat lists indexed like the registry's SCP and discrete channels
 (which come first in the registry), so endpoints read them without copying.
@@ -23,7 +25,7 @@ Chain = AnalogChain | SpeedPickupChain | DiscreteChain
 class ScpSystem:
     """Every SCP analog and discrete channel, with its latest reading."""
 
-    def __init__(self, registry: ChannelRegistry, seed: int) -> None:
+    def __init__(self, registry: ChannelRegistry, seed: int, stagger_s: float = 0.0) -> None:
         self.specs = registry.group("scp", "discrete")
         rng = random.Random(seed)
         self.chains: list[Chain] = []
@@ -45,11 +47,17 @@ class ScpSystem:
         self.status = [STATUS_STALE] * n
         self.sample_time_s = [math.nan] * n
         self.quantity_of = [spec.quantity or "" for spec in self.specs]
-        groups: dict[float, list[int]] = {}
+        groups: dict[tuple[float, float], list[int]] = {}
+        rank: dict[float, int] = {}
         for k, chain in enumerate(self.chains):
-            groups.setdefault(chain.period_s, []).append(k)
-        self._groups = sorted(groups.items())
-        self._next_due = [0.0] * len(self._groups)
+            period = chain.period_s
+            slots = max(1, round(period / stagger_s)) if stagger_s > 0.0 else 1
+            offset = (rank.get(period, 0) % slots) * stagger_s  # spread a rate over cycles
+            rank[period] = rank.get(period, 0) + 1
+            groups.setdefault((period, offset), []).append(k)
+        self._groups = [(period, members) for (period, _), members in sorted(groups.items())]
+        self._offsets = [offset for (_, offset) in sorted(groups)]
+        self._next_due = [0.0] * len(self._groups)  # everything is sampled at t = 0 first
         self.samples_taken = 0
 
     def update(self, t_s: float, quantities: Mapping[str, float]) -> int:
@@ -68,10 +76,7 @@ class ScpSystem:
                 self.values[k], self.counts[k], self.status[k] = reading
                 self.sample_time_s[k] = t_s
             sampled += len(members)
-            due += period
-            if due <= t_s:
-                due = (math.floor(t_s / period) + 1) * period
-            self._next_due[g] = due
+            self._next_due[g] = next_slot(t_s, period, self._offsets[g])
         self.samples_taken += sampled
         return sampled
 
@@ -81,3 +86,12 @@ class ScpSystem:
             if spec.name == name:
                 return self.values[k], self.counts[k], self.status[k]
         raise KeyError(f"no SCP channel named '{name}'")
+
+
+def next_slot(t_s: float, period_s: float, offset_s: float) -> float:
+    """The first point of the grid offset + k*period strictly after ``t_s``.
+
+    Absolute, so there is no drift; after a stall the next sample is the next grid point,
+    not a burst of the missed ones.
+    """
+    return offset_s + (math.floor((t_s - offset_s) / period_s + 1e-9) + 1) * period_s

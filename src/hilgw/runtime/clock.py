@@ -71,22 +71,26 @@ class RealtimeClock(Clock):
             self.cycle += 1
             return 1
         deadline = self.start_s + (self.cycle + 1) * self.period_s
-        if now > deadline:  # late already: skip to the newest deadline that has passed
-            behind = math.floor((now - self.start_s) / self.period_s) - self.cycle
-            self.stats.overruns += max(0, behind - 1)
-            self.stats.add(now - (self.start_s + (self.cycle + behind) * self.period_s))
-            self.cycle += behind
-            return behind
-        remaining = deadline - now - SPIN_MARGIN_S
-        if remaining > 0:
-            stop.wait(remaining)
-            if stop.is_set():
-                return 0
-        while time.perf_counter() < deadline:
-            pass
-        self.stats.add(time.perf_counter() - deadline)
-        self.cycle += 1
-        return 1
+        if now <= deadline:
+            remaining = deadline - now - SPIN_MARGIN_S
+            if remaining > 0:
+                stop.wait(remaining)
+                if stop.is_set():
+                    return 0
+            while time.perf_counter() < deadline:
+                pass
+            now = time.perf_counter()
+        if now - deadline < self.period_s:  # on time, or late by less than a cycle
+            self.stats.add(now - deadline)
+            self.cycle += 1
+            return 1
+        # a stall (before or during the wait): skip to the newest deadline that has passed
+        newest = math.floor((now - self.start_s) / self.period_s)
+        behind = newest - self.cycle
+        self.stats.overruns += behind - 1
+        self.stats.add(now - deadline)  # how late the missed deadline was: the stall itself
+        self.cycle = newest
+        return behind
 
     def drift_s(self) -> float:
         """Bench time minus wall time since start (positive: bench ahead)."""

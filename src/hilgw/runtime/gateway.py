@@ -76,12 +76,15 @@ class Gateway:
         self.profile = profile
         self.artifacts = artifacts or build_artifacts(profile)
         self.artifacts.raise_problems()
-        self.bench = Bench(profile)
+        self.bench = Bench(profile, solver_step_s=profile.runtime.plant_step_s)
         self.controller = controller
         runtime = profile.runtime
         self.clock: Clock = make_clock(time_mode or runtime.time_mode, runtime.cycle_s)
         self.acquisition = Acquisition(
-            profile.acquisition, self.artifacts.registry, plant_quantities(profile)
+            profile.acquisition,
+            self.artifacts.registry,
+            plant_quantities(profile),
+            stagger_s=runtime.cycle_s,
         )
         self.commands = CommandState(
             self.artifacts.registry, self.bench, runtime.watchdog_reaction, runtime.idle_power_kw

@@ -54,6 +54,7 @@ def build_gateway(
             channel=channel,
             bitrate=can_params.bitrate,
             on_sync=on_sync,
+            stagger_s=profile.runtime.cycle_s,
         )
         endpoints.append(can_endpoint)
         port = DEFAULT_SOCKETCAND_PORT if socketcand_port is None else socketcand_port

@@ -13,6 +13,9 @@ class RuntimeParams(StrictModel):
     """How the gateway runs."""
 
     cycle_s: PositiveFloat = Field(0.001, description="runtime cycle (1 kHz)")
+    plant_step_s: PositiveFloat = Field(
+        0.001, description="plant solver step in live runs (a command acts within a cycle)"
+    )
     time_mode: Literal["realtime", "fast", "lockstep"] = "realtime"
     watchdog_reaction: Literal["hold", "idle", "trip"] = Field(
         "trip",

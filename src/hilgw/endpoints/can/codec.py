@@ -57,19 +57,36 @@ class FrameCodec:
             (s.start_bit, s.length, (1 << s.length) - 1, s.channel.conversion)
             for s in frame.signals
         ]
+        # the hot path of encode: (start, mask, offset, 1/scale, raw_min, raw_max) per signal
+        self._packing = [
+            (start, mask, conv.offset, 1.0 / conv.scale, conv.raw_min, conv.raw_max)
+            for start, _, mask, conv in self._fields
+        ]
         self.names = [s.channel.name for s in frame.signals]
 
     def encode(self, values: Sequence[float], counter: int | None = None) -> bytes:
-        """The payload for ``values`` (and the counter and CRC of a command frame)."""
+        """The payload for ``values`` (and the counter and CRC of a command frame).
+
+        Codes are the conversion's nearest, saturated codes (NaN: the lowest code), computed
+        inline because the gateway encodes every frame of the bench at its cycle time.
+        """
         payload = 0
-        for (start, _length, mask, conv), value in zip(self._fields, values, strict=True):
-            payload |= (conv.to_raw(value) & mask) << start
+        for (start, mask, offset, per_unit, low, high), value in zip(
+            self._packing, values, strict=True
+        ):
+            if value != value:
+                raw = low
+            else:
+                raw = round((value - offset) * per_unit)
+                raw = low if raw < low else (high if raw > high else raw)
+            payload |= (raw & mask) << start
         if self.frame.has_counter and counter is not None:
             payload |= (counter & 0xF) << COUNTER_START_BIT
-        data = bytearray(payload.to_bytes(8, "little")[: self.dlc])
+        data = payload.to_bytes(8, "little")[: self.dlc]
         if self.frame.has_checksum:
-            data[CHECKSUM_START_BIT // 8] = crc8_sae_j1850(data[: CHECKSUM_START_BIT // 8])
-        return bytes(data)
+            body = data[: CHECKSUM_START_BIT // 8]
+            data = body + bytes([crc8_sae_j1850(body)])
+        return data
 
     def decode(self, data: bytes) -> list[float]:
         """The engineering values in ``data`` (which must be ``dlc`` bytes long)."""

@@ -13,6 +13,7 @@ import logging
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
+from hilgw.channels.scp import next_slot
 from hilgw.endpoints.base import CommandUpdate, Endpoint
 from hilgw.endpoints.can.codec import CommandDecoder, FrameCodec
 from hilgw.endpoints.can.layout import CanLayout
@@ -40,6 +41,7 @@ class CanEndpoint(Endpoint):
         bitrate: int | None = None,
         bus_kwargs: dict[str, Any] | None = None,
         on_sync: Any = None,
+        stagger_s: float = 0.0,
     ) -> None:
         super().__init__()
         self.layout = layout
@@ -60,14 +62,26 @@ class CanEndpoint(Endpoint):
             if max(positions, default=0) >= len(readings):
                 raise ConfigError(f"frame 0x{frame.frame_id:X} reads beyond the SCP readings")
             self._tx.append((frame.frame_id, FrameCodec(frame), positions, frame.cycle_ms / 1e3))
-        self._next_due = [0.0] * len(self._tx)
+        self._offsets = stagger(self._tx_periods(), stagger_s)
+        self._next_due = [0.0] * len(self._tx)  # every frame once at t = 0, then its slot
+        self._messages: list[can.Message] = []
         self.bus: can.BusABC | None = None
         #: called with every frame this endpoint sends or receives (the socketcand relay)
         self.taps: list[Callable[[can.Message], None]] = []
 
+    def _tx_periods(self) -> list[float]:
+        return [period for _, _, _, period in self._tx]
+
     def _start(self) -> None:
         import can
 
+        # one Message object per frame, its data replaced at every send (the bus copies it)
+        self._messages = [
+            can.Message(
+                arbitration_id=frame_id, data=bytes(codec.dlc), is_extended_id=self.extended
+            )
+            for frame_id, codec, _, _ in self._tx
+        ]
         kwargs = dict(self.bus_kwargs)
         if self.bitrate and self.interface not in ("virtual", "socketcand"):
             kwargs.setdefault("bitrate", self.bitrate)
@@ -125,12 +139,13 @@ class CanEndpoint(Endpoint):
             return 0
         sent = 0
         readings = self.readings
-        for k, (frame_id, codec, positions, period) in enumerate(self._tx):
-            due = self._next_due[k]
+        next_due = self._next_due
+        for k, (_, codec, positions, period) in enumerate(self._tx):
+            due = next_due[k]
             if t_s + 1e-9 < due:
                 continue
-            data = codec.encode([readings[p] for p in positions])
-            message = can.Message(arbitration_id=frame_id, data=data, is_extended_id=self.extended)
+            message = self._messages[k]
+            message.data = bytearray(codec.encode([readings[p] for p in positions]))
             try:
                 bus.send(message, timeout=0.0)
                 sent += 1
@@ -138,8 +153,23 @@ class CanEndpoint(Endpoint):
                 self.counters["send_errors"] += 1
             for tap in self.taps:
                 tap(message)
-            due += period
-            if due <= t_s:  # after a stall: once, then back on the grid
-                due = (int(t_s / period) + 1) * period
-            self._next_due[k] = due
+            next_due[k] = next_slot(t_s, period, self._offsets[k])  # a stall: once, no burst
         return sent
+
+
+def stagger(periods: list[float], slot_s: float) -> list[float]:
+    """First deadlines that spread items of one period over its slots (0 when slot_s is 0).
+
+    Items with the same period get offsets 0, slot, 2*slot ... (wrapping at the period), so
+    a 1 kHz runtime sends the bench's frames spread over the cycles, not all in one.
+    """
+    if slot_s <= 0.0:
+        return [0.0] * len(periods)
+    seen: dict[float, int] = {}
+    offsets = []
+    for period in periods:
+        n = seen.get(period, 0)
+        seen[period] = n + 1
+        slots = max(1, round(period / slot_s))
+        offsets.append((n % slots) * slot_s)
+    return offsets
