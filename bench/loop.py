@@ -111,6 +111,9 @@ def gateway_loop(seconds: float, port: int) -> tuple[LatenessStats, float, list[
         controller.terminate()
         controller.wait(10)
     watch(None)
+    clock = gateway.clock
+    if isinstance(clock, RealtimeClock):
+        drift[0] = clock.max_drift_s  # at cycle starts: what the bench clock runs on
     rejected = sum(e.counters["rejected"] for e in gateway.endpoints)
     return gateway.clock.stats, drift[0], stamped.latencies, rejected
 
@@ -177,7 +180,9 @@ def main() -> None:
         f"| deadline misses | {b['overruns']:.0f} of {b['cycles']:.0f} | "
         f"{g['overruns']:.0f} of {g['cycles']:.0f} | |"
     )
-    print(f"| max drift bench vs wall, ms | | {1000 * drift:.3f} | |")
+    print(
+        f"| max drift bench vs wall at cycle start, ms | | {1000 * drift:.3f} (goal < 1 cycle) | |"
+    )
     lat50, lat99 = percentile(latencies, 50), percentile(latencies, 99)
     goal = 2.0 + b["lateness_p99_ms"]
     print(

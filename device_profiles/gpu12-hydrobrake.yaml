@@ -220,6 +220,15 @@ acquisition:
     - {name: "acc_ft_{i}_rms_g", count: 6, quantity: "acc_ft_{i}_g_rms", unit: g, range: [0, 20], rate_hz: 10}
     - {name: "acc_brake_{i}_rms_g", count: 4, quantity: "acc_brake_{i}_g_rms", unit: g, range: [0, 20], rate_hz: 10}
     - {name: "p_pulse_cc_{i}_rms_kpa", count: 4, quantity: "p_pulse_cc_{i}_kpa_rms", unit: kPa, range: [0, 50], rate_hz: 10}
+    # the 1 kHz control frame: the loop signals, as the DAQ computes them every cycle
+    - {name: n_fr_fast_rpm, quantity: n_fr_rpm, unit: rpm, range: [0, 9000], rate_hz: 1000, noise: 0.5,
+       description: "free-turbine speed (period measurement, every cycle)"}
+    - {name: n_t_fast_rpm, quantity: n_t_rpm, unit: rpm, range: [0, 12000], rate_hz: 1000, noise: 0.5,
+       description: "gas-generator speed (period measurement, every cycle)"}
+    - {name: torque_fast_knm, quantity: torque_knm, unit: kN*m, range: [-2, 30], rate_hz: 1000, noise: 0.005,
+       encoding: {bits: 16, signed: true}, description: shaft torque (every cycle)}
+    - {name: a_di_fast_deg, quantity: a_di_deg, unit: deg, range: [0, 60], rate_hz: 1000, noise: 0.02,
+       description: gas regulator angle (every cycle)}
     # the gateway's own status record (cycle counter, time mode, timing, rejected commands)
     - {name: gateway_cycle, quantity: gateway_cycle, unit: "", range: [0, 4294967295], rate_hz: 100,
        encoding: {bits: 32}, description: "runtime cycle counter (lockstep: the controller waits for it)"}

@@ -61,6 +61,7 @@ class RealtimeClock(Clock):
     def __init__(self, period_s: float) -> None:
         super().__init__(period_s)
         self.start_s: float | None = None
+        self.max_drift_s = 0.0  # largest |bench - wall| at the start of a cycle
 
     def wait(self, stop: threading.Event) -> int:
         if stop.is_set():
@@ -83,6 +84,7 @@ class RealtimeClock(Clock):
         if now - deadline < self.period_s:  # on time, or late by less than a cycle
             self.stats.add(now - deadline)
             self.cycle += 1
+            self._note_drift(now)
             return 1
         # a stall (before or during the wait): skip to the newest deadline that has passed
         newest = math.floor((now - self.start_s) / self.period_s)
@@ -90,7 +92,14 @@ class RealtimeClock(Clock):
         self.stats.overruns += behind - 1
         self.stats.add(now - deadline)  # how late the missed deadline was: the stall itself
         self.cycle = newest
+        self._note_drift(now)
         return behind
+
+    def _note_drift(self, now: float) -> None:
+        start = self.start_s if self.start_s is not None else now
+        drift = abs(self.cycle * self.period_s - (now - start))
+        if drift > self.max_drift_s:
+            self.max_drift_s = drift
 
     def drift_s(self) -> float:
         """Bench time minus wall time since start (positive: bench ahead)."""
