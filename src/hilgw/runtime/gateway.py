@@ -13,6 +13,7 @@ quantities, so status channels in the profile reach every fieldbus like any othe
 
 from __future__ import annotations
 
+import gc
 import signal
 import threading
 import time
@@ -170,6 +171,14 @@ class Gateway:
         for endpoint in self.endpoints:
             endpoint.start()
         next_status = 0.0
+        # The cyclic garbage collector pauses for milliseconds at random; the cycle's
+        # garbage is freed by reference counting, so in real time it runs only between
+        # status lines, where a pause costs the least.
+        realtime = isinstance(self.clock, RealtimeClock)
+        if realtime:
+            gc.collect()
+            gc.freeze()
+            gc.disable()
         try:
             while not self.stop_event.is_set():
                 if duration_s is not None and self.clock.bench_time_s >= duration_s - 1e-9:
@@ -178,10 +187,16 @@ class Gateway:
                 if periods == 0:
                     break
                 self.cycle(periods)
-                if self.on_status is not None and time.monotonic() >= next_status:
+                if time.monotonic() >= next_status:
                     next_status = time.monotonic() + self.profile.runtime.status_line_s
-                    self.on_status(self.status())
+                    if realtime:
+                        gc.collect(0)
+                    if self.on_status is not None:
+                        self.on_status(self.status())
         finally:
+            if realtime:
+                gc.enable()
+                gc.unfreeze()
             for endpoint in self.endpoints:
                 endpoint.stop()
             for sig, handler in previous.items():
