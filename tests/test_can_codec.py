@@ -115,3 +115,23 @@ def test_repeated_counter_is_stale(layout: CanLayout) -> None:
         decoder.decode(*_command(layout, counter=4, a_diz_deg=31.0))
     assert caught.value.reason == "stale_counter"
     assert decoder.decode(*_command(layout, counter=6)).counter == 6  # a lost frame is fine
+
+
+def test_compiled_readers_agree_with_encode(layout: CanLayout) -> None:
+    import random
+
+    rng = random.Random(4)
+    for frame in layout.frames:
+        if frame.direction != "tx":
+            continue
+        codec = FrameCodec(frame)
+        positions = [s.channel.index for s in frame.signals]
+        reader = codec.compile_reader(positions)
+        readings = [float("nan")] * (max(positions) + 1)
+        for _ in range(20):
+            for signal, position in zip(frame.signals, positions, strict=True):
+                span = signal.channel.high - signal.channel.low
+                readings[position] = signal.channel.low + span * rng.uniform(-0.2, 1.2)
+            assert reader(readings) == codec.encode([readings[p] for p in positions])
+        readings[positions[0]] = float("nan")
+        assert reader(readings) == codec.encode([readings[p] for p in positions])

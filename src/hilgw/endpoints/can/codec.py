@@ -13,8 +13,9 @@ CRC-8/SAE-J1850 (poly 0x1D, init 0xFF, xor-out 0xFF) over bytes 0-6 in byte 7.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from hilgw.endpoints.can.layout import (
     CHECKSUM_START_BIT,
@@ -87,6 +88,32 @@ class FrameCodec:
             body = data[: CHECKSUM_START_BIT // 8]
             data = body + bytes([crc8_sae_j1850(body)])
         return data
+
+    def compile_reader(self, positions: Sequence[int]) -> Callable[[Sequence[float]], bytes]:
+        """A function ``readings -> payload`` for a measurement frame, unrolled for speed.
+
+        The same arithmetic as :meth:`encode` (tests check they agree), written out once per
+        frame with the frame's constants and the readings' positions, because the gateway
+        encodes every frame of the bench at its cycle time. Built only from numbers.
+        """
+        if self.frame.has_counter or self.frame.has_checksum:
+            raise ValueError("compile_reader is for measurement frames")
+        lines = ["def read(r):", "    p = 0"]
+        for (start, mask, offset, per_unit, low, high), pos in zip(
+            self._packing, positions, strict=True
+        ):
+            lo, hi = int(low), int(high)
+            lines += [
+                f"    v = r[{int(pos)}]",
+                f"    c = round((v - {offset!r}) * {per_unit!r}) if v == v else {lo}",
+                f"    c = {lo} if c < {lo} else ({hi} if c > {hi} else c)",
+                f"    p |= (c & {int(mask)}) << {int(start)}",
+            ]
+        lines.append(f"    return p.to_bytes(8, 'little')[:{int(self.dlc)}]")
+        namespace: dict[str, Any] = {}
+        exec("\n".join(lines), {"round": round}, namespace)
+        reader: Callable[[Sequence[float]], bytes] = namespace["read"]
+        return reader
 
     def decode(self, data: bytes) -> list[float]:
         """The engineering values in ``data`` (which must be ``dlc`` bytes long)."""

@@ -62,9 +62,11 @@ class CanEndpoint(Endpoint):
             if max(positions, default=0) >= len(readings):
                 raise ConfigError(f"frame 0x{frame.frame_id:X} reads beyond the SCP readings")
             self._tx.append((frame.frame_id, FrameCodec(frame), positions, frame.cycle_ms / 1e3))
+        self._readers = [codec.compile_reader(positions) for _, codec, positions, _ in self._tx]
         self._offsets = stagger(self._tx_periods(), stagger_s)
         self._next_due = [0.0] * len(self._tx)  # every frame once at t = 0, then its slot
         self._messages: list[can.Message] = []
+        self._sending: list[tuple[can.Message, Callable[[list[float]], bytes], float]] = []
         self.bus: can.BusABC | None = None
         #: called with every frame this endpoint sends or receives (the socketcand relay)
         self.taps: list[Callable[[can.Message], None]] = []
@@ -81,6 +83,12 @@ class CanEndpoint(Endpoint):
                 arbitration_id=frame_id, data=bytes(codec.dlc), is_extended_id=self.extended
             )
             for frame_id, codec, _, _ in self._tx
+        ]
+        self._sending = [
+            (message, reader, period)
+            for message, reader, (_, _, _, period) in zip(
+                self._messages, self._readers, self._tx, strict=True
+            )
         ]
         kwargs = dict(self.bus_kwargs)
         if self.bitrate and self.interface not in ("virtual", "socketcand"):
@@ -140,20 +148,23 @@ class CanEndpoint(Endpoint):
         sent = 0
         readings = self.readings
         next_due = self._next_due
-        for k, (_, codec, positions, period) in enumerate(self._tx):
+        taps = self.taps
+        for k, (message, reader, period) in enumerate(self._sending):
             due = next_due[k]
             if t_s + 1e-9 < due:
                 continue
-            message = self._messages[k]
-            message.data = bytearray(codec.encode([readings[p] for p in positions]))
+            message.data = bytearray(reader(readings))
             try:
                 bus.send(message, timeout=0.0)
                 sent += 1
             except can.CanError:
                 self.counters["send_errors"] += 1
-            for tap in self.taps:
+            for tap in taps:
                 tap(message)
-            next_due[k] = next_slot(t_s, period, self._offsets[k])  # a stall: once, no burst
+            due += period
+            if due <= t_s:  # a stall: once, then the next slot of its grid (no burst)
+                due = next_slot(t_s, period, self._offsets[k])
+            next_due[k] = due
         return sent
 
 
