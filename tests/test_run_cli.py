@@ -53,3 +53,18 @@ def test_signal_stops_the_realtime_run_cleanly(tmp_path: Path, sig: signal.Signa
     record = json.loads(status.read_text())
     assert record["status"]["bench_time_s"] > 0.5
     assert record["timing"]["cycles"] > 400
+
+
+def test_quick_start_main_job() -> None:
+    """The README's first quick-start command, shortened: the defaults in real time."""
+    done = subprocess.run(
+        [sys.executable, "-m", "hilgw.cli", "run", "--duration", "2"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "socketcand server on 127.0.0.1:29536" in done.stderr
+    assert "misses=" in done.stderr  # the live status line
+    assert "timing: cycles=" in done.stdout
