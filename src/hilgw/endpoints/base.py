@@ -62,12 +62,13 @@ class Endpoint(ABC):
         self.counters["sent"] += sent
         return sent
 
-    def flush(self) -> None:
+    def flush(self) -> int:
         """Push out anything already queued without advancing time (lockstep waits)."""
-        self._flush_internal()
+        return self._flush_internal()
 
-    def _flush_internal(self) -> None:  # noqa: B027 (optional hook, a no-op by default)
+    def _flush_internal(self) -> int:
         """Endpoints that queue output (the socketcand server) override this."""
+        return 0
 
     last_rejection = ""
 

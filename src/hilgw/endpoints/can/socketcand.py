@@ -192,7 +192,7 @@ class SocketcandServer(Endpoint):
     def _publish_internal(self, t_s: float) -> int:
         return self._flush_internal()
 
-    def _flush_internal(self) -> int:  # type: ignore[override]
+    def _flush_internal(self) -> int:
         self._accept()
         sent = 0
         now = time.monotonic()
