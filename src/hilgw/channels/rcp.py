@@ -18,7 +18,8 @@ from numpy.typing import NDArray
 from hilgw.channels.registry import ChannelRegistry
 from hilgw.channels.schema import RcpChannelParams
 
-Basis = tuple[str, float]  # ("gas_generator" | "free_turbine" | "tone", order or Hz)
+Basis = tuple[str, float]
+NOISE_TABLE = 1 << 20  # ("gas_generator" | "free_turbine" | "tone", order or Hz)
 
 
 class RcpSystem:
@@ -76,40 +77,59 @@ class RcpSystem:
             ]
         )[:, None]
         self._theta = np.zeros(n_b)  # basis phases at the start of the next block
+        kinds = {"tone": 0, "gas_generator": 1, "free_turbine": 2}
+        self._kind = np.array([kinds[kind] for kind, _ in bases], dtype=np.intp)
+        self._order = np.array([0.0 if kind == "tone" else v for kind, v in bases])
+        self._tone_hz = np.array([v if kind == "tone" else 0.0 for kind, v in bases])
+        self._has_noise = bool(self._noise.any())
+        self._noise_table = self.rng.standard_normal(NOISE_TABLE, dtype=np.float32)
+        self._per_lsb = (1.0 / self._lsb).astype(np.float32)
+        self._lsb32 = self._lsb.astype(np.float32)
+        self._ramp = np.arange(0, dtype=np.float64)
         self.samples_generated = 0
+
+    def _noise_slice(self, shape: tuple[int, ...]) -> NDArray[np.float32]:
+        """Unit Gaussian noise for one block, read from a seeded table at a random offset.
+
+        Drawing 24 x 256 normals every 10 ms was a third of the block's cost; a 2^20-sample
+        table read at a fresh random offset per block keeps the noise white and seeded.
+        """
+        size = shape[0] * shape[1]
+        if size * 4 > NOISE_TABLE:  # a long block (analysis, tests): draw it afresh
+            fresh: NDArray[np.float32] = self.rng.standard_normal(shape, dtype=np.float32)
+            return fresh
+        start = int(self.rng.integers(0, NOISE_TABLE - size))
+        return self._noise_table[start : start + size].reshape(shape)
 
     def frequencies_hz(self, n_t_rpm: float, n_fr_rpm: float) -> NDArray[np.float64]:
         """Frequency of every basis signal at the given shaft speeds."""
-        out = np.empty(len(self.bases))
-        for b, (kind, value) in enumerate(self.bases):
-            if kind == "tone":
-                out[b] = value
-            else:
-                speed = n_t_rpm if kind == "gas_generator" else n_fr_rpm
-                out[b] = value * speed / 60.0
-        return out
+        speeds = np.array((0.0, n_t_rpm, n_fr_rpm))[self._kind]
+        freqs: NDArray[np.float64] = np.where(
+            self._is_tone, self._tone_hz, self._order * speeds / 60.0
+        )
+        return freqs
 
     def block(self, n_samples: int, n_t_rpm: float, n_fr_rpm: float) -> NDArray[np.float32]:
         """The next ``n_samples`` of every channel (channels x samples, engineering units)."""
+        if self._ramp.shape[0] != n_samples:
+            self._ramp = np.arange(n_samples, dtype=np.float64)
         freqs = self.frequencies_hz(n_t_rpm, n_fr_rpm)
-        step = 2.0 * math.pi * freqs / self.sample_rate_hz
-        angles = self._theta[:, None] + step[:, None] * np.arange(n_samples)
+        step = (2.0 * math.pi / self.sample_rate_hz) * freqs
+        angles = self._theta[:, None] + step[:, None] * self._ramp
         self._theta = np.mod(self._theta + step * n_samples, 2.0 * math.pi)
-        speeds = np.array(
-            [
-                0.0 if kind == "tone" else (n_t_rpm if kind == "gas_generator" else n_fr_rpm)
-                for kind, _ in self.bases
-            ]
-        )
-        scale = np.where(self._is_tone, 1.0, (np.maximum(speeds, 0.0) / self._ref) ** self._exp)
+        speeds = np.maximum(np.array((0.0, n_t_rpm, n_fr_rpm))[self._kind], 0.0)
+        scale = np.where(self._is_tone, 1.0, (speeds / self._ref) ** self._exp)
         amplitude = self._amp * scale
         # a*sin(theta + phi) = a*cos(phi)*sin(theta) + a*sin(phi)*cos(theta)
         weights = np.hstack([amplitude * self._cos_phase, amplitude * self._sin_phase])
-        signals = weights @ np.vstack([np.sin(angles), np.cos(angles)])
-        out = signals.astype(np.float32)
-        if self._noise.any():
-            out += self._noise * self.rng.standard_normal(out.shape, dtype=np.float32)
+        out: NDArray[np.float32] = (weights @ np.vstack([np.sin(angles), np.cos(angles)])).astype(
+            np.float32
+        )
+        if self._has_noise:
+            out += self._noise * self._noise_slice(out.shape)
         np.clip(out, -self._full_scale, self._full_scale, out=out)
-        quantised: NDArray[np.float32] = (np.round(out / self._lsb) * self._lsb).astype(np.float32)
+        out *= self._per_lsb  # quantise to the converter's step, in place
+        np.rint(out, out=out)
+        out *= self._lsb32
         self.samples_generated += n_samples * len(self.specs)
-        return quantised
+        return out
