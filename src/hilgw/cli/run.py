@@ -55,7 +55,8 @@ def add_parser(subparsers: Any) -> None:
         "--start-speed-rpm",
         type=float,
         default=None,
-        help="start in the static mode at this speed (with --start-power-kw)",
+        help="start in the static mode at this speed (with --start-power-kw); the internal "
+        "controllers then hold that point instead of running --scenario",
     )
     parser.add_argument("--start-power-kw", type=float, default=None)
     add_ambient_argument(parser)

@@ -49,13 +49,12 @@ class CommandState:
         self.idle_power_kw = idle_power_kw
         commands = registry.group("command")
         self.values: dict[str, float] = {c.name: _default(c.params) for c in commands}
-        self.names = set(self.values)
         heartbeat = next((c for c in commands if c.name == "heartbeat"), None)
         timeout = getattr(heartbeat.params, "timeout_s", None) if heartbeat else None
         self.watchdog = WatchdogState(timeout)
         self.pending: dict[str, float] = {}
         self._applied: tuple[object, ...] = ()
-        self._saved_loop = None
+        self._saved_loop: TorqueLoop | None = None  # set aside while the valves are direct
         self.controller_seen = False
 
     def receive(self, values: dict[str, float], t_s: float) -> None:
@@ -161,8 +160,6 @@ class CommandState:
             bench.torque_loop = None
         bench.device.commands.inlet_valve = self.values.get("brake_inlet_valve_cmd", 0.0)
         bench.device.commands.outlet_valve = self.values.get("brake_outlet_valve_cmd", 0.0)
-
-    _saved_loop: TorqueLoop | None = None
 
     def _restore_torque_loop(self) -> None:
         if self.bench.torque_loop is None and self._saved_loop is not None:
