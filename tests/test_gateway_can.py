@@ -209,3 +209,31 @@ def test_controller_in_another_process_through_socketcand() -> None:
     assert socketcand.counters["clients"] == 1
     assert socketcand.counters["accepted"] > 5000
     assert socketcand.counters["rejected"] == 0
+
+
+def test_frames_of_one_period_are_spread_over_the_cycles() -> None:
+    """Frames sharing a cycle time go out in different runtime cycles, every period."""
+    gateway, channel = _gateway(time_mode="fast")
+    periods = [frame.cycle_ms for frame in gateway.artifacts.can.frames if frame.direction == "tx"]
+    per_cycle: list[int] = []
+    sent_by_id: dict[int, int] = {}
+    with can.Bus(interface="virtual", channel=channel) as rx:
+        gateway.endpoints[0].start()
+        for _ in range(400):
+            gateway.clock.wait(gateway.stop_event)
+            gateway.cycle()
+            count = 0
+            while (message := rx.recv(0.0)) is not None:
+                count += 1
+                sent_by_id[message.arbitration_id] = sent_by_id.get(message.arbitration_id, 0) + 1
+            per_cycle.append(count)
+        gateway.endpoints[0].stop()
+    steady = per_cycle[100:]  # after the first period of the slowest frames
+    # a frame of period p shares its slot with at most ceil(n_p / p) others of that period
+    bound = sum(-(-periods.count(p) // max(1, round(p))) for p in set(periods))
+    assert max(steady) <= bound
+    assert max(steady) < len(periods) // 4  # not the bunching of one period in one cycle
+    for frame in gateway.artifacts.can.frames:
+        if frame.direction == "tx":  # still every frame at its own rate
+            # t = 0, then every point of its grid: floor(400 / p) or one more
+            assert 0 <= sent_by_id[frame.frame_id] - 400 // frame.cycle_ms <= 2

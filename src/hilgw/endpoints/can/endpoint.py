@@ -148,6 +148,7 @@ class CanEndpoint(Endpoint):
         sent = 0
         readings = self.readings
         next_due = self._next_due
+        offsets = self._offsets
         taps = self.taps
         for k, (message, reader, period) in enumerate(self._sending):
             due = next_due[k]
@@ -161,10 +162,8 @@ class CanEndpoint(Endpoint):
                 self.counters["send_errors"] += 1
             for tap in taps:
                 tap(message)
-            due += period
-            if due <= t_s:  # a stall: once, then the next slot of its grid (no burst)
-                due = next_slot(t_s, period, self._offsets[k])
-            next_due[k] = due
+            # the next point of its own staggered grid: after a stall, once, not a burst
+            next_due[k] = next_slot(t_s, period, offsets[k])
         return sent
 
 
