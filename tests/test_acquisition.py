@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from hilgw.channels.acquisition import Acquisition
 from hilgw.channels.status import STATUS_OK, STATUS_STALE
 from hilgw.profile.artifacts import build_registry, plant_quantities
 from hilgw.profile.loader import load_profile
+from hilgw.profile.schema import Profile
 from hilgw.runtime.bench import Bench
 
 
@@ -84,3 +86,36 @@ def test_rms_of_the_rcp_blocks_reach_scp(running: tuple[Bench, Acquisition]) -> 
     level = acquisition.scp.reading("acc_ft_1_rms_g")[0]
     # 0.6 g and 0.2 g and 0.1 g sines plus 0.05 g noise: RMS about 0.46 g
     assert level == pytest.approx(math.sqrt((0.6**2 + 0.2**2 + 0.1**2) / 2 + 0.05**2), rel=0.1)
+
+
+def test_rcp_blocks_are_generated_a_cycle_share_at_a_time(default_profile: Profile) -> None:
+    """With the runtime cycle as stagger, no update generates more than one share of a block,
+    and the completed blocks equal one-shot generation at the same constant speeds."""
+    data = default_profile.model_dump()
+    for entry in data["acquisition"]["rcp"]:
+        entry["noise"] = 0.0
+    profile = Profile.model_validate(data)
+    registry = build_registry(profile)
+    staggered = Acquisition(
+        profile.acquisition, registry, plant_quantities(profile), stagger_s=0.001
+    )
+    whole = Acquisition(profile.acquisition, registry, plant_quantities(profile))
+    bench = Bench(profile)
+    bench.set_steady(speed_rpm=6500.0, power_kw=12000.0)
+    snapshot = bench.plant.snapshot()
+    channels = len(staggered.rcp.specs)
+    blocks = []
+    for k in range(40):
+        before = staggered.rcp.samples_generated
+        staggered.update(k * 0.001, 0.001, snapshot)
+        assert staggered.rcp.samples_generated - before <= staggered.chunk_samples * channels
+        if staggered.latest_block is not None and (
+            not blocks or blocks[-1] is not staggered.latest_block
+        ):
+            blocks.append(staggered.latest_block)
+    assert staggered.chunk_samples < staggered.block_samples
+    assert len(blocks) >= 3
+    one_shot = whole.rcp.block(
+        len(blocks) * whole.block_samples, snapshot["n_t_rpm"], snapshot["n_fr_rpm"]
+    )
+    np.testing.assert_allclose(np.hstack(blocks), one_shot, atol=2e-4, rtol=1e-5)

@@ -1,9 +1,11 @@
 """The bench's lower level for one bench: auxiliary quantities, the SCP and RCP systems.
 
 ``update`` is called every runtime cycle with the plant's snapshot; it derives the
-auxiliary quantities, samples the SCP channels that are due and, every RCP block,
-generates the next block of dynamic samples (whose RMS values SCP channels may read
-as ``<rcp channel>_rms``).
+auxiliary quantities, samples the SCP channels that are due and generates the dynamic
+samples of the RCP block being filled. With ``stagger_s`` (the runtime cycle) a block is
+generated one cycle's share at a time (at the shaft speeds of that cycle), so no cycle
+carries a whole block; a completed block becomes ``latest_block`` and refreshes the RMS
+values that SCP channels read as ``<rcp channel>_rms``.
 """
 
 from __future__ import annotations
@@ -53,18 +55,24 @@ class Acquisition:
         self.scp = ScpSystem(registry, params.seed, stagger_s)
         self.rcp = RcpSystem(registry, params.rcp_sample_rate_hz, params.seed + 1)
         self.block_samples = max(1, round(params.rcp_block_s * params.rcp_sample_rate_hz))
+        cycles_per_block = max(1, round(params.rcp_block_s / stagger_s)) if stagger_s else 1
+        self.chunk_samples = -(-self.block_samples // cycles_per_block)
         self.rms = {name: 0.0 for name in rcp_names}
         self.latest_block: NDArray[np.float32] | None = None
-        self._next_block_s = 0.0
+        self.blocks_completed = 0
+        self._filling = np.zeros((len(self.rcp.specs), self.block_samples), dtype=np.float32)
+        self._filled = 0
+        self._next_chunk_s = 0.0
+        self._chunk_period_s = self.chunk_samples / params.rcp_sample_rate_hz
         self.quantities: dict[str, float] = {}
 
     def update(self, t_s: float, dt_s: float, snapshot: dict[str, float]) -> None:
         """Advance the lower level to ``t_s`` from the plant's ``snapshot``."""
-        if self.rcp.specs and t_s + 1e-9 >= self._next_block_s:
-            self.next_rcp_block(snapshot["n_t_rpm"], snapshot["n_fr_rpm"])
-            self._next_block_s += self.block_samples / self.params.rcp_sample_rate_hz
-            if self._next_block_s <= t_s:
-                self._next_block_s = t_s + self.params.rcp_block_s
+        if self.rcp.specs and t_s + 1e-9 >= self._next_chunk_s:
+            self.next_rcp_chunk(snapshot["n_t_rpm"], snapshot["n_fr_rpm"])
+            self._next_chunk_s += self._chunk_period_s
+            if self._next_chunk_s <= t_s:  # a stall: go on from now, no burst of chunks
+                self._next_chunk_s = t_s + self._chunk_period_s
         values = dict.fromkeys(GATEWAY_QUANTITIES, 0.0)
         values.update(snapshot)
         values.update(self.rms)
@@ -72,11 +80,19 @@ class Acquisition:
         self.quantities = values
         self.scp.update(t_s, values)
 
-    def next_rcp_block(self, n_t_rpm: float, n_fr_rpm: float) -> NDArray[np.float32]:
-        """Generate the next RCP block and refresh the RMS quantities."""
-        block = self.rcp.block(self.block_samples, n_t_rpm, n_fr_rpm)
+    def next_rcp_chunk(self, n_t_rpm: float, n_fr_rpm: float) -> None:
+        """Generate the next share of the block being filled; complete it when full."""
+        n = min(self.chunk_samples, self.block_samples - self._filled)
+        self._filling[:, self._filled : self._filled + n] = self.rcp.block(n, n_t_rpm, n_fr_rpm)
+        self._filled += n
+        if self._filled == self.block_samples:
+            self._complete(self._filling)
+            self._filling = np.empty_like(self._filling)  # readers keep the finished one
+            self._filled = 0
+
+    def _complete(self, block: NDArray[np.float32]) -> None:
         rms = np.sqrt(np.mean(np.square(block, dtype=np.float64), axis=1))
         for spec, value in zip(self.rcp.specs, rms, strict=True):
             self.rms[rms_quantity(spec.name)] = float(value) if math.isfinite(value) else 0.0
         self.latest_block = block
-        return block
+        self.blocks_completed += 1

@@ -111,11 +111,11 @@ class RcpSystem:
 
     def block(self, n_samples: int, n_t_rpm: float, n_fr_rpm: float) -> NDArray[np.float32]:
         """The next ``n_samples`` of every channel (channels x samples, engineering units)."""
-        if self._ramp.shape[0] != n_samples:
+        if self._ramp.shape[0] < n_samples:
             self._ramp = np.arange(n_samples, dtype=np.float64)
         freqs = self.frequencies_hz(n_t_rpm, n_fr_rpm)
         step = (2.0 * math.pi / self.sample_rate_hz) * freqs
-        angles = self._theta[:, None] + step[:, None] * self._ramp
+        angles = self._theta[:, None] + step[:, None] * self._ramp[:n_samples]
         self._theta = np.mod(self._theta + step * n_samples, 2.0 * math.pi)
         speeds = np.maximum(np.array((0.0, n_t_rpm, n_fr_rpm))[self._kind], 0.0)
         scale = np.where(self._is_tone, 1.0, (speeds / self._ref) ** self._exp)
