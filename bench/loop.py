@@ -77,6 +77,7 @@ def gateway_loop(seconds: float, port: int) -> tuple[LatenessStats, float, list[
         can_interface="virtual",
         can_channel=f"bench-{os.getpid()}",
         socketcand_port=port,
+        modbus_port=-1,
         start_speed_rpm=6500,
         start_power_kw=12000,
     )
@@ -126,6 +127,7 @@ def frame_rate(seconds: float) -> tuple[float, float]:
         can_interface="virtual",
         can_channel=f"rate-{os.getpid()}",
         socketcand_port=0,
+        modbus_port=-1,
     )
     endpoint = gateway.endpoints[0]
     with can.Bus(interface="virtual", channel=f"rate-{os.getpid()}") as receiver:

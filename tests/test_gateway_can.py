@@ -31,6 +31,7 @@ def _gateway(**kwargs: object) -> tuple[Gateway, str]:
         can_interface="virtual",
         can_channel=channel,
         socketcand_port=kwargs.pop("socketcand_port", 0),
+        modbus_port=-1,
         **kwargs,  # type: ignore[arg-type]
     )
     return gateway, channel

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-RUN = [sys.executable, "-m", "hilgw.cli", "run", "--socketcand-port", "0"]
+RUN = [sys.executable, "-m", "hilgw.cli", "run", "--socketcand-port", "0", "--modbus-port", "0"]
 
 
 def test_fast_run_writes_its_status(tmp_path: Path) -> None:
@@ -66,5 +66,6 @@ def test_quick_start_main_job() -> None:
     )
     assert done.returncode == 0, done.stderr
     assert "socketcand server on 127.0.0.1:29536" in done.stderr
+    assert "Modbus TCP server on 127.0.0.1:5020 (device id 1)" in done.stderr
     assert "misses=" in done.stderr  # the live status line
     assert "timing: cycles=" in done.stdout

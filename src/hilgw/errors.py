@@ -71,3 +71,7 @@ class CommandRejectedError(HilgwError, ValueError):
         self.reason = reason
         self.detail = detail
         super().__init__(f"{reason}: {detail}")
+
+
+class EndpointError(HilgwError, OSError):
+    """An endpoint could not start: a port in use, a server process that did not come up."""

@@ -52,6 +52,14 @@ def add_parser(subparsers: Any) -> None:
         help="serve CAN over TCP on 127.0.0.1:PORT (default 29536, 0: off)",
     )
     parser.add_argument(
+        "--modbus-port",
+        type=int,
+        default=None,
+        metavar="PORT",
+        help="Modbus TCP port on the profile's bind address (default: the profile's, "
+        "5020; 0: any free port; -1: no Modbus)",
+    )
+    parser.add_argument(
         "--start-speed-rpm",
         type=float,
         default=None,
@@ -82,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
         can_interface=args.can_interface,
         can_channel=args.can_channel,
         socketcand_port=args.socketcand_port,
+        modbus_port=args.modbus_port,
         scenario=args.scenario if args.controller == "internal" else None,
         ambient_c=args.ambient_c,
         start_speed_rpm=args.start_speed_rpm,

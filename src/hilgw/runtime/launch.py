@@ -24,8 +24,13 @@ def build_gateway(
     ambient_c: float | None = None,
     start_speed_rpm: float | None = None,
     start_power_kw: float | None = None,
+    modbus_port: int | None = None,
 ) -> Gateway:
-    """A gateway with the endpoints the profile enables, ready to ``run``."""
+    """A gateway with the endpoints the profile enables, ready to ``run``.
+
+    ``modbus_port`` overrides the profile's Modbus TCP port (0: any free port, -1: no
+    Modbus endpoint), as ``socketcand_port`` does for the socketcand server (0: off).
+    """
     source = str(resolve(profile_name, "device_profiles", DEFAULT_PROFILE))
     profile = load_profile(source)
     gateway = Gateway(profile, controller=controller, time_mode=time_mode)
@@ -62,5 +67,15 @@ def build_gateway(
             from hilgw.endpoints.can.socketcand import SocketcandServer
 
             endpoints.append(SocketcandServer(can_endpoint, host="127.0.0.1", port=port))
+    modbus_params = profile.endpoints.modbus
+    if modbus_params.enabled and modbus_port != -1:
+        from hilgw.endpoints.modbus.endpoint import ModbusEndpoint
+
+        register_map = gateway.artifacts.modbus
+        if modbus_port is not None:
+            register_map.params = modbus_params.model_copy(update={"port": modbus_port})
+        endpoints.append(
+            ModbusEndpoint(register_map, gateway.acquisition.scp.values, profile.bench.name)
+        )
     gateway.endpoints.extend(endpoints)
     return gateway

@@ -2,19 +2,52 @@
 
 from __future__ import annotations
 
+from ipaddress import IPv4Network, IPv6Network
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, IPvAnyNetwork
 
 from hilgw.plant.params import StrictModel
+
+
+def _loopback() -> list[IPvAnyNetwork]:
+    return [IPv4Network("127.0.0.0/8"), IPv6Network("::1/128")]
+
+
+class RtuParams(StrictModel):
+    """Modbus RTU on a serial line (the device address is the profile's ``device_id``)."""
+
+    port: str = Field(description="serial device, e.g. /dev/ttyUSB0 (or a pty in tests)")
+    baudrate: int = Field(19200, ge=300, le=921600)
+    parity: Literal["N", "E", "O"] = "E"
+    stopbits: Literal[1, 2] = 1
+
+    @property
+    def char_time_s(self) -> float:
+        bits = 1 + 8 + (0 if self.parity == "N" else 1) + self.stopbits
+        return bits / self.baudrate
+
+    @property
+    def frame_gap_s(self) -> float:
+        """t3.5: 3.5 characters of silence end a frame (fixed 1.75 ms above 19,200 bit/s)."""
+        return 0.00175 if self.baudrate > 19200 else 3.5 * self.char_time_s
 
 
 class ModbusParams(StrictModel):
     """Server, device id, value format and where each table's allocation starts."""
 
     enabled: bool = True
-    host: str = "127.0.0.1"
-    port: int = Field(5020, ge=1, le=65535)
+    host: str = Field("127.0.0.1", description="bind address (loopback by default)")
+    port: int = Field(5020, ge=0, le=65535, description="TCP port (0: any free port)")
+    allowed_clients: list[IPvAnyNetwork] = Field(
+        default_factory=_loopback,
+        description="client addresses or networks that may connect; others are refused",
+    )
+    max_connections: int = Field(8, ge=1, le=1024)
+    incomplete_frame_timeout_s: float = Field(
+        5.0, gt=0.0, description="a connection holding a partial frame this long is closed"
+    )
+    rtu: RtuParams | None = None
     device_id: int = Field(1, ge=0, le=247)
     analog_format: Literal["float32", "int16"] = Field(
         "float32", description="measurements as IEEE float in two registers, or scaled int16"

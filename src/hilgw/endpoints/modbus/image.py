@@ -1,0 +1,114 @@
+"""The register image the gateway shares with its Modbus server process.
+
+The server runs in its own process (a request costs a pymodbus-class server hundreds of
+microseconds of CPU; in the gateway's process that would stall the 1 kHz loop on the
+GIL), so measurements cross over in shared memory: the input-register words and the
+discrete-input bits, refreshed by the gateway every cycle under a sequence lock (the
+writer makes the counter odd, writes, makes it even; a reader copies and retries when
+the counter was odd or moved), so one read request never mixes two cycles and never
+shows half a float. The server's statistics sit after them (written only by the server).
+
+Layout: uint64 sequence | uint64 statistics[STATS] | uint16 words[n_words] | uint8 bits[n_bits].
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass
+from multiprocessing import resource_tracker, shared_memory
+from typing import TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hilgw.endpoints.modbus.register_map import RegisterMap
+
+STATS = ("requests", "exceptions", "dropped_frames", "connections", "refused_connections")
+READ_RETRIES = 10_000
+T = TypeVar("T", bound=np.generic)
+
+
+@dataclass(frozen=True, slots=True)
+class ImageLayout:
+    """Sizes of the two measurement tables (compact slots, not protocol addresses)."""
+
+    n_words: int
+    n_bits: int
+
+    @classmethod
+    def of(cls, register_map: RegisterMap) -> ImageLayout:
+        words = sum(e.words for e in register_map.table("input_register"))
+        return cls(words, len(register_map.table("discrete_input")))
+
+    @property
+    def size(self) -> int:
+        return 8 + 8 * len(STATS) + 2 * self.n_words + max(1, self.n_bits)
+
+
+class RegisterImage:
+    """Views on the shared block; ``create`` on the gateway side, ``attach`` in the server."""
+
+    def __init__(self, memory: shared_memory.SharedMemory, layout: ImageLayout, owner: bool):
+        self.memory = memory
+        self.layout = layout
+        self.owner = owner
+        buf = memory.buf
+        self.sequence: NDArray[np.uint64] = np.ndarray((1,), np.uint64, buf, 0)
+        self.stats: NDArray[np.int64] = np.ndarray((len(STATS),), np.int64, buf, 8)
+        start = 8 + 8 * len(STATS)
+        self.words: NDArray[np.uint16] = np.ndarray((layout.n_words,), np.uint16, buf, start)
+        self.bits: NDArray[np.uint8] = np.ndarray(
+            (layout.n_bits,), np.uint8, buf, start + 2 * layout.n_words
+        )
+
+    @classmethod
+    def create(cls, layout: ImageLayout) -> RegisterImage:
+        memory = shared_memory.SharedMemory(create=True, size=layout.size)
+        image = cls(memory, layout, owner=True)
+        image.sequence[0] = 0
+        image.stats[:] = 0
+        return image
+
+    @classmethod
+    def attach(cls, name: str, layout: ImageLayout) -> RegisterImage:
+        memory = shared_memory.SharedMemory(name=name)
+        # the creator unlinks it; this process's resource tracker must not (Python < 3.13
+        # registers every attach and would unlink the block when this process exits)
+        resource_tracker.unregister(memory._name, "shared_memory")  # type: ignore[attr-defined]
+        return cls(memory, layout, owner=False)
+
+    @property
+    def name(self) -> str:
+        return self.memory.name
+
+    def begin_write(self) -> None:
+        self.sequence[0] += 1  # odd: a write is in progress
+
+    def end_write(self) -> None:
+        self.sequence[0] += 1
+
+    def read_words(self, slots: NDArray[np.intp]) -> NDArray[np.uint16]:
+        """A consistent copy of the words at ``slots`` (one cycle's values)."""
+        return self._consistent(self.words, slots)
+
+    def read_bits(self, slots: NDArray[np.intp]) -> NDArray[np.uint8]:
+        return self._consistent(self.bits, slots)
+
+    def _consistent(self, table: NDArray[T], slots: NDArray[np.intp]) -> NDArray[T]:
+        sequence = self.sequence
+        for _ in range(READ_RETRIES):
+            before = int(sequence[0])
+            if before & 1:
+                continue
+            copy = table[slots]
+            if int(sequence[0]) == before:
+                return copy
+        return table[slots]  # the writer is gone mid-write: the newest words there are
+
+    def close(self) -> None:
+        # drop the numpy views first: SharedMemory.close refuses while buffers are exported
+        del self.sequence, self.stats, self.words, self.bits
+        with contextlib.suppress(BufferError):  # a view held elsewhere: unmapped at exit
+            self.memory.close()
+        if self.owner:
+            self.memory.unlink()
