@@ -16,7 +16,8 @@ import pytest
 
 from hilgw.endpoints.can.codec import FrameCodec
 from hilgw.endpoints.can.dbc import dbc_text
-from hilgw.refcontroller.controller import ReferenceController, parse_schedule
+from hilgw.refcontroller.can_link import CanLink
+from hilgw.refcontroller.controller import MEASURED, ReferenceController, parse_schedule
 from hilgw.runtime.gateway import Gateway
 from hilgw.runtime.launch import build_gateway
 
@@ -64,7 +65,8 @@ def lockstep() -> Iterator[tuple[Gateway, str]]:
 
 def _controller(gateway: Gateway, bus: can.BusABC, schedule: str) -> ReferenceController:
     db = cantools.database.load_string(dbc_text(gateway.artifacts.can), "dbc")
-    return ReferenceController(db, bus, parse_schedule(schedule), lockstep_cycles=10)
+    link = CanLink(db, bus, MEASURED)
+    return ReferenceController([link], parse_schedule(schedule), lockstep_cycles=10)
 
 
 def test_external_controller_holds_nominal_after_a_mode_change(
@@ -150,7 +152,8 @@ def test_heartbeat_watchdog(reaction: str, governor_mode: str) -> None:
         for _ in range(100):  # 1 s with heartbeats
             controller.step()
         assert not gateway.commands.watchdog.fired
-        sync = controller.sync
+        assert isinstance(controller.clock_link, CanLink)
+        sync = controller.clock_link.sync
         assert sync is not None
         for _ in range(100):  # 1 s more of bench time without any command frame
             target = controller.latest["gateway_cycle"] + 10

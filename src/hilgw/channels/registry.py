@@ -52,6 +52,7 @@ class ChannelSpec:
     can: CanPlacement | None
     modbus: ModbusPlacement | None
     zenoh_key: str | None
+    fieldbuses: frozenset[str] = frozenset(("can", "modbus", "zenoh"))
 
     @property
     def is_input(self) -> bool:
@@ -90,6 +91,14 @@ class ChannelRegistry:
     def group(self, *groups: Group) -> list[ChannelSpec]:
         """The channels of the given groups, in registry order."""
         return [channel for channel in self.channels if channel.group in groups]
+
+    def on(self, fieldbus: str, *groups: Group) -> list[ChannelSpec]:
+        """The channels of the given groups (all if none) that ``fieldbus`` carries."""
+        return [
+            channel
+            for channel in self.channels
+            if fieldbus in channel.fieldbuses and (not groups or channel.group in groups)
+        ]
 
     @classmethod
     def build(
@@ -195,4 +204,5 @@ def _expand(
             can=entry.can,
             modbus=entry.modbus,
             zenoh_key=entry.zenoh.key if entry.zenoh else None,
+            fieldbuses=frozenset(entry.fieldbuses),
         )

@@ -19,6 +19,8 @@ from hilgw.plant.auxiliary import AuxiliaryQuantityParams
 from hilgw.plant.params import NonNegativeFloat, PositiveFloat, StrictModel
 
 Range = tuple[float, float]
+Fieldbus = Literal["can", "modbus", "zenoh"]
+FIELDBUSES: tuple[Fieldbus, ...] = ("can", "modbus", "zenoh")
 NAME_PATTERN = r"^[a-z][a-z0-9_{}:]*$"
 
 
@@ -52,6 +54,11 @@ class ChannelBase(StrictModel):
     can: CanPlacement | None = None
     modbus: ModbusPlacement | None = None
     zenoh: ZenohPlacement | None = None
+    fieldbuses: list[Fieldbus] = Field(
+        default_factory=lambda: list(FIELDBUSES),
+        min_length=1,
+        description="which endpoints carry the channel (e.g. one loop on CAN, one on Modbus)",
+    )
 
     @model_validator(mode="after")
     def _check_count(self) -> ChannelBase:

@@ -1,8 +1,11 @@
 """``hilgw controller``: the reference external controller, in its own process.
 
-It reads the DBC (``--dbc FILE``, or the one exported from PROFILE) and talks python-can
-on any interface, so it closes the loop exactly as a third party's controller would.
-``--schedule "0:minimum,60:nominal"`` changes test modes at controller times.
+It knows the bench only through what the gateway publishes, as a third party's
+controller would: over CAN the DBC (``--dbc FILE``, or the one exported from PROFILE) and
+python-can on any interface; over Modbus the register map (``--register-map FILE``, or
+the one exported from PROFILE) and pymodbus. ``--transport modbus,can`` uses both, each
+command on the first that carries it. ``--schedule "0:minimum,60:nominal"`` changes test
+modes at controller times.
 """
 
 from __future__ import annotations
@@ -14,17 +17,35 @@ from typing import Any
 
 from hilgw.cli.common import add_profile_argument
 
+TRANSPORTS = ("can", "modbus")
+
 
 def add_parser(subparsers: Any) -> None:
     parser: argparse.ArgumentParser = subparsers.add_parser(
-        "controller", help="run the reference external controller (DBC + python-can only)"
+        "controller", help="run the reference external controller (DBC / register map only)"
     )
     add_profile_argument(parser)
+    parser.add_argument(
+        "--transport",
+        default="can",
+        help="can, modbus, or both in order of preference (e.g. modbus,can)",
+    )
     parser.add_argument("--dbc", type=Path, default=None, help="DBC file (default: exported)")
     parser.add_argument("--interface", default="socketcand")
     parser.add_argument("--channel", default="vcan0")
     parser.add_argument("--host", default="127.0.0.1", help="socketcand server host")
     parser.add_argument("--port", type=int, default=29536, help="socketcand server port")
+    parser.add_argument(
+        "--register-map",
+        type=Path,
+        default=None,
+        help="Modbus register map CSV (default: exported)",
+    )
+    parser.add_argument("--modbus-host", default="127.0.0.1")
+    parser.add_argument("--modbus-port", type=int, default=5020)
+    parser.add_argument(
+        "--device-id", type=int, default=None, help="Modbus unit id (default: the profile's)"
+    )
     parser.add_argument("--schedule", default="0:nominal", help='e.g. "0:minimum,60:nominal"')
     parser.add_argument("--duration", type=float, default=60.0, metavar="S")
     parser.add_argument("--period", type=float, default=0.01, metavar="S")
@@ -33,7 +54,7 @@ def add_parser(subparsers: Any) -> None:
         type=int,
         default=0,
         metavar="N",
-        help="lockstep: grant N runtime cycles per period (0: real time)",
+        help="lockstep: grant N runtime cycles per period (0: real time; needs CAN)",
     )
     parser.add_argument(
         "--sync-timeout",
@@ -45,11 +66,12 @@ def add_parser(subparsers: Any) -> None:
     parser.set_defaults(run=run)
 
 
-def run(args: argparse.Namespace) -> int:
+def _can_link(args: argparse.Namespace) -> Any:
     import can
     import cantools
 
-    from hilgw.refcontroller.controller import ReferenceController, parse_schedule
+    from hilgw.refcontroller.can_link import CanLink
+    from hilgw.refcontroller.controller import MEASURED
 
     if args.dbc is not None:
         db = cantools.database.load_file(str(args.dbc))
@@ -64,24 +86,72 @@ def run(args: argparse.Namespace) -> int:
     kwargs: dict[str, Any] = {}
     if args.interface == "socketcand":
         kwargs = {"host": args.host, "port": args.port, "tcp_tune": True}  # no Nagle delay
-    bus = can.Bus(interface=args.interface, channel=args.channel, **kwargs)
-    controller = ReferenceController(
-        db,
-        bus,
-        parse_schedule(args.schedule),
-        period_s=args.period,
-        sync_timeout_s=args.sync_timeout,
-        lockstep_cycles=args.lockstep_cycles,
+    return CanLink(db, can.Bus(interface=args.interface, channel=args.channel, **kwargs), MEASURED)
+
+
+def _modbus_link(args: argparse.Namespace) -> Any:
+    from pymodbus.client import ModbusTcpClient
+
+    from hilgw.refcontroller.controller import MEASURED
+    from hilgw.refcontroller.modbus_link import ModbusLink, read_register_map
+
+    device_id = args.device_id
+    if args.register_map is not None:
+        text = args.register_map.read_text(encoding="utf-8")
+    else:
+        from hilgw.endpoints.modbus.register_map import register_map_csv
+        from hilgw.profile.artifacts import build_artifacts
+        from hilgw.profile.loader import load_profile
+
+        register_map = build_artifacts(load_profile(args.profile)).modbus
+        text = register_map_csv(register_map)
+        device_id = register_map.params.device_id if device_id is None else device_id
+    client: Any = ModbusTcpClient(args.modbus_host, port=args.modbus_port, timeout=2.0, retries=1)
+    if not client.connect():
+        raise SystemExit(
+            f"hilgw controller: no Modbus server at {args.modbus_host}:{args.modbus_port}"
+        )
+    return ModbusLink(
+        read_register_map(text), client, MEASURED, 1 if device_id is None else device_id
     )
+
+
+def run(args: argparse.Namespace) -> int:
+    from hilgw.refcontroller.controller import ReferenceController, parse_schedule
+
+    transports = [t.strip() for t in args.transport.split(",") if t.strip()]
+    unknown = [t for t in transports if t not in TRANSPORTS]
+    if unknown or not transports:
+        print(
+            f"hilgw controller: --transport {args.transport}: use can, modbus or both",
+            file=sys.stderr,
+        )
+        return 2
+    schedule = parse_schedule(args.schedule)
+    links = [_can_link(args) if t == "can" else _modbus_link(args) for t in transports]
+    try:
+        controller = ReferenceController(
+            links,
+            schedule,
+            period_s=args.period,
+            sync_timeout_s=args.sync_timeout,
+            lockstep_cycles=args.lockstep_cycles,
+        )
+    except ValueError as exc:
+        for link in links:
+            link.close()
+        print(f"hilgw controller: {exc}", file=sys.stderr)
+        return 2
     try:
         controller.run(args.duration)
     except KeyboardInterrupt:
         pass
     finally:
-        bus.shutdown()
+        controller.close()
     latest = controller.latest
+    sent = ", ".join(f"{link.name} {link.sent}" for link in links)
     print(
-        f"controller: {controller.frames_sent} frames sent; n_FR "
+        f"controller: {controller.periods_commanded} periods commanded ({sent} sent); n_FR "
         f"{latest.get('n_fr_pickup_1_rpm', float('nan')):.0f} rpm, power "
         f"{latest.get('power_kw', float('nan')):.0f} kW",
         file=sys.stderr,

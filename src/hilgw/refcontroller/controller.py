@@ -1,16 +1,20 @@
-"""A controller that knows the bench only through its DBC and python-can.
+"""A controller that knows the bench only through what the gateway publishes.
 
 It plays the bench's upper level and the engine's fuel governor (paper §4.1): for each
 test mode it hands the speed to hold to the loading-system (dynamometer) controller
 (``loading_mode = speed``, ``speed_setpoint_rpm``) and governs the engine itself: an outer
 PI on the measured shaft power (power modes) or a fixed gas-generator speed (n_T modes)
 sets an n_T reference, an inner PI on the measured n_T sets A_DIZ (``governor_mode =
-angle``). Every command frame carries its rolling counter and CRC-8/SAE-J1850, as the
-DBC's comments specify; the heartbeat counts up once per period.
+angle``). The heartbeat counts up once per period.
 
-In lockstep the controller also owns the bench clock: after each period's commands it
-sends ``SYNC`` granting that many runtime cycles and waits until the gateway's cycle
-counter shows they ran, so a run is reproducible bit for bit.
+It talks through one or more links (:mod:`can_link`: the DBC and python-can;
+:mod:`modbus_link`: the register map and pymodbus). Measurements are merged from every
+link; each command goes out on the first link that carries it, the heartbeat on every
+link, so a profile may put the governor on CAN and the dynamometer on Modbus.
+
+In lockstep the controller also owns the bench clock: after each period's commands the
+CAN link sends ``SYNC`` granting that many runtime cycles and waits until the gateway's
+cycle counter shows they ran, so a run is reproducible bit for bit.
 """
 
 from __future__ import annotations
@@ -18,10 +22,10 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Protocol
 
 from hilgw.control.pi import PiController, RateLimiter
-from hilgw.endpoints.can.codec import crc8_sae_j1850
+from hilgw.refcontroller.can_link import CanLink
 
 #: test modes of the paper's Table 2 at +15 °C: (free-turbine speed, governor, setpoint)
 TEST_MODES: dict[str, tuple[float, str, float]] = {
@@ -59,29 +63,41 @@ def parse_schedule(text: str) -> list[ScheduleEntry]:
     return sorted(entries, key=lambda e: e.at_s)
 
 
+class Link(Protocol):
+    """What the controller needs of a fieldbus."""
+
+    name: str
+    carries: frozenset[str]
+
+    def receive(self, timeout_s: float = 0.0) -> dict[str, float]: ...
+
+    def send(self, values: dict[str, float]) -> None: ...
+
+    def close(self) -> None: ...
+
+
 class ReferenceController:
     """The controller's state and one period of its work."""
 
     def __init__(
         self,
-        db: Any,
-        bus: Any,
+        links: Sequence[Link],
         schedule: Sequence[ScheduleEntry],
         *,
         period_s: float = 0.01,
         lockstep_cycles: int = 0,
         sync_timeout_s: float = 5.0,
     ) -> None:
-        self.db = db
-        self.bus = bus
+        if not links:
+            raise ValueError("the controller needs at least one link")
+        self.links = list(links)
         self.schedule = list(schedule)
         self.period_s = period_s
         self.lockstep_cycles = lockstep_cycles
         self.sync_timeout_s = sync_timeout_s
-        self.rx = {m.frame_id: m for m in db.messages if m.senders != ["CONTROLLER"]}
-        self.tx = [m for m in db.messages if m.senders == ["CONTROLLER"] and m.name != "SYNC"]
-        self.sync = next((m for m in db.messages if m.name == "SYNC"), None)
-        self.counters = {m.frame_id: 0 for m in self.tx}
+        self.clock_link = next((k for k in self.links if isinstance(k, CanLink)), None)
+        if lockstep_cycles and self.clock_link is None:
+            raise ValueError("lockstep needs the CAN link (the SYNC frame grants the cycles)")
         self.latest: dict[str, float] = {}
         self.heartbeat = 0
         self.time_s = 0.0
@@ -89,7 +105,7 @@ class ReferenceController:
         self.n_t_pi = PiController(0.02, 1.5, 0.0, 60.0)
         self.n_t_ref = RateLimiter(40.0)
         self.started = False
-        self.frames_sent = 0
+        self.periods_commanded = 0
 
     def mode(self) -> tuple[str, tuple[float, str, float]]:
         current = self.schedule[0].mode
@@ -99,16 +115,9 @@ class ReferenceController:
         return current, TEST_MODES[current]
 
     def receive(self, timeout_s: float = 0.0) -> None:
-        """Decode every measurement frame waiting on the bus."""
-        message = self.bus.recv(timeout=timeout_s)
-        while message is not None:
-            spec = self.rx.get(message.arbitration_id)
-            if spec is not None and not message.is_error_frame and len(message.data) == spec.length:
-                values = spec.decode(message.data, decode_choices=False)
-                for name in MEASURED:
-                    if name in values:
-                        self.latest[name] = float(values[name])
-            message = self.bus.recv(timeout=0.0)
+        """The newest measurements from every link."""
+        for link in self.links:
+            self.latest.update(link.receive(timeout_s))
 
     def commands(self) -> dict[str, float]:
         """This period's command values."""
@@ -138,30 +147,18 @@ class ReferenceController:
         }
 
     def send(self, values: dict[str, float]) -> None:
-        """Every command frame, with counter and CRC."""
-        import can
-
-        for message in self.tx:
-            signals: dict[str, float] = {}
-            for signal in message.signals:
-                if signal.name.endswith("_Counter"):
-                    signals[signal.name] = self.counters[message.frame_id]
-                elif signal.name.endswith("_CRC"):
-                    signals[signal.name] = 0
-                else:
-                    signals[signal.name] = values.get(signal.name, 0.0)
-            data = bytearray(message.encode(signals, scaling=True, strict=False))
-            if any(s.name.endswith("_CRC") for s in message.signals):
-                data[7] = crc8_sae_j1850(data[:7])
-            self.counters[message.frame_id] = (self.counters[message.frame_id] + 1) % 16
-            self.bus.send(
-                can.Message(
-                    arbitration_id=message.frame_id,
-                    data=bytes(data),
-                    is_extended_id=message.is_extended_frame,
-                )
-            )
-            self.frames_sent += 1
+        """Each command on the first link that carries it; the heartbeat on all of them."""
+        routed: dict[str, dict[str, float]] = {link.name: {} for link in self.links}
+        for name, value in values.items():
+            carriers = [link for link in self.links if name in link.carries]
+            if name == "heartbeat":
+                for link in carriers:
+                    routed[link.name][name] = value
+            elif carriers:
+                routed[carriers[0].name][name] = value
+        for link in self.links:
+            if routed[link.name]:
+                link.send(routed[link.name])
 
     def step(self) -> None:
         """One period: read, compute, send (and in lockstep, advance the bench).
@@ -172,35 +169,12 @@ class ReferenceController:
         self.receive()
         if all(name in self.latest for name in MEASURED[:4]):
             self.send(self.commands())
-        if self.lockstep_cycles and self.sync is not None:
-            self._advance(self.latest.get("gateway_cycle", 0.0) + self.lockstep_cycles)
+            self.periods_commanded += 1
+        if self.lockstep_cycles and self.clock_link is not None:
+            target = self.latest.get("gateway_cycle", 0.0) + self.lockstep_cycles
+            self.clock_link.advance(self.lockstep_cycles, target, self.sync_timeout_s)
+            self.latest.update(self.clock_link.receive())
         self.time_s += self.period_s
-
-    def _advance(self, target: float) -> None:
-        """Grant the bench its cycles with SYNC and wait until its counter shows them.
-
-        A SYNC lost before the gateway listened is sent again (three tries)."""
-        import can
-
-        sync = self.sync
-        if sync is None:
-            return
-        data = sync.encode({"sync_cycles": self.lockstep_cycles})
-        frame = can.Message(
-            arbitration_id=sync.frame_id,
-            data=data,
-            is_extended_id=sync.is_extended_frame,
-        )
-        for _ in range(3):
-            self.bus.send(frame)
-            deadline = time.monotonic() + self.sync_timeout_s
-            while self.latest.get("gateway_cycle", -1.0) < target:
-                if time.monotonic() > deadline:
-                    break
-                self.receive(timeout_s=0.05)
-            else:
-                return
-        raise TimeoutError(f"gateway did not reach cycle {target:.0f}")
 
     def run(self, duration_s: float, realtime: bool = True) -> None:
         """Run for ``duration_s`` of controller time."""
@@ -212,3 +186,7 @@ class ReferenceController:
                 delay = start + (k + 1) * self.period_s - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
+
+    def close(self) -> None:
+        for link in self.links:
+            link.close()

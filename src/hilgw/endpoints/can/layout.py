@@ -95,7 +95,7 @@ def build_layout(registry: ChannelRegistry, params: CanParams) -> CanLayout:
     problems: list[tuple[str, str]] = []
     max_id = 0x1FFFFFFF if params.extended_ids else 0x7FF
     explicit: dict[int, FrameLayout] = {}
-    channels = registry.group("scp", "discrete", "command")
+    channels = registry.on("can", "scp", "discrete", "command")
     for spec in channels:
         if spec.can is None:
             continue

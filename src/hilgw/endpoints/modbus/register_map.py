@@ -88,7 +88,7 @@ def build_register_map(registry: ChannelRegistry, params: ModbusParams) -> Regis
     problems: list[tuple[str, str]] = []
     taken: dict[tuple[str, int], str] = {}
     pending: list[tuple[ChannelSpec, Table, str, int]] = []
-    for spec in registry.group("scp", "discrete", "command"):
+    for spec in registry.on("modbus", "scp", "discrete", "command"):
         table, data_type, words = _table_and_type(spec, params)
         if spec.modbus is None:
             pending.append((spec, table, data_type, words))
@@ -147,10 +147,11 @@ COLUMNS = (
     "max",
     "name",
     "description",
+    "word_order",
 )
 
 
-def _row(entry: RegisterEntry) -> list[str]:
+def _row(entry: RegisterEntry, word_order: str) -> list[str]:
     spec = entry.channel
     conv = spec.conversion
     scaled = entry.data_type in ("int16", "uint16")
@@ -168,6 +169,7 @@ def _row(entry: RegisterEntry) -> list[str]:
         f"{spec.high:g}",
         spec.name,
         spec.description,
+        ("ABCD" if word_order == "big" else "CDAB") if entry.words == 2 else "",
     ]
 
 
@@ -177,7 +179,7 @@ def register_map_csv(register_map: RegisterMap) -> str:
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(COLUMNS)
     for entry in register_map.entries:
-        writer.writerow(_row(entry))
+        writer.writerow(_row(entry, register_map.params.word_order))
     return out.getvalue()
 
 
@@ -195,5 +197,5 @@ def register_map_markdown(register_map: RegisterMap, title: str) -> str:
         "| " + " | ".join(COLUMNS) + " |",
         "|" + "|".join("---" for _ in COLUMNS) + "|",
     ]
-    lines += ["| " + " | ".join(_row(entry)) + " |" for entry in register_map.entries]
+    lines += ["| " + " | ".join(_row(entry, p.word_order)) + " |" for entry in register_map.entries]
     return "\n".join(lines) + "\n"

@@ -51,7 +51,7 @@ def build_keys(
     root = bench_root(params, bench_id)
     entries: list[KeyEntry] = []
     problems: list[tuple[str, str]] = []
-    for spec in registry:
+    for spec in registry.on("zenoh"):
         key = spec.zenoh_key or f"{root}/{GROUP_SEGMENT[spec.group]}/{spec.name}"
         kind = "subscription" if spec.group == "command" else "publication"
         entries.append(KeyEntry(spec, key, kind))
