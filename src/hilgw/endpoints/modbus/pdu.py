@@ -279,6 +279,8 @@ def encode_device_id(request: DeviceIdRequest, objects: dict[int, str]) -> bytes
     for object_id, text in chosen.items():
         data = text.encode("ascii", "replace")[:240]
         body += bytes((object_id, len(data))) + data
-    conformity = 0x81 if max(objects) > 2 else 0x01  # basic (+ individual access)
+    # 0x81/0x82/0x83: basic/regular/extended objects, stream and individual access (code 4)
+    top_object = max(objects)
+    conformity = 0x81 if top_object <= 0x02 else 0x82 if top_object <= 0x7F else 0x83
     header = bytes((request.function, MEI_DEVICE_ID, request.read_code, conformity, 0, 0))
     return header + bytes((len(chosen),)) + bytes(body)
