@@ -8,7 +8,7 @@ p50/p99/max, drift of bench time against wall time, and the gateway's closed-loo
 then the most CAN frames/s the gateway's encode+send path sustains beside bare python-can
 on the same virtual bus. Goals are ratios to the bare loop (this is a shared VM).
 
-Run: ``python bench/loop.py [--seconds 60]``.
+Run: ``python bench/loop.py [--seconds 60] [--rt-priority 50]`` (both loops under SCHED_FIFO).
 """
 
 from __future__ import annotations
@@ -24,16 +24,22 @@ import can
 
 from hilgw.endpoints.base import CommandUpdate, Endpoint
 from hilgw.runtime.clock import RealtimeClock
+from hilgw.runtime.gateway import set_fifo_priority
 from hilgw.runtime.launch import build_gateway
 from hilgw.runtime.timing import LatenessStats
 
 
-def bare_loop(seconds: float) -> LatenessStats:
-    """The bare loop: only the realtime clock's waiting."""
+def bare_loop(seconds: float, priority: int | None) -> LatenessStats:
+    """The bare loop: only the realtime clock's waiting, scheduled as the gateway is."""
+    restore = set_fifo_priority(priority) if priority else None
     clock = RealtimeClock(0.001)
     stop = threading.Event()
-    for _ in range(round(seconds * 1000)):
-        clock.wait(stop)
+    try:
+        for _ in range(round(seconds * 1000)):
+            clock.wait(stop)
+    finally:
+        if restore is not None:
+            os.sched_setscheduler(0, *restore)
     return clock.stats
 
 
@@ -68,7 +74,9 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(q / 100 * len(ordered)))] if ordered else float("nan")
 
 
-def gateway_loop(seconds: float, port: int) -> tuple[LatenessStats, float, list[float], int]:
+def gateway_loop(
+    seconds: float, port: int, priority: int | None
+) -> tuple[LatenessStats, float, list[float], int]:
     """(lateness, max |drift| s, closed-loop latencies s, rejected) with the controller."""
     gateway = build_gateway(
         None,
@@ -80,6 +88,7 @@ def gateway_loop(seconds: float, port: int) -> tuple[LatenessStats, float, list[
         modbus_port=-1,
         start_speed_rpm=6500,
         start_power_kw=12000,
+        realtime_priority=priority,
     )
     stamped = Stamped(gateway.endpoints[1])  # the socketcand server carries the commands
     drift = [0.0]
@@ -162,10 +171,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--port", type=int, default=29601)
+    parser.add_argument(
+        "--rt-priority",
+        type=int,
+        default=0,
+        help="SCHED_FIFO priority of both loops (0: normal scheduling, the default)",
+    )
     args = parser.parse_args()
-    bare_before = bare_loop(args.seconds / 4)
-    ours, drift, latencies, rejected = gateway_loop(args.seconds, args.port)
-    bare_after = bare_loop(args.seconds / 4)
+    priority = args.rt_priority or None
+    bare_before = bare_loop(args.seconds / 4, priority)
+    ours, drift, latencies, rejected = gateway_loop(args.seconds, args.port, priority)
+    bare_after = bare_loop(args.seconds / 4, priority)
     bare = LatenessStats()
     for sample in bare_before.samples + bare_after.samples:
         bare.add(sample)
@@ -173,7 +189,8 @@ def main() -> None:
     bare.max_s = max(bare_before.max_s, bare_after.max_s)
     rate, bare_rate = frame_rate(3.0)
     b, g = bare.summary(), ours.summary()
-    print("| measure | bare loop | gateway | ratio |")
+    policy = f"SCHED_FIFO {priority}" if priority else "normal scheduling"
+    print(f"| measure ({policy}) | bare loop | gateway | ratio |")
     print("|---|---|---|---|")
     for key in ("lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms"):
         ratio = g[key] / b[key] if b[key] > 0 else float("nan")

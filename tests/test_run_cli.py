@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -10,6 +11,8 @@ import time
 from pathlib import Path
 
 import pytest
+
+from hilgw.runtime.launch import build_gateway
 
 RUN = [sys.executable, "-m", "hilgw.cli", "run", "--socketcand-port", "0", "--modbus-port", "0"]
 
@@ -69,3 +72,30 @@ def test_quick_start_main_job() -> None:
     assert "Modbus TCP server on 127.0.0.1:5020 (device id 1)" in done.stderr
     assert "misses=" in done.stderr  # the live status line
     assert "timing: cycles=" in done.stdout
+
+
+def test_rt_priority_puts_the_cycle_under_sched_fifo_and_restores_it(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """--rt-priority: the cycle thread runs under SCHED_FIFO while the gateway runs."""
+    gateway = build_gateway(
+        None,
+        time_mode="realtime",
+        can_interface="virtual",
+        can_channel=f"rt-{os.getpid()}",
+        socketcand_port=0,
+        modbus_port=-1,
+        realtime_priority=20,
+    )
+    seen: list[tuple[int, int]] = []
+    gateway.on_status = lambda _: seen.append(
+        (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    )
+    before = os.sched_getscheduler(0)
+    gateway.run(1.2)
+    assert seen
+    if any("refused" in record.message for record in caplog.records):  # not root here
+        assert all(policy == before for policy, _ in seen)
+    else:
+        assert all(entry == (os.SCHED_FIFO, 20) for entry in seen)
+    assert os.sched_getscheduler(0) == before  # restored after the run

@@ -60,6 +60,14 @@ def add_parser(subparsers: Any) -> None:
         "5020; 0: any free port; -1: no Modbus)",
     )
     parser.add_argument(
+        "--rt-priority",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run the 1 kHz cycle under SCHED_FIFO priority N (1..99; needs root, "
+        "CAP_SYS_NICE or LimitRTPRIO; default: the profile's, normal scheduling)",
+    )
+    parser.add_argument(
         "--start-speed-rpm",
         type=float,
         default=None,
@@ -91,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
         can_channel=args.can_channel,
         socketcand_port=args.socketcand_port,
         modbus_port=args.modbus_port,
+        realtime_priority=args.rt_priority,
         scenario=args.scenario if args.controller == "internal" else None,
         ambient_c=args.ambient_c,
         start_speed_rpm=args.start_speed_rpm,

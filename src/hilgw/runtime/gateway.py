@@ -14,6 +14,8 @@ quantities, so status channels in the profile reach every fieldbus like any othe
 from __future__ import annotations
 
 import gc
+import logging
+import os
 import signal
 import threading
 import time
@@ -30,6 +32,7 @@ from hilgw.runtime.clock import Clock, LockstepClock, RealtimeClock, make_clock
 from hilgw.runtime.commands import CommandState
 from hilgw.runtime.program import ProgramDriver
 
+log = logging.getLogger(__name__)
 ControllerKind = Literal["internal", "external"]
 MODE_CODES = {"fast": 0, "realtime": 1, "lockstep": 2}
 
@@ -175,6 +178,9 @@ class Gateway:
         # garbage is freed by reference counting, so in real time it runs only between
         # status lines, where a pause costs the least.
         realtime = isinstance(self.clock, RealtimeClock)
+        restore_policy = None
+        if realtime and self.profile.runtime.realtime_priority is not None:
+            restore_policy = set_fifo_priority(self.profile.runtime.realtime_priority)
         if realtime:
             gc.collect()
             gc.freeze()
@@ -194,6 +200,8 @@ class Gateway:
                     if self.on_status is not None:
                         self.on_status(self.status())
         finally:
+            if restore_policy is not None:
+                os.sched_setscheduler(0, *restore_policy)
             if realtime:
                 gc.enable()
                 gc.unfreeze()
@@ -205,3 +213,18 @@ class Gateway:
 
     def drift_s(self) -> float:
         return self.clock.drift_s() if isinstance(self.clock, RealtimeClock) else 0.0
+
+
+def set_fifo_priority(priority: int) -> tuple[int, os.sched_param] | None:
+    """Put the calling thread under SCHED_FIFO; returns what to restore (None: refused).
+
+    Called after the endpoints started, so their server processes keep the normal
+    scheduler and never compete with the cycle at real-time priority.
+    """
+    previous = (os.sched_getscheduler(0), os.sched_getparam(0))
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as exc:
+        log.warning("SCHED_FIFO priority %d refused (%s): normal scheduling", priority, exc)
+        return None
+    return previous

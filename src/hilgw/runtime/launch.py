@@ -25,14 +25,19 @@ def build_gateway(
     start_speed_rpm: float | None = None,
     start_power_kw: float | None = None,
     modbus_port: int | None = None,
+    realtime_priority: int | None = None,
 ) -> Gateway:
     """A gateway with the endpoints the profile enables, ready to ``run``.
 
     ``modbus_port`` overrides the profile's Modbus TCP port (0: any free port, -1: no
-    Modbus endpoint), as ``socketcand_port`` does for the socketcand server (0: off).
+    Modbus endpoint), as ``socketcand_port`` does for the socketcand server (0: off);
+    ``realtime_priority`` the profile's SCHED_FIFO priority of the cycle thread.
     """
     source = str(resolve(profile_name, "device_profiles", DEFAULT_PROFILE))
     profile = load_profile(source)
+    if realtime_priority is not None:
+        runtime = profile.runtime.model_copy(update={"realtime_priority": realtime_priority})
+        profile = profile.model_copy(update={"runtime": runtime})
     gateway = Gateway(profile, controller=controller, time_mode=time_mode)
     if ambient_c is not None:
         gateway.bench.set_ambient(Ambient(ambient_c, profile.ambient.pressure_kpa))

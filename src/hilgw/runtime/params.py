@@ -24,3 +24,10 @@ class RuntimeParams(StrictModel):
     )
     idle_power_kw: PositiveFloat = Field(1000.0, description="engine power of 'idle'")
     status_line_s: PositiveFloat = Field(0.5, description="period of the live status line")
+    realtime_priority: int | None = Field(
+        None,
+        ge=1,
+        le=99,
+        description="SCHED_FIFO priority of the cycle thread in real time (needs CAP_SYS_NICE "
+        "or LimitRTPRIO); none: the normal scheduler",
+    )
