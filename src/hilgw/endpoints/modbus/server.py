@@ -137,12 +137,12 @@ class _Connection(ModbusProtocol):
 
     def callback_data(self, data: bytes, addr: tuple[Any, ...] | None = None) -> int:
         self.buffer += data
+        held = len(self.buffer)
         out = self.take_frames()
-        if self.buffer:
-            if self.partial_since is None:
-                self.partial_since = self.loop.time()
-        else:
+        if not self.buffer:
             self.partial_since = None
+        elif self.partial_since is None or len(self.buffer) < held:
+            self.partial_since = self.loop.time()  # frames were taken: a new partial one
         if out and self.transport is not None:
             self.send(out)
         return len(data)  # everything is in our buffer now
@@ -184,6 +184,9 @@ class _TcpConnection(_Connection):
                 self.server.dropped(error)
                 if error.close:
                     self.buffer.clear()
+                    if out and self.transport is not None:
+                        self.send(bytes(out))  # the frames before the bad header are answered
+                    out.clear()
                     self.close()
                     break
                 del self.buffer[: mbap_frame_length(bytes(self.buffer))]
