@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from pymodbus.client import ModbusTcpClient
 
 from hilgw.runtime.launch import build_gateway
 
@@ -99,3 +100,33 @@ def test_rt_priority_puts_the_cycle_under_sched_fifo_and_restores_it(
     else:
         assert all(entry == (os.SCHED_FIFO, 20) for entry in seen)
     assert os.sched_getscheduler(0) == before  # restored after the run
+
+
+def test_run_serves_modbus_and_reports_its_server_counters(tmp_path: Path) -> None:
+    """hilgw run starts the profile's Modbus endpoint; the status JSON carries its counters."""
+    status = tmp_path / "status.json"
+    process = subprocess.Popen(
+        [*RUN, "--duration", "4", "--quiet", "--status-json", str(status)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert process.stderr is not None
+    port = 0
+    deadline = time.monotonic() + 60
+    while not port and time.monotonic() < deadline:
+        line = process.stderr.readline()
+        if "Modbus TCP server on 127.0.0.1:" in line:
+            port = int(line.split("127.0.0.1:")[1].split()[0])
+    assert port
+    client = ModbusTcpClient("127.0.0.1", port=port)
+    assert client.connect()
+    answers = [client.read_input_registers(0, count=10, device_id=1) for _ in range(6)]
+    client.close()
+    out, _ = process.communicate(timeout=60)
+    assert process.returncode == 0
+    assert all(not answer.isError() for answer in answers)
+    modbus = json.loads(status.read_text())["endpoints"]["modbus"]
+    assert modbus["server_requests"] == 6
+    assert modbus["server_connections"] == 1
+    assert "modbus: " in out and "server_requests=6" in out

@@ -120,9 +120,9 @@ def run(args: argparse.Namespace) -> int:
     stats = gateway.clock.stats.summary()
     print(final.line())
     print("timing: " + ", ".join(f"{k}={v:.3f}" for k, v in stats.items()))
-    for endpoint in gateway.endpoints:
-        counters = ", ".join(f"{k}={v}" for k, v in sorted(endpoint.counters.items()))
-        print(f"{endpoint.kind}: {counters}")
+    endpoint_stats = {e.kind: e.stats() for e in gateway.endpoints}
+    for kind, counters in endpoint_stats.items():
+        print(f"{kind}: " + ", ".join(f"{k}={v}" for k, v in sorted(counters.items())))
     for event in gateway.commands.watchdog.events:
         print(f"event: {event}")
     if args.status_json is not None:
@@ -132,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
             "drift_s": gateway.drift_s(),
             "governor_mode": gateway.bench.governor.mode,
             "dyno_mode": gateway.bench.dyno.mode,
-            "endpoints": {e.kind: dict(e.counters) for e in gateway.endpoints},
+            "endpoints": endpoint_stats,
             "events": list(gateway.commands.watchdog.events),
         }
         args.status_json.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")

@@ -62,6 +62,10 @@ class Endpoint(ABC):
         self.counters["sent"] += sent
         return sent
 
+    def stats(self) -> dict[str, int]:
+        """The counters to report (endpoints with a server process add its own)."""
+        return dict(self.counters)
+
     def flush(self) -> int:
         """Push out anything already queued without advancing time (lockstep waits)."""
         return self._flush_internal()

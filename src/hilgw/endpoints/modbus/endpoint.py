@@ -57,6 +57,7 @@ class ModbusEndpoint(Endpoint):
         self.process: subprocess.Popen[bytes] | None = None
         self.conn: Connection | None = None
         self.port = register_map.params.port
+        self._last_stats = dict.fromkeys(STATS, 0)
 
     def _start(self) -> None:
         from hilgw.endpoints.modbus.server import ServerConfig
@@ -119,6 +120,7 @@ class ModbusEndpoint(Endpoint):
         if self.conn is not None:
             self.conn.close()
         if self.image is not None:
+            self._last_stats = self.server_stats()  # still reported after the stop
             self.image.close()
         self.process, self.conn, self.image = None, None, None
 
@@ -148,8 +150,12 @@ class ModbusEndpoint(Endpoint):
             self.packer.pack(self.readings, self.image)
         return 0  # Modbus is polled: nothing is sent unasked
 
+    def stats(self) -> dict[str, int]:
+        server = {f"server_{name}": value for name, value in self.server_stats().items()}
+        return {**self.counters, **server}
+
     def server_stats(self) -> dict[str, int]:
         """The server process's counters: requests, exceptions, connections ..."""
         if self.image is None:
-            return dict.fromkeys(STATS, 0)
+            return dict(self._last_stats)
         return {name: int(v) for name, v in zip(STATS, self.image.stats, strict=True)}
