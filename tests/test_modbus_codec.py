@@ -57,11 +57,17 @@ from hilgw.endpoints.modbus.pdu import (
     exception_pdu,
     parse_request,
 )
-from hilgw.endpoints.modbus.register_map import RegisterEntry, RegisterMap, build_register_map
+from hilgw.endpoints.modbus.register_map import (
+    RegisterEntry,
+    RegisterMap,
+    build_register_map,
+    register_map_csv,
+)
 from hilgw.endpoints.modbus.space import RegisterSpace
 from hilgw.errors import CommandRejectedError
 from hilgw.profile.artifacts import ProfileArtifacts, build_artifacts
 from hilgw.profile.schema import Profile
+from hilgw.refcontroller.modbus_link import read_register_map
 
 IDENTITY = {0: "hilgw", 1: "x", 2: "0.1.0"}
 
@@ -858,7 +864,8 @@ def test_packer_int16_format(artifacts: ProfileArtifacts, readings: list[float])
     params = artifacts.modbus.params.model_copy(update={"analog_format": "int16"})
     scaled = build_register_map(artifacts.registry, params)
     analog = scaled.table("input_register")
-    assert all(e.words == 1 and e.data_type in ("int16", "uint16") for e in analog)
+    narrow = [e for e in analog if e.channel.conversion.bits <= 16]
+    assert all(e.words == 1 and e.data_type in ("int16", "uint16") for e in narrow)
     first, second, third = analog[0], analog[1], analog[2]
     values = list(readings)
     values[first.channel.index] = first.channel.conversion.to_value(1234)
@@ -1270,3 +1277,30 @@ def test_sequence_lock(
     assert int(image.sequence[0]) == sequence + 4
     response = space.handle(read_pdu(0x04, e.address, 2)).response
     assert registers_of(response) == list(float_words(readings[e.channel.index], "big"))
+
+
+@pytest.mark.parametrize(("word_order", "high_first"), [("big", True), ("little", False)])
+def test_int16_format_puts_a_wide_counter_in_two_registers(
+    artifacts: ProfileArtifacts, readings: list[float], word_order: str, high_first: bool
+) -> None:
+    """gateway_cycle has a 32-bit code: uint32 in two registers, read back by the
+    reference controller's register-map reader."""
+    params = artifacts.modbus.params.model_copy(
+        update={"analog_format": "int16", "word_order": word_order}
+    )
+    scaled = build_register_map(artifacts.registry, params)
+    assert scaled.problems == []
+    cycle = entry(scaled, "gateway_cycle")
+    assert (cycle.data_type, cycle.words) == ("uint32", 2)
+    values = list(readings)
+    values[cycle.channel.index] = 0x12345678
+    image = RegisterImage.create(ImageLayout.of(scaled))
+    try:
+        MeasurementPacker(scaled).pack(values, image)
+        space = RegisterSpace(scaled, image, IDENTITY)
+        words = registers_of(space.handle(read_pdu(0x04, cycle.address, 2)).response)
+    finally:
+        image.close()
+    assert words == ([0x1234, 0x5678] if high_first else [0x5678, 0x1234])
+    rows = read_register_map(register_map_csv(scaled))
+    assert rows["gateway_cycle"].decode(words) == 0x12345678

@@ -37,9 +37,16 @@ class MapRow:
             high, low = (first, second) if self.word_order != "CDAB" else (second, first)
             value: float = struct.unpack(">f", struct.pack(">HH", high, low))[0]
             return value
-        code = words[0]
-        if self.data_type == "int16" and code & 0x8000:
-            code -= 0x10000
+        if self.words == 2:
+            first, second = words[0], words[1]
+            high, low = (first, second) if self.word_order != "CDAB" else (second, first)
+            code = (high << 16) | low
+            if self.data_type == "int32" and code & 0x80000000:
+                code -= 1 << 32
+        else:
+            code = words[0]
+            if self.data_type == "int16" and code & 0x8000:
+                code -= 0x10000
         return code * self.scale + self.offset
 
     def encode(self, value: float) -> list[int]:

@@ -7,8 +7,9 @@ range-checked by :func:`decode_command` (the server, on every write).
 
 float32: IEEE single in two registers, high word first for word order ``big`` (ABCD),
 low word first for ``little`` (CDAB); each word big-endian on the wire. Scaled integers:
-value = code x scale + offset; a reading with no value (NaN) is the lowest code (-32768
-or 0), the sentinel the register map states.
+value = code x scale + offset, one register (int16/uint16) or two for codes wider than 16
+bits (int32/uint32, in the float word order); a reading with no value (NaN) is the lowest
+code (-32768, 0 ...), the sentinel the register map states.
 """
 
 from __future__ import annotations
@@ -76,32 +77,47 @@ class MeasurementPacker:
         big = register_map.params.word_order == "big"
         words = index_table(register_map, "input_register")
         float_src, float_hi, float_lo = [], [], []
-        int_src, int_slot, int_scale, int_offset, int_min, int_max = [], [], [], [], [], []
+        int_src: list[int] = []
+        int_lo: list[int] = []
+        int_scale: list[float] = []
+        int_offset: list[float] = []
+        int_min: list[int] = []
+        int_max: list[int] = []
+        wide: list[int] = []
+        wide_hi: list[int] = []
         for entry, slot in zip(words.entries, words.first_slot, strict=True):
             if entry.data_type == "float32":
                 float_src.append(entry.channel.index)
                 float_hi.append(slot if big else slot + 1)
                 float_lo.append(slot + 1 if big else slot)
+                continue
+            conv = entry.channel.conversion
+            width = 16 * entry.words
+            signed = entry.data_type.startswith("int")
+            int_src.append(entry.channel.index)
+            if entry.words == 2:  # int32/uint32: the high word where the word order says
+                wide.append(len(int_lo))
+                wide_hi.append(slot if big else slot + 1)
+                int_lo.append(slot + 1 if big else slot)
             else:
-                conv = entry.channel.conversion
-                signed = entry.data_type == "int16"
-                int_src.append(entry.channel.index)
-                int_slot.append(slot)
-                int_scale.append(conv.scale)
-                int_offset.append(conv.offset)
-                int_min.append(-32768 if signed else 0)
-                int_max.append(32767 if signed else 65535)
+                int_lo.append(slot)
+            int_scale.append(conv.scale)
+            int_offset.append(conv.offset)
+            int_min.append(-(1 << (width - 1)) if signed else 0)
+            int_max.append((1 << (width - 1)) - 1 if signed else (1 << width) - 1)
         self._float_src = np.array(float_src, dtype=np.intp)
         self._float_hi = np.array(float_hi, dtype=np.intp)
         self._float_lo = np.array(float_lo, dtype=np.intp)
         self._int_src = np.array(int_src, dtype=np.intp)
-        self._int_slot = np.array(int_slot, dtype=np.intp)
+        self._int_lo = np.array(int_lo, dtype=np.intp)
+        self._wide = np.array(wide, dtype=np.intp)
+        self._wide_hi = np.array(wide_hi, dtype=np.intp)
         self._int_scale = np.array(int_scale)
         self._int_offset = np.array(int_offset)
         self._int_min = np.array(int_min, dtype=np.float64)
         self._int_max = np.array(int_max, dtype=np.float64)
-        bits = index_table(register_map, "discrete_input")
-        self._bit_src = np.array([e.channel.index for e in bits.entries], dtype=np.intp)
+        discrete = index_table(register_map, "discrete_input")
+        self._bit_src = np.array([e.channel.index for e in discrete.entries], dtype=np.intp)
 
     def pack(self, readings: list[float], image: RegisterImage) -> None:
         """One cycle's refresh of the image, under its sequence lock."""
@@ -117,8 +133,10 @@ class MeasurementPacker:
                 codes = np.where(
                     np.isnan(v), self._int_min, np.rint((v - self._int_offset) / self._int_scale)
                 )
-                codes = np.clip(codes, self._int_min, self._int_max).astype(np.int32)
-                image.words[self._int_slot] = (codes & 0xFFFF).astype(np.uint16)
+                codes = np.clip(codes, self._int_min, self._int_max).astype(np.int64)
+                image.words[self._int_lo] = codes & 0xFFFF  # two's complement low words
+                if self._wide.size:
+                    image.words[self._wide_hi] = (codes[self._wide] >> 16) & 0xFFFF
             if self._bit_src.size:
                 image.bits[:] = values[self._bit_src] >= 0.5
         finally:

@@ -6,7 +6,8 @@ coils. Addresses are 0-based protocol addresses allocated in registry order from
 table's base; ``register`` is the conventional 1-based number (30001 + address for input
 registers, 40001 + for holding registers, 10001 + for discrete inputs, 1 + for coils).
 float32 takes two registers in the profile's word order (big: high word first, ABCD);
-int16 is the value's scaled code (value = code * scale + offset).
+int16 is the value's scaled code (value = code * scale + offset); a code wider than 16 bits
+(a cycle counter) is int32/uint32 in two registers, in the same word order.
 """
 
 from __future__ import annotations
@@ -72,7 +73,10 @@ def _table_and_type(spec: ChannelSpec, params: ModbusParams) -> tuple[Table, str
             return "holding_register", "float32", 2
         return "holding_register", "uint16", 1
     if params.analog_format == "int16":
-        return "input_register", "int16" if spec.conversion.signed else "uint16", 1
+        signed = spec.conversion.signed
+        if spec.conversion.bits > 16:  # a wide code (a counter) takes two registers
+            return "input_register", "int32" if signed else "uint32", 2
+        return "input_register", "int16" if signed else "uint16", 1
     return "input_register", "float32", 2
 
 
@@ -154,7 +158,7 @@ COLUMNS = (
 def _row(entry: RegisterEntry, word_order: str) -> list[str]:
     spec = entry.channel
     conv = spec.conversion
-    scaled = entry.data_type in ("int16", "uint16")
+    scaled = entry.data_type in ("int16", "uint16", "int32", "uint32")
     return [
         str(entry.address),
         str(entry.register),
