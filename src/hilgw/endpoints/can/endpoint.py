@@ -64,7 +64,7 @@ class CanEndpoint(Endpoint):
             self._tx.append((frame.frame_id, FrameCodec(frame), positions, frame.cycle_ms / 1e3))
         self._readers = [codec.compile_reader(positions) for _, codec, positions, _ in self._tx]
         self._offsets = stagger(self._tx_periods(), stagger_s)
-        self._next_due = [0.0] * len(self._tx)  # every frame once at t = 0, then its slot
+        self._next_due = list(self._offsets)  # each frame on its own staggered grid
         self._messages: list[can.Message] = []
         self._sending: list[tuple[can.Message, Callable[[list[float]], bytes], float]] = []
         self.bus: can.BusABC | None = None
@@ -162,8 +162,10 @@ class CanEndpoint(Endpoint):
                 self.counters["send_errors"] += 1
             for tap in taps:
                 tap(message)
-            # the next point of its own staggered grid: after a stall, once, not a burst
-            next_due[k] = next_slot(t_s, period, offsets[k])
+            due += period
+            if due <= t_s:  # a stall: once, then the next point of its grid (no burst)
+                due = next_slot(t_s, period, offsets[k])
+            next_due[k] = due
         return sent
 
 
