@@ -27,6 +27,7 @@ import sys
 import threading
 import time
 
+from hilgw.endpoints.modbus.endpoint import ModbusEndpoint
 from hilgw.runtime.clock import RealtimeClock
 from hilgw.runtime.gateway import set_fifo_priority
 from hilgw.runtime.launch import build_gateway
@@ -40,9 +41,17 @@ def client_main(port: int, count: int, seconds: float) -> None:
     sock = socket.create_connection(("127.0.0.1", port))
     sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
     expected = 9 + 2 * count
-    served = errors = 0
-    tid = 0
     deadline = time.perf_counter() + seconds
+    try:
+        served, errors = _poll(sock, count, expected, deadline)
+    except ConnectionError:  # the server stopped first (the jitter clients outlive it)
+        served = errors = 0
+    sock.close()
+    print(served, errors)
+
+
+def _poll(sock: socket.socket, count: int, expected: int, deadline: float) -> tuple[int, int]:
+    served = errors = tid = 0
     while time.perf_counter() < deadline:
         tid = (tid + 1) & 0xFFFF
         sock.sendall(struct.pack(">HHHBBHH", tid, 0, 6, 1, 4, 0, count))
@@ -50,7 +59,7 @@ def client_main(port: int, count: int, seconds: float) -> None:
         while len(answer) < 9:
             chunk = sock.recv(4096)
             if not chunk:
-                raise SystemExit("server closed the connection")
+                raise ConnectionResetError("server closed the connection")
             answer += chunk
         while answer[7] == 4 and len(answer) < expected:
             answer += sock.recv(4096)
@@ -58,8 +67,7 @@ def client_main(port: int, count: int, seconds: float) -> None:
             served += 1
         else:
             errors += 1
-    sock.close()
-    print(served, errors)
+    return served, errors
 
 
 def bare_server_main(port: int) -> None:
@@ -100,6 +108,19 @@ def request_rate(port: int, clients: int, count: int, seconds: float) -> tuple[f
         a, b = out.split()
         served, errors = served + int(a), errors + int(b)
     return served / seconds, errors
+
+
+def _clients(port: int, seconds: float) -> list[subprocess.Popen[str]]:
+    """Four client processes polling 10 registers flat out for ``seconds``."""
+    return [
+        subprocess.Popen(_self("--client", port, 10, seconds), stdout=subprocess.PIPE, text=True)
+        for _ in range(4)
+    ]
+
+
+def _wait(clients: list[subprocess.Popen[str]]) -> None:
+    for proc in clients:
+        proc.communicate(timeout=120)
 
 
 def bare_loop(seconds: float, priority: int | None) -> LatenessStats:
@@ -158,26 +179,26 @@ def main() -> None:
                 ours, our_errors = request_rate(ours_port, clients, count, args.seconds)
                 rows.append((clients, count, theirs, ours, bare_errors + our_errors))
         # jitter under load: 4 clients flat out on the gateway's server
-        loaded = [
-            subprocess.Popen(
-                _self("--client", ours_port, 10, args.jitter_seconds * 2 + 5),
-                stdout=subprocess.PIPE,
-                text=True,
-            )
-            for _ in range(4)
-        ]
+        loaded = _clients(ours_port, args.jitter_seconds + 2)
         time.sleep(1.0)
         gateway.clock.stats = LatenessStats()  # the gateway's cycles under this load only
         time.sleep(args.jitter_seconds)
         ours_stats = gateway.clock.stats
         ours_requests = modbus.server_stats()["requests"]
+        _wait(loaded)
     finally:
         gateway.stop_event.set()
         runner.join(10)
-    bare_stats = bare_loop(args.jitter_seconds, args.rt_priority)  # clients still polling
-    for proc in loaded:
-        proc.terminate()
-        proc.wait(10)
+    # the bare loop under the same load: the same server, standing alone, and 4 clients
+    standalone = ModbusEndpoint(modbus.register_map, list(modbus.readings), "bare-loop")
+    standalone.start()
+    try:
+        loaded = _clients(ours_port, args.jitter_seconds + 2)
+        time.sleep(1.0)
+        bare_stats = bare_loop(args.jitter_seconds, args.rt_priority)
+        _wait(loaded)
+    finally:
+        standalone.stop()
     bare.terminate()
     bare.wait(10)
 
