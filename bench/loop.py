@@ -86,6 +86,7 @@ def gateway_loop(
         can_channel=f"bench-{os.getpid()}",
         socketcand_port=port,
         modbus_port=-1,
+        zenoh_listen="off",
         start_speed_rpm=6500,
         start_power_kw=12000,
         realtime_priority=priority,
@@ -137,6 +138,7 @@ def frame_rate(seconds: float) -> tuple[float, float]:
         can_channel=f"rate-{os.getpid()}",
         socketcand_port=0,
         modbus_port=-1,
+        zenoh_listen="off",
     )
     endpoint = gateway.endpoints[0]
     with can.Bus(interface="virtual", channel=f"rate-{os.getpid()}") as receiver:

@@ -162,6 +162,7 @@ def main() -> None:
         can_channel=f"mbbench-{os.getpid()}",
         socketcand_port=0,
         modbus_port=ours_port,
+        zenoh_listen="off",
         start_speed_rpm=6500,
         start_power_kw=12000,
         realtime_priority=args.rt_priority or None,

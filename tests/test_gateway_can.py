@@ -33,6 +33,7 @@ def _gateway(**kwargs: object) -> tuple[Gateway, str]:
         can_channel=channel,
         socketcand_port=kwargs.pop("socketcand_port", 0),
         modbus_port=-1,
+        zenoh_listen="off",
         **kwargs,  # type: ignore[arg-type]
     )
     return gateway, channel

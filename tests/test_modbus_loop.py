@@ -57,6 +57,7 @@ def test_controller_over_modbus_holds_nominal_after_a_mode_change() -> None:
         can_channel=f"mbloop-{os.getpid()}",
         socketcand_port=0,
         modbus_port=0,
+        zenoh_listen="off",
         start_speed_rpm=6200,
         start_power_kw=10343,
     )
@@ -117,6 +118,7 @@ def test_one_loop_on_can_the_other_on_modbus(tmp_path: Path) -> None:
         can_channel=f"split-{os.getpid()}",
         socketcand_port=port,
         modbus_port=0,
+        zenoh_listen="off",
         start_speed_rpm=6500,
         start_power_kw=12000,
     )

@@ -126,6 +126,7 @@ def _build(modbus_port: int = 0, **updates: Any) -> tuple[Gateway, ModbusEndpoin
         can_channel=f"mb-{os.getpid()}-{next(CHANNELS)}",
         socketcand_port=0,
         modbus_port=modbus_port,
+        zenoh_listen="off",
         start_speed_rpm=6500,
         start_power_kw=12000,
     )

@@ -15,7 +15,10 @@ from pymodbus.client import ModbusTcpClient
 
 from hilgw.runtime.launch import build_gateway
 
-RUN = [sys.executable, "-m", "hilgw.cli", "run", "--socketcand-port", "0", "--modbus-port", "0"]
+RUN = [
+    *(sys.executable, "-m", "hilgw.cli", "run", "--socketcand-port", "0", "--modbus-port", "0"),
+    *("--zenoh-listen", "off"),
+]
 
 
 def test_fast_run_writes_its_status(tmp_path: Path) -> None:
@@ -86,6 +89,7 @@ def test_rt_priority_puts_the_cycle_under_sched_fifo_and_restores_it(
         can_channel=f"rt-{os.getpid()}",
         socketcand_port=0,
         modbus_port=-1,
+        zenoh_listen="off",
         realtime_priority=20,
     )
     seen: list[tuple[int, int]] = []

@@ -60,6 +60,8 @@ class Acquisition:
         self.rms = {name: 0.0 for name in rcp_names}
         self.latest_block: NDArray[np.float32] | None = None
         self.blocks_completed = 0
+        self.latest_block_start_s = 0.0  # bench time of the latest block's first sample
+        self._filling_start_s = 0.0
         self._filling = np.zeros((len(self.rcp.specs), self.block_samples), dtype=np.float32)
         self._filled = 0
         self._next_chunk_s = 0.0
@@ -82,10 +84,13 @@ class Acquisition:
 
     def next_rcp_chunk(self, n_t_rpm: float, n_fr_rpm: float) -> None:
         """Generate the next share of the block being filled; complete it when full."""
+        if self._filled == 0:
+            self._filling_start_s = self._next_chunk_s
         n = min(self.chunk_samples, self.block_samples - self._filled)
         self._filling[:, self._filled : self._filled + n] = self.rcp.block(n, n_t_rpm, n_fr_rpm)
         self._filled += n
         if self._filled == self.block_samples:
+            self.latest_block_start_s = self._filling_start_s
             self._complete(self._filling)
             self._filling = np.empty_like(self._filling)  # readers keep the finished one
             self._filled = 0

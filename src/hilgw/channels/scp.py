@@ -59,6 +59,8 @@ class ScpSystem:
         self._offsets = [offset for (_, offset) in sorted(groups)]
         self._next_due = [0.0] * len(self._groups)  # everything is sampled at t = 0 first
         self.samples_taken = 0
+        #: indices of the channels sampled by the latest update (what is new to publish)
+        self.last_sampled: list[int] = []
 
     def update(self, t_s: float, quantities: Mapping[str, float]) -> int:
         """Sample every channel that is due at ``t_s``; returns how many were sampled.
@@ -67,10 +69,12 @@ class ScpSystem:
         moves its deadline past ``t_s``: no burst of catch-up samples.
         """
         sampled = 0
+        self.last_sampled.clear()
         for g, (period, members) in enumerate(self._groups):
             due = self._next_due[g]
             if t_s + 1e-9 < due:
                 continue
+            self.last_sampled.extend(members)
             for k in members:
                 reading: Reading = self.chains[k].sample(quantities[self.quantity_of[k]], t_s)
                 self.values[k], self.counts[k], self.status[k] = reading

@@ -60,6 +60,17 @@ def add_parser(subparsers: Any) -> None:
         "5020; 0: any free port; -1: no Modbus)",
     )
     parser.add_argument(
+        "--zenoh-listen",
+        default=None,
+        metavar="ENDPOINT",
+        help="Zenoh listen endpoint (default: the profile's, tcp/127.0.0.1:7447; off: no Zenoh)",
+    )
+    parser.add_argument(
+        "--bench-id",
+        default=None,
+        help="the bench's id in Zenoh keys (default: the profile's; two benches, two ids)",
+    )
+    parser.add_argument(
         "--rt-priority",
         type=int,
         default=None,
@@ -100,6 +111,8 @@ def run(args: argparse.Namespace) -> int:
         socketcand_port=args.socketcand_port,
         modbus_port=args.modbus_port,
         realtime_priority=args.rt_priority,
+        zenoh_listen=args.zenoh_listen,
+        bench_id=args.bench_id,
         scenario=args.scenario if args.controller == "internal" else None,
         ambient_c=args.ambient_c,
         start_speed_rpm=args.start_speed_rpm,

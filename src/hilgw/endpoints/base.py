@@ -62,6 +62,10 @@ class Endpoint(ABC):
         self.counters["sent"] += sent
         return sent
 
+    def event(self, kind: str, text: str, t_s: float) -> None:  # noqa: B027 - optional hook
+        """An event of the gateway (watchdog, faults, mode changes); endpoints that
+        publish events override this."""
+
     def stats(self) -> dict[str, int]:
         """The counters to report (endpoints with a server process add its own)."""
         return dict(self.counters)

@@ -20,7 +20,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
 from hilgw.channels.acquisition import Acquisition
@@ -98,6 +98,7 @@ class Gateway:
         self._steps_per_solver = max(1, round(self.bench.dt_s / runtime.cycle_s))
         self.on_status: Callable[[GatewayStatus], None] | None = None
         self.program: ProgramDriver | None = None
+        self._events_sent = 0
         if isinstance(self.clock, LockstepClock):
             self.clock.idle = self._idle
 
@@ -122,6 +123,12 @@ class Gateway:
         t_s = self.clock.bench_time_s
         if self.controller == "external":
             self.commands.apply(t_s)
+            events = self.commands.watchdog.events
+            if len(events) > self._events_sent:
+                for text in events[self._events_sent :]:
+                    for endpoint in self.endpoints:
+                        endpoint.event("watchdog", text, t_s)
+                self._events_sent = len(events)
         elif self.program is not None:
             self.program.update(t_s)
         target_steps = int(self.clock.cycle // self._steps_per_solver)
@@ -150,6 +157,17 @@ class Gateway:
             torque_knm=plant.load_torque_nm / 1000.0,
             power_kw=plant.shaft_power_w / 1000.0,
         )
+
+    def health(self) -> dict[str, Any]:
+        """Status, timing and every endpoint's state and counters (the health queryable)."""
+        return {
+            "status": asdict(self.status()),
+            "timing": self.clock.stats.summary(),
+            "endpoints": {
+                e.kind: {"running": e.running, "counters": e.stats()} for e in self.endpoints
+            },
+            "events": list(self.commands.watchdog.events),
+        }
 
     def status_quantities(self) -> dict[str, float]:
         """The status record as quantities that status channels may read."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
 from hilgw.endpoints.base import Endpoint
 from hilgw.plant.ambient import Ambient
 from hilgw.profile.loader import DEFAULT_PROFILE, load_profile, resolve
@@ -26,15 +28,22 @@ def build_gateway(
     start_power_kw: float | None = None,
     modbus_port: int | None = None,
     realtime_priority: int | None = None,
+    zenoh_listen: str | None = None,
+    bench_id: str | None = None,
 ) -> Gateway:
     """A gateway with the endpoints the profile enables, ready to ``run``.
 
     ``modbus_port`` overrides the profile's Modbus TCP port (0: any free port, -1: no
     Modbus endpoint), as ``socketcand_port`` does for the socketcand server (0: off);
-    ``realtime_priority`` the profile's SCHED_FIFO priority of the cycle thread.
+    ``realtime_priority`` the profile's SCHED_FIFO priority of the cycle thread,
+    ``zenoh_listen`` the Zenoh listen endpoint (``off``: no Zenoh endpoint) and
+    ``bench_id`` the bench's id in fieldbus names (two benches on one Zenoh network).
     """
     source = str(resolve(profile_name, "device_profiles", DEFAULT_PROFILE))
     profile = load_profile(source)
+    if bench_id is not None:
+        identity = profile.bench.model_copy(update={"id": bench_id})
+        profile = profile.model_copy(update={"bench": identity})
     if realtime_priority is not None:
         runtime = profile.runtime.model_copy(update={"realtime_priority": realtime_priority})
         profile = profile.model_copy(update={"runtime": runtime})
@@ -81,6 +90,24 @@ def build_gateway(
             register_map.params = modbus_params.model_copy(update={"port": modbus_port})
         endpoints.append(
             ModbusEndpoint(register_map, gateway.acquisition.scp.values, profile.bench.name)
+        )
+    zenoh_params = profile.endpoints.zenoh
+    if zenoh_params.enabled and zenoh_listen != "off":
+        from hilgw.endpoints.zenoh.endpoint import ZenohEndpoint
+        from hilgw.endpoints.zenoh.keys import bench_root
+
+        if zenoh_listen is not None:
+            zenoh_params = zenoh_params.model_copy(update={"listen": [zenoh_listen]})
+        endpoints.append(
+            ZenohEndpoint(
+                zenoh_params,
+                bench_root(zenoh_params, profile.bench.id),
+                gateway.artifacts.zenoh,
+                gateway.acquisition,
+                status_record=lambda: asdict(gateway.status()),
+                health=gateway.health,
+                profile_json=profile.model_dump_json(),
+            )
         )
     gateway.endpoints.extend(endpoints)
     return gateway

@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import Field
 
-from hilgw.plant.params import StrictModel
+from hilgw.plant.params import PositiveFloat, StrictModel
 
 
 class ZenohParams(StrictModel):
-    """Session mode, endpoints and the key prefix (scouting off unless asked for)."""
+    """Session mode, endpoints and the key prefix (scouting off unless asked for).
+
+    ``tls``, ``access_control`` and ``config`` are passed to Zenoh as they are (its own
+    configuration keys: ``transport/link/tls``, ``access_control``, and any other
+    ``path: value``), so a deployment across machines is a profile change.
+    """
 
     enabled: bool = True
     prefix: str = Field("hilgw", pattern=r"^[A-Za-z0-9_-]+(/[A-Za-z0-9_-]+)*$")
@@ -19,3 +24,13 @@ class ZenohParams(StrictModel):
     connect: list[str] = Field(default_factory=list)
     multicast_scouting: bool = False
     gossip_scouting: bool = False
+    tls: dict[str, Any] | None = Field(None, description="Zenoh's transport/link/tls section")
+    access_control: dict[str, Any] | None = Field(None, description="Zenoh's access_control")
+    config: dict[str, Any] = Field(
+        default_factory=dict, description="more Zenoh configuration: {'path/to/key': value}"
+    )
+    snapshot_period_s: PositiveFloat = Field(0.001, description="the all-SCP snapshot: each cycle")
+    status_period_s: PositiveFloat = Field(0.1, description="the status record")
+    rcp_puts_per_cycle: int = Field(
+        4, ge=1, description="RCP channel blocks published per cycle (spreads a block's puts)"
+    )

@@ -1,0 +1,156 @@
+"""The Zenoh payloads, pure: what the gateway publishes and what subscribers decode.
+
+All binary payloads are little-endian and start with a magic byte and a version byte, so
+a subscriber on ``hilgw/*/**`` can tell them apart without the key:
+
+``S`` SCP sample (``<prefix>/<bench>/scp/<channel>``), 24 bytes::
+
+    u8 'S' | u8 version | f64 time_s | f64 value | i32 counts | u16 status
+
+``N`` snapshot of every SCP channel (``.../scp/snapshot``, every cycle)::
+
+    u8 'N' | u8 version | f64 time_s | u32 n | f64 value[n] | u16 status[n]
+
+  in the channel order of the ``meta/channels`` queryable (its ``snapshot_index``).
+
+``R`` RCP block (``.../rcp/<channel>``)::
+
+    u8 'R' | u8 version | u64 sequence | f64 start_time_s | f64 sample_period_s |
+    u32 n | u8 len(unit) | unit (UTF-8) | f32 samples[n]
+
+  ``sequence`` counts the channel's blocks from 0; a gap is a lost block, and
+  ``start_time_s + k * sample_period_s`` is the time of sample k.
+
+Status (``.../status``), events (``.../events``) and the queryables answer JSON.
+Commands (``.../cmd/<command>``) are the value as UTF-8 decimal text (``6500``); a JSON
+object on ``.../cmd`` (``{"loading_mode": 1, "speed_setpoint_rpm": 6500}``) sets several
+commands at one cycle boundary.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hilgw.errors import CommandRejectedError
+
+VERSION = 1
+SCP_FORMAT = struct.Struct("<BBddiH")
+SNAPSHOT_HEADER = struct.Struct("<BBdI")
+RCP_HEADER = struct.Struct("<BBQddIB")
+
+
+@dataclass(frozen=True, slots=True)
+class ScpSample:
+    time_s: float
+    value: float
+    counts: int
+    status: int
+
+
+@dataclass(frozen=True, slots=True)
+class Snapshot:
+    time_s: float
+    values: NDArray[np.float64]
+    status: NDArray[np.uint16]
+
+
+@dataclass(frozen=True, slots=True)
+class RcpBlock:
+    sequence: int
+    start_time_s: float
+    sample_period_s: float
+    unit: str
+    samples: NDArray[np.float32]
+
+
+def encode_scp(time_s: float, value: float, counts: int, status: int) -> bytes:
+    return SCP_FORMAT.pack(ord("S"), VERSION, time_s, value, counts, status)
+
+
+def encode_snapshot(
+    time_s: float, values: NDArray[np.float64], status: NDArray[np.uint16]
+) -> bytes:
+    header = SNAPSHOT_HEADER.pack(ord("N"), VERSION, time_s, len(values))
+    return header + values.astype("<f8").tobytes() + status.astype("<u2").tobytes()
+
+
+def encode_rcp(
+    sequence: int,
+    start_time_s: float,
+    sample_period_s: float,
+    unit: str,
+    samples: NDArray[np.float32],
+) -> bytes:
+    unit_bytes = unit.encode("utf-8")[:255]
+    header = RCP_HEADER.pack(
+        ord("R"), VERSION, sequence, start_time_s, sample_period_s, len(samples), len(unit_bytes)
+    )
+    return header + unit_bytes + samples.astype("<f4").tobytes()
+
+
+class PayloadError(CommandRejectedError):
+    """A payload that is not one of the formats above."""
+
+
+def decode(payload: bytes) -> ScpSample | Snapshot | RcpBlock:
+    """Any binary publication of the gateway, by its magic byte."""
+    if len(payload) < 2:
+        raise PayloadError("malformed", f"payload of {len(payload)} bytes")
+    magic, version = payload[0], payload[1]
+    if version != VERSION:
+        raise PayloadError("malformed", f"payload version {version}, this decoder reads {VERSION}")
+    try:
+        if magic == ord("S"):
+            _, _, t, value, counts, status = SCP_FORMAT.unpack(payload)
+            return ScpSample(t, value, counts, status)
+        if magic == ord("N"):
+            _, _, t, n = SNAPSHOT_HEADER.unpack_from(payload)
+            start = SNAPSHOT_HEADER.size
+            values = np.frombuffer(payload, "<f8", n, start)
+            status = np.frombuffer(payload, "<u2", n, start + 8 * n)
+            return Snapshot(t, values.astype(np.float64), status.astype(np.uint16))
+        if magic == ord("R"):
+            _, _, seq, t0, dt, n, unit_len = RCP_HEADER.unpack_from(payload)
+            start = RCP_HEADER.size
+            unit = payload[start : start + unit_len].decode("utf-8")
+            samples = np.frombuffer(payload, "<f4", n, start + unit_len)
+            return RcpBlock(seq, t0, dt, unit, samples.astype(np.float32))
+    except (struct.error, ValueError) as exc:
+        raise PayloadError("malformed", f"'{chr(magic)}' payload: {exc}") from exc
+    raise PayloadError("malformed", f"unknown payload type 0x{magic:02X}")
+
+
+def decode_command_value(payload: bytes) -> float:
+    """One command's value: UTF-8 decimal text (a JSON number)."""
+    try:
+        text = payload.decode("utf-8").strip()
+        value = float(text)
+    except (UnicodeDecodeError, ValueError):
+        raise PayloadError(
+            "malformed", f"command payload {payload[:32]!r} is not a number"
+        ) from None
+    if not math.isfinite(value):
+        raise PayloadError("out_of_range", f"command value {text} is not finite")
+    return value
+
+
+def decode_command_object(payload: bytes) -> dict[str, float]:
+    """Several commands at once: a JSON object of names and numbers."""
+    try:
+        data = json.loads(payload.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError):
+        raise PayloadError("malformed", f"payload {payload[:32]!r} is not a JSON object") from None
+    if not isinstance(data, dict) or not data:
+        raise PayloadError("malformed", "expected a non-empty JSON object of command values")
+    values: dict[str, float] = {}
+    for name, value in data.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise PayloadError("malformed", f"{name}: {value!r} is not a number")
+        values[str(name)] = float(value)
+    return values
