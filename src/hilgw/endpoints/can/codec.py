@@ -17,6 +17,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from hilgw.channels.command_check import check_command
 from hilgw.endpoints.can.layout import (
     CHECKSUM_START_BIT,
     COUNTER_BITS,
@@ -168,18 +169,9 @@ class CommandDecoder:
                 "stale_counter", f"0x{frame_id:X}: counter {counter} repeated"
             )
         values = dict(zip(codec.names, codec.decode(data), strict=True))
-        for signal in frame.signals:
+        for signal in frame.signals:  # the check every endpoint applies (half a step slack)
             spec = signal.channel
-            value = values[spec.name]
-            if (
-                not spec.low - 0.5 * spec.conversion.scale
-                <= value
-                <= spec.high + 0.5 * spec.conversion.scale
-            ):
-                raise CommandRejectedError(
-                    "out_of_range",
-                    f"{spec.name} = {value:g} {spec.unit} outside {spec.low:g}..{spec.high:g}",
-                )
+            check_command(spec, values[spec.name], 0.5 * spec.conversion.scale)
         if counter is not None:
             self._last_counter[frame_id] = counter
         return Decoded(frame_id, values, counter)

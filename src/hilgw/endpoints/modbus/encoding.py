@@ -14,17 +14,17 @@ code (-32768, 0 ...), the sentinel the register map states.
 
 from __future__ import annotations
 
-import math
 import struct
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from hilgw.channels.schema import CommandParams
+from hilgw.channels.command_check import check_command
 from hilgw.endpoints.modbus.image import RegisterImage
 from hilgw.endpoints.modbus.pdu import ILLEGAL_DATA_VALUE, ModbusExceptionError, Table
 from hilgw.endpoints.modbus.register_map import RegisterEntry, RegisterMap
+from hilgw.errors import CommandRejectedError
 
 ADDRESSES = 0x10000
 FLOAT_TOLERANCE = 1e-6  # relative: a float32 rounding of a range limit still passes
@@ -164,16 +164,7 @@ def decode_command(entry: RegisterEntry, words: list[int], word_order: str, func
         code = words[0] - 0x10000 if entry.data_type == "int16" and words[0] & 0x8000 else words[0]
         value = spec.conversion.to_value(code)
         slack = 1e-9 * max(abs(spec.low), abs(spec.high), 1.0)
-    if not (math.isfinite(value) and spec.low - slack <= value <= spec.high + slack):
-        raise ModbusExceptionError(
-            function,
-            ILLEGAL_DATA_VALUE,
-            f"{spec.name} = {value:g} {spec.unit} outside {spec.low:g}..{spec.high:g}",
-        )
-    params = spec.params
-    if isinstance(params, CommandParams) and params.choices and round(value) not in params.choices:
-        choices = ", ".join(f"{k}={v}" for k, v in sorted(params.choices.items()))
-        raise ModbusExceptionError(
-            function, ILLEGAL_DATA_VALUE, f"{spec.name} = {value:g} is not one of {choices}"
-        )
-    return min(max(value, spec.low), spec.high)
+    try:
+        return check_command(spec, value, slack)
+    except CommandRejectedError as rejected:  # at the Modbus edge: exception 03
+        raise ModbusExceptionError(function, ILLEGAL_DATA_VALUE, rejected.detail) from None
