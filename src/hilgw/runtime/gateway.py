@@ -99,6 +99,7 @@ class Gateway:
         self.on_status: Callable[[GatewayStatus], None] | None = None
         self.program: ProgramDriver | None = None
         self._events_sent = 0
+        self._modes: tuple[str, str] | None = None
         if isinstance(self.clock, LockstepClock):
             self.clock.idle = self._idle
 
@@ -123,14 +124,9 @@ class Gateway:
         t_s = self.clock.bench_time_s
         if self.controller == "external":
             self.commands.apply(t_s)
-            events = self.commands.watchdog.events
-            if len(events) > self._events_sent:
-                for text in events[self._events_sent :]:
-                    for endpoint in self.endpoints:
-                        endpoint.event("watchdog", text, t_s)
-                self._events_sent = len(events)
         elif self.program is not None:
             self.program.update(t_s)
+        self._events(t_s)
         target_steps = int(self.clock.cycle // self._steps_per_solver)
         while self.bench.steps < target_steps:
             self.bench.step()
@@ -139,6 +135,19 @@ class Gateway:
         self.acquisition.update(t_s, self.clock.period_s * periods, snapshot)
         for endpoint in self.endpoints:
             endpoint.publish(t_s)
+
+    def _events(self, t_s: float) -> None:
+        """New watchdog events and mode changes, to every endpoint (Zenoh publishes them)."""
+        events = self.commands.watchdog.events
+        for text in events[self._events_sent :]:
+            for endpoint in self.endpoints:
+                endpoint.event("watchdog", text, t_s)
+        self._events_sent = len(events)
+        modes = (self.bench.governor.mode, self.bench.dyno.mode)
+        if modes != self._modes:
+            self._modes = modes
+            for endpoint in self.endpoints:
+                endpoint.event("mode", f"governor {modes[0]}, dynamometer {modes[1]}", t_s)
 
     def status(self) -> GatewayStatus:
         plant = self.bench.plant
