@@ -3,8 +3,9 @@
 It knows the bench only through what the gateway publishes, as a third party's
 controller would: over CAN the DBC (``--dbc FILE``, or the one exported from PROFILE) and
 python-can on any interface; over Modbus the register map (``--register-map FILE``, or
-the one exported from PROFILE) and pymodbus. ``--transport modbus,can`` uses both, each
-command on the first that carries it. ``--schedule "0:minimum,60:nominal"`` changes test
+the one exported from PROFILE) and pymodbus; over Zenoh the ``meta/channels`` queryable
+and zenoh-python. ``--transport modbus,can`` uses both, each command on the first that
+carries it. ``--schedule "0:minimum,60:nominal"`` changes test
 modes at controller times.
 """
 
@@ -17,7 +18,7 @@ from typing import Any
 
 from hilgw.cli.common import add_profile_argument
 
-TRANSPORTS = ("can", "modbus")
+TRANSPORTS = ("can", "modbus", "zenoh")
 
 
 def add_parser(subparsers: Any) -> None:
@@ -28,7 +29,7 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument(
         "--transport",
         default="can",
-        help="can, modbus, or both in order of preference (e.g. modbus,can)",
+        help="can, modbus, zenoh, or several in order of preference (e.g. modbus,can)",
     )
     parser.add_argument("--dbc", type=Path, default=None, help="DBC file (default: exported)")
     parser.add_argument("--interface", default="socketcand")
@@ -45,6 +46,12 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument("--modbus-port", type=int, default=5020)
     parser.add_argument(
         "--device-id", type=int, default=None, help="Modbus unit id (default: the profile's)"
+    )
+    parser.add_argument("--zenoh-connect", default="tcp/127.0.0.1:7447", metavar="ENDPOINT")
+    parser.add_argument(
+        "--zenoh-root",
+        default=None,
+        help="the bench's key prefix, e.g. hilgw/gpu12-hb (default: from PROFILE)",
     )
     parser.add_argument("--schedule", default="0:nominal", help='e.g. "0:minimum,60:nominal"')
     parser.add_argument("--duration", type=float, default=60.0, metavar="S")
@@ -116,6 +123,26 @@ def _modbus_link(args: argparse.Namespace) -> Any:
     )
 
 
+def _zenoh_link(args: argparse.Namespace) -> Any:
+    from hilgw.endpoints.zenoh.params import ZenohParams
+    from hilgw.endpoints.zenoh.session import open_session
+    from hilgw.refcontroller.controller import MEASURED
+    from hilgw.refcontroller.zenoh_link import ZenohLink
+
+    root = args.zenoh_root
+    if root is None:
+        from hilgw.endpoints.zenoh.keys import bench_root
+        from hilgw.profile.loader import load_profile
+
+        profile = load_profile(args.profile)
+        root = bench_root(profile.endpoints.zenoh, profile.bench.id)
+    session = open_session(ZenohParams(mode="peer", listen=[], connect=[args.zenoh_connect]))
+    return ZenohLink(session, root, MEASURED)
+
+
+LINKS = {"can": _can_link, "modbus": _modbus_link, "zenoh": _zenoh_link}
+
+
 def run(args: argparse.Namespace) -> int:
     from hilgw.refcontroller.controller import ReferenceController, parse_schedule
 
@@ -123,12 +150,12 @@ def run(args: argparse.Namespace) -> int:
     unknown = [t for t in transports if t not in TRANSPORTS]
     if unknown or not transports:
         print(
-            f"hilgw controller: --transport {args.transport}: use can, modbus or both",
+            f"hilgw controller: --transport {args.transport}: use can, modbus and/or zenoh",
             file=sys.stderr,
         )
         return 2
     schedule = parse_schedule(args.schedule)
-    links = [_can_link(args) if t == "can" else _modbus_link(args) for t in transports]
+    links = [LINKS[t](args) for t in transports]
     try:
         controller = ReferenceController(
             links,

@@ -1,4 +1,4 @@
-"""The reference controller closes the loop over Modbus, alone and beside CAN.
+"""The reference controller closes the loop over Modbus (alone and beside CAN) and Zenoh.
 
 The controller runs in its own process and knows the bench only from the exported
 register map (and the DBC when CAN carries a loop), as a third party's would.
@@ -7,6 +7,7 @@ register map (and the DBC when CAN carries a loop), as a third party's would.
 from __future__ import annotations
 
 import os
+import socket
 import subprocess
 import sys
 import threading
@@ -163,3 +164,45 @@ def test_one_loop_on_can_the_other_on_modbus(tmp_path: Path) -> None:
     assert can_server.counters["rejected"] == 0 and modbus.counters["rejected"] == 0
     assert gateway.commands.values["loading_mode"] == 1.0
     assert gateway.commands.values["governor_mode"] == 1.0
+
+
+def test_controller_over_zenoh_holds_nominal() -> None:
+    """A Zenoh-native controller in another process: the keys from meta/channels only."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    gateway = build_gateway(
+        None,
+        controller="external",
+        time_mode="realtime",
+        can_interface="virtual",
+        can_channel=f"zloop-{os.getpid()}",
+        socketcand_port=0,
+        modbus_port=-1,
+        zenoh_listen=f"tcp/127.0.0.1:{port}",
+        start_speed_rpm=6500,
+        start_power_kw=12000,
+    )
+    thread = _start(gateway)
+    zenoh_endpoint = next(e for e in gateway.endpoints if e.kind == "zenoh")
+    try:
+        done = _controller(
+            "--transport",
+            "zenoh",
+            "--zenoh-connect",
+            f"tcp/127.0.0.1:{port}",
+            "--schedule",
+            "0:nominal",
+            duration_s=8,
+        )
+        status = gateway.status()
+    finally:
+        gateway.stop_event.set()
+        thread.join(10)
+    assert done.returncode == 0, done.stderr
+    assert 6400.0 < status.n_fr_rpm < 6600.0
+    assert 15.5 < status.torque_knm < 22.5
+    assert zenoh_endpoint.counters["accepted"] > 500  # one JSON object per 10 ms period
+    assert zenoh_endpoint.counters["rejected"] == 0
+    assert gateway.commands.values["loading_mode"] == 1.0
+    assert not gateway.commands.watchdog.fired
