@@ -7,10 +7,10 @@ import sys
 from collections.abc import Sequence
 
 from hilgw import __version__
-from hilgw.cli import controller, profile, router, run, simulate, steady
+from hilgw.cli import controller, profile, router, run, simulate, steady, watch
 from hilgw.errors import HilgwError
 
-SUBCOMMANDS = (simulate, steady, run, controller, router, profile)
+SUBCOMMANDS = (simulate, steady, run, controller, router, profile, watch)
 
 
 def build_parser() -> argparse.ArgumentParser:
