@@ -47,7 +47,7 @@ from hilgw.cli.watch_view import (
     parse_meta,
     render,
 )
-from hilgw.endpoints.zenoh.codec import encode_rcp, encode_scp, encode_snapshot
+from hilgw.endpoints.zenoh.codec import RcpBlock, decode, encode_rcp, encode_scp, encode_snapshot
 from hilgw.runtime.gateway import Gateway
 from hilgw.runtime.launch import build_gateway
 
@@ -484,7 +484,9 @@ class RcpSpy:
         self.endpoint, self.publisher, self.published = endpoint, publisher, published
 
     def put(self, payload: bytes) -> None:
-        self.published.append(self.endpoint._rcp_sequence)
+        block = decode(payload)
+        assert isinstance(block, RcpBlock)
+        self.published.append(block.sequence)
         self.publisher.put(payload)
 
 

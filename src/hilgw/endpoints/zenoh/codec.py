@@ -144,7 +144,7 @@ def decode_command_object(payload: bytes) -> dict[str, float]:
     """Several commands at once: a JSON object of names and numbers."""
     try:
         data = json.loads(payload.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError):
+    except (UnicodeDecodeError, ValueError, RecursionError):  # RecursionError: deep nesting
         raise PayloadError("malformed", f"payload {payload[:32]!r} is not a JSON object") from None
     if not isinstance(data, dict) or not data:
         raise PayloadError("malformed", "expected a non-empty JSON object of command values")
@@ -152,5 +152,8 @@ def decode_command_object(payload: bytes) -> dict[str, float]:
     for name, value in data.items():
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise PayloadError("malformed", f"{name}: {value!r} is not a number")
-        values[str(name)] = float(value)
+        try:
+            values[str(name)] = float(value)
+        except OverflowError:  # a JSON integer beyond any float
+            raise PayloadError("out_of_range", f"{name}: integer too large") from None
     return values

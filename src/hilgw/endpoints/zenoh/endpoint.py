@@ -12,10 +12,12 @@ Zenoh's threads, so they never take the GIL from the 1 kHz loop. Payloads: :mod:
 from __future__ import annotations
 
 import json
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from hilgw.channels.acquisition import Acquisition
 from hilgw.channels.command_check import check_command
@@ -33,6 +35,7 @@ from hilgw.endpoints.zenoh.params import ZenohParams
 from hilgw.errors import CommandRejectedError, EndpointError
 
 QUEUE = 4096
+RCP_QUEUE_BLOCKS = 4
 MAX_COMMANDS_PER_POLL = 1000
 
 
@@ -84,9 +87,17 @@ class ZenohEndpoint(Endpoint):
         self._events: Any = None
         self._commands_sub: Any = None
         self._queryables: list[tuple[str, Any]] = []
-        self._rcp_pending: list[int] = []
+        self._rcp_pending: deque[tuple[int, NDArray[np.float32], int, float]] = deque()
         self._rcp_seen = 0
-        self._rcp_sequence = -1
+        # enough puts per cycle to keep up while the RCP system catches up after a stall
+        # (two cycle shares of samples per cycle: a block every block/(2*chunk) cycles)
+        catch_up = -(
+            -2
+            * len(acquisition.rcp.specs)
+            * acquisition.chunk_samples
+            // max(1, acquisition.block_samples)
+        )
+        self._rcp_puts_per_cycle = max(params.rcp_puts_per_cycle, catch_up)
         self._next_snapshot_s = 0.0
         self._next_status_s = 0.0
         self._pending_events: list[dict[str, Any]] = []
@@ -212,7 +223,10 @@ class ZenohEndpoint(Endpoint):
             for k, channel_key in enumerate(self.scp_keys):
                 if channel_key is None:
                     continue
-                latest = f"{self.root}/latest/{channel_key[len(self.root) + 1 :]}"
+                if channel_key.startswith(f"{self.root}/"):
+                    latest = f"{self.root}/latest/{channel_key[len(self.root) + 1 :]}"
+                else:  # a channel with its own key elsewhere: under latest/scp by its name
+                    latest = f"{self.root}/latest/scp/{scp.specs[k].name}"
                 if wanted.intersects(zenoh.KeyExpr(latest)):
                     payload = encode_scp(
                         scp.sample_time_s[k], scp.values[k], scp.counts[k], scp.status[k]
@@ -251,29 +265,33 @@ class ZenohEndpoint(Endpoint):
         return sent
 
     def _publish_rcp(self) -> int:
+        """Queue each completed block's channels; put a few per cycle (oldest first).
+
+        A block completes at most once per cycle (even while the RCP system catches up
+        after a stall), so the queue drains; should it hold more than RCP_QUEUE_BLOCKS
+        blocks, the oldest are dropped and counted (``rcp_blocks_skipped``)."""
         acquisition = self.acquisition
         block = acquisition.latest_block
-        if block is None:
-            return 0
-        if acquisition.blocks_completed != self._rcp_seen:
-            if self._rcp_pending:  # the previous block was not out yet: count, not burst
-                self.counters["rcp_blocks_skipped"] += len(self._rcp_pending)
+        if block is not None and acquisition.blocks_completed != self._rcp_seen:
             self._rcp_seen = acquisition.blocks_completed
-            self._rcp_sequence = acquisition.blocks_completed - 1
-            self._rcp_pending = [k for k, p in enumerate(self._rcp_publishers) if p is not None]
+            sequence, start = acquisition.blocks_completed - 1, acquisition.latest_block_start_s
+            self._rcp_pending.extend(
+                (k, block, sequence, start)
+                for k, publisher in enumerate(self._rcp_publishers)
+                if publisher is not None
+            )
+            excess = len(self._rcp_pending) - RCP_QUEUE_BLOCKS * len(self._rcp_publishers)
+            if excess > 0:
+                self.counters["rcp_blocks_skipped"] += excess
+                for _ in range(excess):
+                    self._rcp_pending.popleft()
         sent = 0
         period = 1.0 / acquisition.params.rcp_sample_rate_hz
-        for _ in range(min(self.params.rcp_puts_per_cycle, len(self._rcp_pending))):
-            k = self._rcp_pending.pop(0)
-            spec = acquisition.rcp.specs[k]
+        specs = acquisition.rcp.specs
+        for _ in range(min(self._rcp_puts_per_cycle, len(self._rcp_pending))):
+            k, samples, sequence, start = self._rcp_pending.popleft()
             self._rcp_publishers[k].put(
-                encode_rcp(
-                    self._rcp_sequence,
-                    acquisition.latest_block_start_s,
-                    period,
-                    spec.unit,
-                    block[k],
-                )
+                encode_rcp(sequence, start, period, specs[k].unit, samples[k])
             )
             sent += 1
         return sent
