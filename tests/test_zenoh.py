@@ -807,9 +807,10 @@ COMMAND_CASES = [
     _bad("cmd/speed_setpoint_rpm", "fast", "malformed", ["speed_setpoint_rpm"]),
     _bad("cmd/speed_setpoint_rpm", "", "malformed", ["speed_setpoint_rpm"]),
     _bad("cmd/speed_setpoint_rpm", b"\xff\xfe6500", "malformed", ["speed_setpoint_rpm"]),
-    _bad("cmd/speed_setpoint_rpm", "NaN", "out_of_range", ["speed_setpoint_rpm"]),
-    _bad("cmd/power_setpoint_kw", "inf", "out_of_range", ["power_setpoint_kw"]),
-    _bad("cmd/power_setpoint_kw", "-inf", "out_of_range", ["power_setpoint_kw"]),
+    _bad("cmd/speed_setpoint_rpm", "NaN", "malformed", ["speed_setpoint_rpm"]),
+    _bad("cmd/power_setpoint_kw", "inf", "malformed", ["power_setpoint_kw"]),  # not JSON
+    _bad("cmd/power_setpoint_kw", "-inf", "malformed", ["power_setpoint_kw"]),
+    _bad("cmd/power_setpoint_kw", "1e999", "out_of_range", ["power_setpoint_kw"]),
     _bad("cmd/loading_mode", "7", "out_of_range", ["loading_mode"]),
     _bad("cmd/loading_mode", "1.5", "out_of_range", ["loading_mode"]),
     _bad("cmd/heartbeat", "3.5", "out_of_range", ["heartbeat"]),

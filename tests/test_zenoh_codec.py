@@ -89,8 +89,11 @@ def test_command_values_are_decimal_text(payload: bytes, value: float) -> None:
     [
         (b"fast", "malformed"),
         (b"\xff\xfe", "malformed"),
-        (b"nan", "out_of_range"),
-        (b"inf", "out_of_range"),
+        (b"nan", "malformed"),
+        (b"inf", "malformed"),
+        (b"6_500", "malformed"),  # Python's float() takes it; a JSON number does not
+        (b"0x10", "malformed"),
+        (b"1e999", "out_of_range"),
     ],
 )
 def test_bad_command_values(payload: bytes, reason: str) -> None:

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import struct
 from dataclasses import dataclass
 
@@ -40,6 +41,7 @@ from numpy.typing import NDArray
 from hilgw.errors import CommandRejectedError
 
 VERSION = 1
+JSON_NUMBER = re.compile(r"^-?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?$")
 SCP_FORMAT = struct.Struct("<BBddiH")
 SNAPSHOT_HEADER = struct.Struct("<BBdI")
 RCP_HEADER = struct.Struct("<BBQddIB")
@@ -127,16 +129,16 @@ def decode(payload: bytes) -> ScpSample | Snapshot | RcpBlock:
 
 
 def decode_command_value(payload: bytes) -> float:
-    """One command's value: UTF-8 decimal text (a JSON number)."""
+    """One command's value: UTF-8 decimal text, a JSON number (``6500``, ``-1.5e3``)."""
     try:
         text = payload.decode("utf-8").strip()
-        value = float(text)
-    except (UnicodeDecodeError, ValueError):
-        raise PayloadError(
-            "malformed", f"command payload {payload[:32]!r} is not a number"
-        ) from None
+    except UnicodeDecodeError:
+        raise PayloadError("malformed", f"command payload {payload[:32]!r} is not text") from None
+    if not JSON_NUMBER.match(text):
+        raise PayloadError("malformed", f"command payload {text[:32]!r} is not a number")
+    value = float(text)
     if not math.isfinite(value):
-        raise PayloadError("out_of_range", f"command value {text} is not finite")
+        raise PayloadError("out_of_range", f"command value {text[:32]} is beyond any float")
     return value
 
 
