@@ -74,6 +74,7 @@ def test_quick_start_main_job() -> None:
     assert done.returncode == 0, done.stderr
     assert "socketcand server on 127.0.0.1:29536" in done.stderr
     assert "Modbus TCP server on 127.0.0.1:5020 (device id 1)" in done.stderr
+    assert "Zenoh peer on tcp/127.0.0.1:7447 under hilgw/gpu12-hb/ (scouting off)" in done.stderr
     assert "misses=" in done.stderr  # the live status line
     assert "timing: cycles=" in done.stdout
 

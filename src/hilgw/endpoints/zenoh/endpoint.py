@@ -12,6 +12,7 @@ Zenoh's threads, so they never take the GIL from the 1 kHz loop. Payloads: :mod:
 from __future__ import annotations
 
 import json
+import logging
 from collections import deque
 from collections.abc import Callable
 from typing import Any
@@ -34,6 +35,7 @@ from hilgw.endpoints.zenoh.keys import KeyEntry
 from hilgw.endpoints.zenoh.params import ZenohParams
 from hilgw.errors import CommandRejectedError, EndpointError
 
+log = logging.getLogger(__name__)
 QUEUE = 4096
 RCP_QUEUE_BLOCKS = 4
 MAX_COMMANDS_PER_POLL = 1000
@@ -139,6 +141,13 @@ class ZenohEndpoint(Endpoint):
                 f"Zenoh session ({self.params.mode}, listen {self.params.listen}): {exc}"
             ) from exc
         session = self.session
+        log.info(
+            "Zenoh %s on %s under %s/ (scouting %s)",
+            self.params.mode,
+            ", ".join(self.params.listen or self.params.connect),
+            self.root,
+            "on" if self.params.multicast_scouting or self.params.gossip_scouting else "off",
+        )
         self._publishers = [
             session.declare_publisher(key) if key else None for key in self.scp_keys
         ]
