@@ -17,30 +17,15 @@ import argparse
 import os
 import subprocess
 import sys
-import threading
 import time
 
 import can
 
 from hilgw.endpoints.base import CommandUpdate, Endpoint
 from hilgw.runtime.clock import RealtimeClock
-from hilgw.runtime.gateway import set_fifo_priority
 from hilgw.runtime.launch import build_gateway
+from hilgw.runtime.scheduling import bare_loop
 from hilgw.runtime.timing import LatenessStats
-
-
-def bare_loop(seconds: float, priority: int | None) -> LatenessStats:
-    """The bare loop: only the realtime clock's waiting, scheduled as the gateway is."""
-    restore = set_fifo_priority(priority) if priority else None
-    clock = RealtimeClock(0.001)
-    stop = threading.Event()
-    try:
-        for _ in range(round(seconds * 1000)):
-            clock.wait(stop)
-    finally:
-        if restore is not None:
-            os.sched_setscheduler(0, *restore)
-    return clock.stats
 
 
 class Stamped:
@@ -181,9 +166,9 @@ def main() -> None:
     )
     args = parser.parse_args()
     priority = args.rt_priority or None
-    bare_before = bare_loop(args.seconds / 4, priority)
+    bare_before, _ = bare_loop(args.seconds / 4, priority)
     ours, drift, latencies, rejected = gateway_loop(args.seconds, args.port, priority)
-    bare_after = bare_loop(args.seconds / 4, priority)
+    bare_after, _ = bare_loop(args.seconds / 4, priority)
     bare = LatenessStats()
     for sample in bare_before.samples + bare_after.samples:
         bare.add(sample)

@@ -28,9 +28,8 @@ import threading
 import time
 
 from hilgw.endpoints.modbus.endpoint import ModbusEndpoint
-from hilgw.runtime.clock import RealtimeClock
-from hilgw.runtime.gateway import set_fifo_priority
 from hilgw.runtime.launch import build_gateway
+from hilgw.runtime.scheduling import bare_loop
 from hilgw.runtime.timing import LatenessStats
 
 BARE_REGISTERS = 200
@@ -123,20 +122,6 @@ def _wait(clients: list[subprocess.Popen[str]]) -> None:
         proc.communicate(timeout=120)
 
 
-def bare_loop(seconds: float, priority: int | None) -> LatenessStats:
-    """The bare loop, under the same scheduling as the gateway's cycle thread."""
-    restore = set_fifo_priority(priority) if priority else None
-    clock = RealtimeClock(0.001)
-    stop = threading.Event()
-    try:
-        for _ in range(round(seconds * 1000)):
-            clock.wait(stop)
-    finally:
-        if restore is not None:
-            os.sched_setscheduler(0, *restore)
-    return clock.stats
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="per request-rate point")
@@ -196,7 +181,7 @@ def main() -> None:
     try:
         loaded = _clients(ours_port, args.jitter_seconds + 2)
         time.sleep(1.0)
-        bare_stats = bare_loop(args.jitter_seconds, args.rt_priority)
+        bare_stats, _ = bare_loop(args.jitter_seconds, args.rt_priority)
         _wait(loaded)
     finally:
         standalone.stop()

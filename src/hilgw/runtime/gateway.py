@@ -31,6 +31,7 @@ from hilgw.runtime.bench import Bench
 from hilgw.runtime.clock import Clock, LockstepClock, RealtimeClock, make_clock
 from hilgw.runtime.commands import CommandState
 from hilgw.runtime.program import ProgramDriver
+from hilgw.runtime.scheduling import set_fifo_priority
 
 log = logging.getLogger(__name__)
 ControllerKind = Literal["internal", "external"]
@@ -240,18 +241,3 @@ class Gateway:
 
     def drift_s(self) -> float:
         return self.clock.drift_s() if isinstance(self.clock, RealtimeClock) else 0.0
-
-
-def set_fifo_priority(priority: int) -> tuple[int, os.sched_param] | None:
-    """Put the calling thread under SCHED_FIFO; returns what to restore (None: refused).
-
-    Called after the endpoints started, so their server processes keep the normal
-    scheduler and never compete with the cycle at real-time priority.
-    """
-    previous = (os.sched_getscheduler(0), os.sched_getparam(0))
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except OSError as exc:
-        log.warning("SCHED_FIFO priority %d refused (%s): normal scheduling", priority, exc)
-        return None
-    return previous

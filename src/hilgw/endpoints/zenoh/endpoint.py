@@ -297,7 +297,10 @@ class ZenohEndpoint(Endpoint):
         sent = 0
         period = 1.0 / acquisition.params.rcp_sample_rate_hz
         specs = acquisition.rcp.specs
-        for _ in range(min(self._rcp_puts_per_cycle, len(self._rcp_pending))):
+        puts = self._rcp_puts_per_cycle
+        if len(self._rcp_pending) > len(self._rcp_publishers):  # a backlog: drain it faster
+            puts *= 2
+        for _ in range(min(puts, len(self._rcp_pending))):
             k, samples, sequence, start = self._rcp_pending.popleft()
             self._rcp_publishers[k].put(
                 encode_rcp(sequence, start, period, specs[k].unit, samples[k])

@@ -27,7 +27,10 @@ class ZenohParams(StrictModel):
     tls: dict[str, Any] | None = Field(None, description="Zenoh's transport/link/tls section")
     access_control: dict[str, Any] | None = Field(None, description="Zenoh's access_control")
     config: dict[str, Any] = Field(
-        default_factory=dict, description="more Zenoh configuration: {'path/to/key': value}"
+        # Zenoh's default of 2 batches holds ~10 ms of the RCP stream: a stall of its send
+        # threads that long dropped blocks
+        default_factory=lambda: {"transport/link/tx/queue/size/data": 16},
+        description="more Zenoh configuration: {'path/to/key': value}",
     )
     snapshot_period_s: PositiveFloat = Field(0.001, description="the all-SCP snapshot: each cycle")
     status_period_s: PositiveFloat = Field(0.1, description="the status record")
