@@ -114,3 +114,16 @@ def test_unknown_scenario_column_is_a_clear_error(
     )
     assert main(["simulate", "--scenario", str(scenario), "--out", str(tmp_path), "--quiet"]) == 2
     assert "unknown column 'n_frr_rpm'" in capsys.readouterr().err
+
+
+def test_a_closed_pipe_ends_quietly() -> None:
+    """``hilgw ... | head``: no traceback when the reader has gone (here: at once)."""
+    done = subprocess.run(
+        f"'{sys.executable}' -m hilgw.cli profile schema | true",
+        shell=True,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert "Traceback" not in done.stderr and "BrokenPipe" not in done.stderr, done.stderr
