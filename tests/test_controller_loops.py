@@ -7,10 +7,8 @@ register map (and the DBC when CAN carries a loop), as a third party's would.
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -21,21 +19,11 @@ from hilgw.endpoints.can.dbc import dbc_text
 from hilgw.endpoints.modbus.register_map import register_map_csv
 from hilgw.profile.artifacts import build_artifacts
 from hilgw.profile.loader import load_profile, read_yaml, resolve
-from hilgw.runtime.gateway import Gateway
 from hilgw.runtime.launch import build_gateway
+from livegateway import Running, free_port
 
 GOVERNOR = ("governor_mode", "a_diz_deg", "n_t_setpoint_rpm", "power_setpoint_kw")
 LOADING = ("loading_mode", "speed_setpoint_rpm", "torque_setpoint_knm", "load_power_setpoint_kw")
-
-
-def _start(gateway: Gateway) -> threading.Thread:
-    thread = threading.Thread(target=gateway.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 60
-    while not all(e.running for e in gateway.endpoints) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert all(e.running for e in gateway.endpoints)
-    return thread
 
 
 def _controller(*args: str, duration_s: float) -> subprocess.CompletedProcess[str]:
@@ -62,7 +50,7 @@ def test_controller_over_modbus_holds_nominal_after_a_mode_change() -> None:
         start_speed_rpm=6200,
         start_power_kw=10343,
     )
-    thread = _start(gateway)
+    running = Running(gateway, start_timeout_s=60.0).start()
     modbus = next(e for e in gateway.endpoints if e.kind == "modbus")
     try:
         done = _controller(
@@ -76,8 +64,7 @@ def test_controller_over_modbus_holds_nominal_after_a_mode_change() -> None:
         )
         status = gateway.status()
     finally:
-        gateway.stop_event.set()
-        thread.join(10)
+        running.stop()
     assert done.returncode == 0, done.stderr
     assert 6400.0 < status.n_fr_rpm < 6600.0  # 6,500 ± 100 rpm
     assert 15.5 < status.torque_knm < 22.5  # Table 2's nominal band
@@ -123,7 +110,7 @@ def test_one_loop_on_can_the_other_on_modbus(tmp_path: Path) -> None:
         start_speed_rpm=6500,
         start_power_kw=12000,
     )
-    thread = _start(gateway)
+    running = Running(gateway, start_timeout_s=60.0).start()
     can_server = next(e for e in gateway.endpoints if e.kind == "socketcand")
     modbus = next(e for e in gateway.endpoints if e.kind == "modbus")
     speeds = []
@@ -155,8 +142,7 @@ def test_one_loop_on_can_the_other_on_modbus(tmp_path: Path) -> None:
             speeds.append(gateway.status().n_fr_rpm)
         _, err = controller.communicate(timeout=30)
     finally:
-        gateway.stop_event.set()
-        thread.join(10)
+        running.stop()
     assert controller.returncode == 0, err
     assert min(speeds[len(speeds) // 2 :]) > 6400.0 and max(speeds) < 6600.0
     assert can_server.counters["accepted"] > 500  # the governor's frames
@@ -168,9 +154,7 @@ def test_one_loop_on_can_the_other_on_modbus(tmp_path: Path) -> None:
 
 def test_controller_over_zenoh_holds_nominal() -> None:
     """A Zenoh-native controller in another process: the keys from meta/channels only."""
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+    port = free_port()
     gateway = build_gateway(
         None,
         controller="external",
@@ -183,7 +167,7 @@ def test_controller_over_zenoh_holds_nominal() -> None:
         start_speed_rpm=6500,
         start_power_kw=12000,
     )
-    thread = _start(gateway)
+    running = Running(gateway, start_timeout_s=60.0).start()
     zenoh_endpoint = next(e for e in gateway.endpoints if e.kind == "zenoh")
     try:
         done = _controller(
@@ -197,8 +181,7 @@ def test_controller_over_zenoh_holds_nominal() -> None:
         )
         status = gateway.status()
     finally:
-        gateway.stop_event.set()
-        thread.join(10)
+        running.stop()
     assert done.returncode == 0, done.stderr
     assert 6400.0 < status.n_fr_rpm < 6600.0
     assert 15.5 < status.torque_knm < 22.5

@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator
 
@@ -20,6 +19,7 @@ from hilgw.refcontroller.can_link import CanLink
 from hilgw.refcontroller.controller import MEASURED, ReferenceController, parse_schedule
 from hilgw.runtime.gateway import Gateway
 from hilgw.runtime.launch import build_gateway
+from livegateway import Running
 
 CHANNELS = iter(range(10_000))
 
@@ -37,24 +37,6 @@ def _gateway(**kwargs: object) -> tuple[Gateway, str]:
         **kwargs,  # type: ignore[arg-type]
     )
     return gateway, channel
-
-
-class Running:
-    """A gateway in a background thread, stopped and joined on exit."""
-
-    def __init__(self, gateway: Gateway, duration_s: float | None = None) -> None:
-        self.gateway = gateway
-        self.thread = threading.Thread(target=gateway.run, args=(duration_s,), daemon=True)
-
-    def __enter__(self) -> Gateway:
-        self.thread.start()
-        time.sleep(0.05)
-        return self.gateway
-
-    def __exit__(self, *exc: object) -> None:
-        self.gateway.stop_event.set()
-        self.thread.join(5.0)
-        assert not self.thread.is_alive()
 
 
 @pytest.fixture()

@@ -12,10 +12,8 @@ import json
 import math
 import os
 import signal
-import socket
 import subprocess
 import sys
-import threading
 import time
 import warnings
 from collections.abc import Iterator
@@ -50,6 +48,7 @@ from hilgw.cli.watch_view import (
 from hilgw.endpoints.zenoh.codec import RcpBlock, decode, encode_rcp, encode_scp, encode_snapshot
 from hilgw.runtime.gateway import Gateway
 from hilgw.runtime.launch import build_gateway
+from livegateway import Running, free_port
 
 POWER_KEY = "hilgw/b1/scp/power_kw"
 RCP_KEY = "hilgw/b1/rcp/acc_gg_1_g"
@@ -470,13 +469,6 @@ def test_keystats_status_text_without_bench_time() -> None:
 # -- end to end, against a gateway in this process --
 
 
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port: int = probe.getsockname()[1]
-    return port
-
-
 class RcpSpy:
     """Wraps one of the gateway's RCP publishers: the block sequences it put, in order."""
 
@@ -515,13 +507,8 @@ def live() -> Iterator[LiveGateway]:
         start_speed_rpm=6500,
         start_power_kw=12000,
     )
-    thread = threading.Thread(target=gateway.run, daemon=True)
-    thread.start()
+    running = Running(gateway, start_timeout_s=20.0).start()
     deadline = time.monotonic() + 20
-    while not (gateway.endpoints and all(e.running for e in gateway.endpoints)):
-        assert time.monotonic() < deadline, "the gateway did not start"
-        assert thread.is_alive(), "the gateway stopped"
-        time.sleep(0.02)
     zenoh_endpoint = next(e for e in gateway.endpoints if e.kind == "zenoh")
     published: dict[str, list[int]] = {}
     zenoh_endpoint._rcp_publishers = [  # type: ignore[attr-defined]
@@ -536,8 +523,7 @@ def live() -> Iterator[LiveGateway]:
         assert time.monotonic() < deadline, "the gateway does not advance"
         time.sleep(0.05)
     yield LiveGateway(gateway, port, published)
-    gateway.stop_event.set()
-    thread.join(10)
+    running.stop()
 
 
 def watch_command(port: int, *args: str) -> list[str]:
