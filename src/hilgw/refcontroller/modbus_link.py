@@ -1,4 +1,5 @@
-"""The reference controller's Modbus link: the exported register map and pymodbus, only.
+"""The reference controller's Modbus link: the exported register map and pymodbus, only
+(plus the register word codec every Modbus side shares).
 
 It reads the register-map CSV (``hilgw profile export-modbus-map``) as a third party
 would: measurements from input registers / discrete inputs in as few reads as possible,
@@ -11,9 +12,10 @@ from __future__ import annotations
 
 import csv
 import io
-import struct
 from dataclasses import dataclass
 from typing import Any
+
+from hilgw.endpoints.modbus.encoding import float_words, words_float
 
 MAX_READ = 125
 
@@ -31,15 +33,17 @@ class MapRow:
     offset: float
     word_order: str
 
+    @property
+    def order(self) -> str:
+        """The map's word order as the codec names it (CDAB: low word first)."""
+        return "little" if self.word_order == "CDAB" else "big"
+
     def decode(self, words: list[int]) -> float:
         if self.data_type == "float32":
-            first, second = words[0], words[1]
-            high, low = (first, second) if self.word_order != "CDAB" else (second, first)
-            value: float = struct.unpack(">f", struct.pack(">HH", high, low))[0]
-            return value
+            return words_float(words[:2], self.order)
         if self.words == 2:
             first, second = words[0], words[1]
-            high, low = (first, second) if self.word_order != "CDAB" else (second, first)
+            high, low = (first, second) if self.order == "big" else (second, first)
             code = (high << 16) | low
             if self.data_type == "int32" and code & 0x80000000:
                 code -= 1 << 32
@@ -51,8 +55,7 @@ class MapRow:
 
     def encode(self, value: float) -> list[int]:
         if self.data_type == "float32":
-            high, low = struct.unpack(">HH", struct.pack(">f", value))
-            return [high, low] if self.word_order != "CDAB" else [low, high]
+            return list(float_words(value, self.order))
         return [round((value - self.offset) / self.scale) & 0xFFFF]
 
 
