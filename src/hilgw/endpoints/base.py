@@ -12,7 +12,8 @@ from abc import ABC, abstractmethod
 from collections import Counter
 from dataclasses import dataclass
 
-from hilgw.errors import CommandRejectedError
+from hilgw.endpoints.faults import BusFault, BusFaultKind
+from hilgw.errors import CommandRejectedError, ConfigError
 
 
 @dataclass(frozen=True, slots=True)
@@ -27,10 +28,33 @@ class Endpoint(ABC):
     """One fieldbus endpoint of a gateway."""
 
     kind = "endpoint"
+    #: the bus-fault kinds this endpoint kind can apply
+    fault_kinds: frozenset[BusFaultKind] = frozenset()
 
     def __init__(self) -> None:
         self.counters: Counter[str] = Counter()
         self.running = False
+        #: active bus faults by id, applied by the endpoint kind's send/receive path
+        self.faults: dict[str, BusFault] = {}
+
+    def inject_fault(self, fault_id: str, fault: BusFault) -> None:
+        """Start a bus fault (one the endpoint kind supports) on this endpoint."""
+        if fault.kind not in self.fault_kinds:
+            known = ", ".join(sorted(self.fault_kinds)) or "none"
+            raise ConfigError(
+                f"the {self.kind} endpoint cannot apply a '{fault.kind}' fault (it can: {known})"
+            )
+        self.faults[fault_id] = fault
+        self.counters["faults_injected"] += 1
+        self._faults_changed()
+
+    def clear_fault(self, fault_id: str) -> None:
+        """End a bus fault; clearing one that is not active does nothing."""
+        if self.faults.pop(fault_id, None) is not None:
+            self._faults_changed()
+
+    def _faults_changed(self) -> None:  # noqa: B027 - optional hook
+        """Endpoints whose faults act elsewhere (the Modbus server process) override this."""
 
     def start(self) -> None:
         """Open the bus or socket."""

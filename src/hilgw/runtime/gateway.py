@@ -19,9 +19,10 @@ import os
 import signal
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 from hilgw.channels.acquisition import Acquisition
 from hilgw.endpoints.base import Endpoint
@@ -30,12 +31,26 @@ from hilgw.profile.schema import Profile
 from hilgw.runtime.bench import Bench
 from hilgw.runtime.clock import Clock, LockstepClock, RealtimeClock, make_clock
 from hilgw.runtime.commands import CommandState
-from hilgw.runtime.program import ProgramDriver
 from hilgw.runtime.scheduling import set_fifo_priority
 
 log = logging.getLogger(__name__)
 ControllerKind = Literal["internal", "external"]
 MODE_CODES = {"fast": 0, "realtime": 1, "lockstep": 2}
+
+
+class Driver(Protocol):
+    """What steers a running bench each cycle: a test program or a scenario."""
+
+    def update(self, t_s: float) -> None: ...
+
+
+@dataclass(frozen=True, slots=True)
+class GatewayEvent:
+    """One entry of the gateway's event log (watchdog, mode, fault, protection, mark)."""
+
+    t_s: float
+    kind: str
+    text: str
 
 
 @dataclass(slots=True)
@@ -98,7 +113,13 @@ class Gateway:
         self.stop_event = threading.Event()
         self._steps_per_solver = max(1, round(self.bench.dt_s / runtime.cycle_s))
         self.on_status: Callable[[GatewayStatus], None] | None = None
-        self.program: ProgramDriver | None = None
+        #: the test program or scenario that steers the bench, called every cycle
+        self.program: Driver | None = None
+        #: every event of the run, in order; endpoints that publish events get each once
+        self.event_log: list[GatewayEvent] = []
+        #: active faults by id -> what they do (kept by the scenario layer's injector)
+        self.active_faults: dict[str, str] = {}
+        self._calls: deque[Callable[[], None]] = deque()
         self._events_sent = 0
         self._modes: tuple[str, str] | None = None
         if isinstance(self.clock, LockstepClock):
@@ -119,13 +140,28 @@ class Gateway:
         for endpoint in self.endpoints:
             endpoint.flush()
 
+    def call_soon(self, call: Callable[[], None]) -> None:
+        """Run ``call`` on the cycle thread at the next cycle boundary (thread-safe), so
+        another thread (a test, a scenario fixture) changes the bench between cycles only."""
+        self._calls.append(call)
+
+    def emit(self, kind: str, text: str, t_s: float | None = None) -> None:
+        """Log an event and hand it to every endpoint (Zenoh publishes it)."""
+        when = self.clock.bench_time_s if t_s is None else t_s
+        self.event_log.append(GatewayEvent(when, kind, text))
+        for endpoint in self.endpoints:
+            endpoint.event(kind, text, when)
+
     def cycle(self, periods: int = 1) -> None:
         """One runtime cycle that advances bench time by ``periods`` cycle periods."""
         self._poll()
         t_s = self.clock.bench_time_s
+        calls = self._calls
+        while calls:
+            calls.popleft()()
         if self.controller == "external":
             self.commands.apply(t_s)
-        elif self.program is not None:
+        if self.program is not None:
             self.program.update(t_s)
         self._events(t_s)
         target_steps = int(self.clock.cycle // self._steps_per_solver)
@@ -141,14 +177,12 @@ class Gateway:
         """New watchdog events and mode changes, to every endpoint (Zenoh publishes them)."""
         events = self.commands.watchdog.events
         for text in events[self._events_sent :]:
-            for endpoint in self.endpoints:
-                endpoint.event("watchdog", text, t_s)
+            self.emit("watchdog", text, t_s)
         self._events_sent = len(events)
         modes = (self.bench.governor.mode, self.bench.dyno.mode)
         if modes != self._modes:
             self._modes = modes
-            for endpoint in self.endpoints:
-                endpoint.event("mode", f"governor {modes[0]}, dynamometer {modes[1]}", t_s)
+            self.emit("mode", f"governor {modes[0]}, dynamometer {modes[1]}", t_s)
 
     def status(self) -> GatewayStatus:
         plant = self.bench.plant
@@ -176,7 +210,8 @@ class Gateway:
             "endpoints": {
                 e.kind: {"running": e.running, "counters": e.stats()} for e in self.endpoints
             },
-            "events": list(self.commands.watchdog.events),
+            "events": [asdict(event) for event in self.event_log[-100:]],
+            "active_faults": dict(self.active_faults),
         }
 
     def status_quantities(self) -> dict[str, float]:

@@ -52,7 +52,7 @@ def build_gateway(
         gateway.bench.set_ambient(Ambient(ambient_c, profile.ambient.pressure_kpa))
     if start_speed_rpm is not None or start_power_kw is not None:
         gateway.bench.set_steady(speed_rpm=start_speed_rpm, power_kw=start_power_kw)
-    if scenario is not None and start_speed_rpm is None:
+    if scenario is not None and start_speed_rpm is None and controller == "internal":
         from hilgw.scenarios.timeline import load_timeline
 
         gateway.program = ProgramDriver(gateway.bench, load_timeline(scenario, ambient_c))
