@@ -241,6 +241,8 @@ acquisition:
   discrete:
     - {name: gateway_watchdog_fired, quantity: gateway_watchdog_fired, above: 0.5,
        description: the controller heartbeat watchdog has fired (latched until trip_reset)}
+    - {name: protection_tripped, quantity: gateway_protection_tripped, above: 0.5,
+       description: "the protection system has tripped the bench (latched until trip_reset)"}
     - {name: brake_inlet_valve_open_ls, quantity: inlet_valve_pos, above: 0.98, hysteresis: 0.01}
     - {name: brake_inlet_valve_closed_ls, quantity: inlet_valve_pos, below: 0.02, hysteresis: 0.01}
     - {name: brake_outlet_valve_open_ls, quantity: outlet_valve_pos, above: 0.98, hysteresis: 0.01}
@@ -257,14 +259,15 @@ acquisition:
     - {name: accumulator_level_low, quantity: accumulator_air_m3, above: 8.0, hysteresis: 0.2}
     - {name: accumulator_pressure_low, quantity: inlet_pressure_kpa, below: 250, hysteresis: 10}
     - {name: brake_inlet_pressure_low, quantity: inlet_pressure_kpa, below: 150, hysteresis: 10}
-    - {name: brake_water_temp_high, quantity: outlet_water_c, above: 70, hysteresis: 2}
+    - {name: brake_water_temp_high, quantity: outlet_water_c, above: 65, hysteresis: 2,
+       description: "pre-alarm; the protection trips at 70 °C"}
     - {name: cavitation_alarm, quantity: cavitation_factor, below: 0.95, hysteresis: 0.02}
     - {name: ft_overspeed_switch, quantity: n_fr_rpm, above: 7400, hysteresis: 50}
     - {name: gg_overspeed_switch, quantity: n_t_rpm, above: 11000, hysteresis: 50}
     - {name: exhaust_temp_high, quantity: t4_c, above: 520, hysteresis: 5}
     - {name: "bearing_temp_high_{i:02d}", count: 12, quantity: t_bearing_metal_c, above: 110, hysteresis: 2}
-    - {name: vibration_alarm_gg, quantity: acc_gg_1_g_rms, above: 5.0, hysteresis: 0.2}
-    - {name: vibration_alarm_ft, quantity: acc_ft_1_g_rms, above: 5.0, hysteresis: 0.2}
+    - {name: vibration_alarm_gg, quantity: acc_gg_1_g_rms, above: 1.5, hysteresis: 0.1}
+    - {name: vibration_alarm_ft, quantity: acc_ft_1_g_rms, above: 1.5, hysteresis: 0.1}
     - {name: "fire_detected_{i}", count: 2, quantity: t_enclosure_c, above: 90}
     - {name: "gas_detected_{i}", count: 2, quantity: t_enclosure_c, above: 500,
        description: "combustible gas detector (no gas leaks are modelled, reads clear)"}
@@ -320,6 +323,43 @@ acquisition:
     - {name: start, kind: discrete, range: [0, 1], description: start request}
     - {name: stop, kind: discrete, range: [0, 1], description: normal stop request}
     - {name: trip_reset, kind: discrete, range: [0, 1], description: reset a protection trip}
+# --- The protection system (hilgw.runtime.protection) ---------------------------------
+# Trips on the measured channels (k-out-of-n votes, persistence, arming), latched until a
+# trip_reset once the cause has cleared; a trip shuts the fuel off (shut-off valve and
+# governor) and the brake loads the rotor to standstill.
+protection:
+  stop_rate_rpm_s: 500.0
+  standstill_rpm: {n_fr_fast_rpm: 100.0, n_t_fast_rpm: 100.0}
+  trips:
+    # Free-turbine overspeed. Losing the brake's load at 12 MW accelerates the rotor at
+    # ~1,000 rpm/s (N_E/(J*w)); after the fuel is cut the engine's power runs down for a
+    # few hundred ms more, ~170 rpm of overshoot. The 10 Hz pickups count over a 100 ms
+    # gate (up to ~150 ms, 150 rpm, late), so the primary trip reads the 1 kHz period
+    # measurement; the voted pickups are the backup. 7,250 rpm clears the +45 °C maximum
+    # mode (7,072 rpm, transients to ~7,200); 7,500 rpm is the brake's maximum speed and
+    # the free turbine's power knee, the speed never to exceed.
+    - {name: ft_overspeed, channels: [n_fr_fast_rpm], above: 7250.0, limit_rpm: 7500.0,
+       description: free-turbine overspeed (1 kHz speed measurement)}
+    - {name: ft_overspeed_voted, channels: [n_fr_pickup_1_rpm, n_fr_pickup_2_rpm, n_fr_pickup_3_rpm],
+       vote: 2, above: 7300.0, description: "free-turbine overspeed, 2-out-of-3 pickups (backup)"}
+    # Brake outlet water over its ~70 °C limit (either thermocouple, 2 s persistence).
+    - {name: brake_water_hot, channels: [t_brake_water_out_1_c, t_brake_water_out_2_c],
+       above: 70.0, delay_s: 2.0, description: brake outlet water over-temperature}
+    # Low brake inlet pressure (the cavitation onset), armed only while the free turbine
+    # runs: a bench at standstill, brake not yet filled, must not trip.
+    - {name: brake_inlet_pressure_low, channels: [p_brake_inlet_1_kpa, p_brake_inlet_2_kpa],
+       below: 150.0, delay_s: 1.0, armed_when: {channel: n_fr_fast_rpm, above: 1000.0},
+       description: low brake inlet water pressure}
+    # Casing vibration (RMS of the RCP blocks): about 0.4 g at nominal, alarms at 1.5 g.
+    - {name: vibration_gg, channels: [acc_gg_1_rms_g, acc_gg_2_rms_g, acc_gg_3_rms_g, acc_gg_4_rms_g,
+                                      acc_gg_5_rms_g, acc_gg_6_rms_g],
+       vote: 2, above: 2.5, delay_s: 1.0, description: gas-generator casing vibration}
+    - {name: vibration_ft, channels: [acc_ft_1_rms_g, acc_ft_2_rms_g, acc_ft_3_rms_g, acc_ft_4_rms_g,
+                                      acc_ft_5_rms_g, acc_ft_6_rms_g],
+       vote: 2, above: 2.5, delay_s: 1.0, description: free-turbine casing vibration}
+    - {name: vibration_brake, channels: [acc_brake_1_rms_g, acc_brake_2_rms_g, acc_brake_3_rms_g,
+                                         acc_brake_4_rms_g],
+       vote: 2, above: 2.5, delay_s: 1.0, description: brake bearing vibration}
 endpoints:
   can: {enabled: true, interface: socketcan, channel: vcan0, bitrate: 500000, command_base_id: 0x100,
         measurement_base_id: 0x200, command_cycle_ms: 10, max_bus_load: 0.7}

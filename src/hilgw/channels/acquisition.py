@@ -30,6 +30,9 @@ GATEWAY_QUANTITIES = frozenset(
         "gateway_overruns",
         "gateway_rejected_commands",
         "gateway_watchdog_fired",
+        "gateway_protection_tripped",
+        "gateway_controller_seen",
+        "gateway_active_faults",
     }
 )
 

@@ -53,7 +53,13 @@ class TorqueLoop(ABC):
 
 
 class BrakeTorqueLoop(TorqueLoop):
-    """Outlet valve from a torque PI, inlet valve scheduled on power."""
+    """Outlet valve from a torque PI, inlet valve scheduled on power.
+
+    The outlet never closes below the opening that passes the design throughflow at the
+    absorbed power (the water must carry the heat away): a full brake at its torque
+    limit with the outlet shut would boil its water and trip the bench on outlet
+    temperature. The PI's lower limit follows that opening, so it cannot wind up below it.
+    """
 
     def __init__(self, params: TorqueLoopParams, brake: HydraulicBrake) -> None:
         super().__init__(params)
@@ -63,13 +69,19 @@ class BrakeTorqueLoop(TorqueLoop):
         bp = brake.params
         heat_w_per_m3_s = WATER_DENSITY_KG_M3 * WATER_CP_J_KG_K * bp.design_temperature_rise_c
         self._opening_per_w = 1.0 / (heat_w_per_m3_s * bp.inlet_flow_max_m3_s)
+        # outlet opening per W at the reference speed for the design throughflow (full brake)
+        self._outlet_per_w_rpm = bp.reference_speed_rpm / (
+            heat_w_per_m3_s * bp.outlet_flow_max_m3_s
+        )
 
     def update(self, dt_s: float, demand_nm: float, torque_nm: float, n_fr_rpm: float) -> None:
         bp = self.brake.params
         cmd = self.brake.commands
+        power_w = torque_nm * n_fr_rpm * RPM_TO_RAD_S if torque_nm > 0.0 else 0.0
+        cooling = power_w * self._outlet_per_w_rpm / n_fr_rpm if n_fr_rpm > 1.0 else 0.0
+        self.pi.out_min = cooling if cooling < 1.0 else 1.0
         # too much torque -> open the outlet valve
         cmd.outlet_valve = self.pi.update(-self.relative_error(demand_nm, torque_nm), dt_s)
-        power_w = torque_nm * n_fr_rpm * RPM_TO_RAD_S if torque_nm > 0.0 else 0.0
         opening = power_w * self._opening_per_w
         cmd.inlet_valve = min(max(opening, bp.min_inlet_opening), 1.0)
 

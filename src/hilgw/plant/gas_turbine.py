@@ -38,6 +38,12 @@ characteristic)::
 Here T_NFR' is a different constant (s/rpm) from eq. 7's; n_FR is floored the same way.
 The load power implied by eq. 8 is reported as N_G = N_E - J*w*dw/dt.
 
+Plant faults (:mod:`hilgw.plant.faults`) act on the gas generator: a stuck regulator
+(dA_DI/dt = 0), a flame-out (N_E = 0, n_TS = 0) and compressor fouling (N_E and n_TS
+scaled down). The fuel shut-off valve, which the protection system trips, cuts the fuel
+flow at the regulator's outlet (G_FS = 0) without the regulator's lag T_DI, as the
+fast-acting stop valve of a real fuel system does.
+
 Speeds never go negative: a falling speed at zero is held at zero. Far above its design
 speed a free turbine's power falls off (incidence losses) until it delivers none at its
 runaway speed; the printed model keeps N_E independent of n_FR, which would let an
@@ -54,6 +60,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from hilgw.plant.ambient import Ambient
+from hilgw.plant.faults import PlantFaults
 from hilgw.plant.params import (
     NonNegativeFloat,
     PositiveFloat,
@@ -126,6 +133,9 @@ class GasGenerator:
 
     def __init__(self, params: GasGeneratorParams, ambient: Ambient) -> None:
         self.params = params
+        self.faults = PlantFaults()
+        #: the fuel shut-off (stop) valve: False cuts the fuel whatever A_DI is
+        self.fuel_shutoff_open = True
         self.f1 = params.f1_fuel_flow.build("f1_fuel_flow", "deg", "kg/s")
         self.f2 = params.f2_gas_generator_speed.build("f2_gas_generator_speed", "kg/s", "rpm")
         self.f3 = params.f3_available_power.build("f3_available_power", "rpm", "kW")
@@ -148,9 +158,10 @@ class GasGenerator:
         return self._flow_factor
 
     def available_power_w(self, n_t_rpm: float) -> float:
-        """N_E = f3(n_T) at the current ambient, in W."""
+        """N_E = f3(n_T) at the current ambient (and fouling), in W."""
         sf = self._speed_factor
-        return 1000.0 * self.f3(n_t_rpm / sf) * self._flow_factor
+        power = 1000.0 * self.f3(n_t_rpm / sf) * self._flow_factor
+        return power * (1.0 - self.faults.fouling_power_loss)
 
     def evaluate(self, x: list[float], i: int, a_diz_deg: float, dx: list[float]) -> float:
         """Write the three state rates into ``dx[i:i+3]`` and return N_E in W."""
@@ -160,17 +171,29 @@ class GasGenerator:
         n_t = x[i + 2]
         sf = self._speed_factor
         ff = self._flow_factor
-        dx[i] = (a_diz_deg - a_di) / p.t_di_s
-        dx[i + 1] = (self.f1(a_di) - g_f) / p.t_gf_s
-        dx[i + 2] = (self.f2(g_f / ff) * sf - n_t) / p.t_nt_s
-        return 1000.0 * self.f3(n_t / sf) * ff
+        faults = self.faults
+        dx[i] = 0.0 if faults.fuel_valve_stuck else (a_diz_deg - a_di) / p.t_di_s
+        g_fs = self.f1(a_di) if self.fuel_shutoff_open else 0.0
+        dx[i + 1] = (g_fs - g_f) / p.t_gf_s
+        if faults.flame_out:  # no combustion: no power, the gas generator runs down
+            dx[i + 2] = -n_t / p.t_nt_s
+            return 0.0
+        n_ts = self.f2(g_f / ff) * sf
+        n_e_w = 1000.0 * self.f3(n_t / sf) * ff
+        if faults.fouling_power_loss or faults.fouling_speed_loss:
+            n_ts *= 1.0 - faults.fouling_speed_loss
+            n_e_w *= 1.0 - faults.fouling_power_loss
+        dx[i + 2] = (n_ts - n_t) / p.t_nt_s
+        return n_e_w
 
     def steady_state(self, n_e_w: float) -> tuple[float, float, float]:
-        """(A_DI, G_F, n_T) at which the gas generator delivers ``n_e_w`` steadily."""
+        """(A_DI, G_F, n_T) at which the gas generator delivers ``n_e_w`` steadily
+        (with the fouling of :attr:`faults`)."""
         sf = self._speed_factor
         ff = self._flow_factor
-        n_t_corr = self.f3.inverse(n_e_w / 1000.0 / ff)
-        g_f = self.f2.inverse(n_t_corr) * ff
+        faults = self.faults
+        n_t_corr = self.f3.inverse(n_e_w / 1000.0 / ff / (1.0 - faults.fouling_power_loss))
+        g_f = self.f2.inverse(n_t_corr / (1.0 - faults.fouling_speed_loss)) * ff
         a_di = self.f1.inverse(g_f)
         return a_di, g_f, n_t_corr * sf
 
@@ -178,7 +201,7 @@ class GasGenerator:
         """(A_DI, G_F, n_T) in steady state at a held gas-regulator angle."""
         g_f = self.f1(a_di_deg)
         n_t = self.f2(g_f / self._flow_factor) * self._speed_factor
-        return a_di_deg, g_f, n_t
+        return a_di_deg, g_f, n_t * (1.0 - self.faults.fouling_speed_loss)
 
 
 class BenchFreeTurbine:

@@ -8,6 +8,13 @@ The fixed step is explicit Euler on these rates. Every time constant of the plan
 least twice the solver step (checked when the plant is built), the rate limits and clamps
 keep states physical, and a non-finite state raises :class:`~hilgw.errors.PlantError`
 instead of propagating NaN.
+
+Fault switches (:mod:`hilgw.plant.faults`) live on the plant (:attr:`Plant.faults`, the gas
+turbine) and on the loading device (``device.faults``, the hydraulic brake);
+:meth:`Plant.set_fault` sets either by name. The snapshot's ``torque_knm`` and ``n_g_kw``
+are the bench's measurements: a device that measures its torque (the brake's load cell on
+the torque arm) reports them, so they follow a drifting load cell, while
+``shaft_torque_knm`` and ``shaft_power_kw`` are the true values the dynamics use.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ import math
 
 from hilgw.errors import ConfigError, PlantError
 from hilgw.plant.ambient import Ambient
+from hilgw.plant.faults import BrakeFaults, PlantFaults
 from hilgw.plant.gas_turbine import (
     RPM_TO_RAD_S,
     BenchFreeTurbine,
@@ -95,6 +103,46 @@ class Plant:
         turbine = [0.0, 0.0] if self.bench_turbine is not None else [0.0]
         device = self.device.initial_state() if self.device is not None and self.uses_device else []
         return [0.0, 0.0, 0.0, *turbine, *device]
+
+    # -- faults and the fuel shut-off valve --
+
+    @property
+    def faults(self) -> PlantFaults:
+        """The gas turbine's fault switches (the gas generator consults them)."""
+        return self.gas_generator.faults
+
+    @faults.setter
+    def faults(self, faults: PlantFaults) -> None:
+        self.gas_generator.faults = faults
+
+    @property
+    def device_faults(self) -> BrakeFaults | None:
+        """The loading device's fault switches, if it has any (the hydraulic brake)."""
+        faults = getattr(self.device, "faults", None)
+        return faults if isinstance(faults, BrakeFaults) else None
+
+    def set_fault(self, name: str, value: bool | float) -> None:
+        """Set a fault switch of the plant or of its loading device by name (checked)."""
+        device_faults = self.device_faults
+        if device_faults is not None and name in BrakeFaults.__dataclass_fields__:
+            device_faults.set(name, value)
+        else:
+            self.faults.set(name, value)
+
+    def clear_faults(self) -> None:
+        """Every fault switch back to healthy."""
+        self.faults.clear()
+        if self.device_faults is not None:
+            self.device_faults.clear()
+
+    @property
+    def fuel_shutoff_open(self) -> bool:
+        """The fuel shut-off valve; closing it (a protection trip) cuts the fuel at once."""
+        return self.gas_generator.fuel_shutoff_open
+
+    @fuel_shutoff_open.setter
+    def fuel_shutoff_open(self, is_open: bool) -> None:
+        self.gas_generator.fuel_shutoff_open = is_open
 
     def set_ambient(self, ambient: Ambient) -> None:
         """Change the engine inlet conditions."""
@@ -196,9 +244,12 @@ class Plant:
             "n_fr_rpm": x[FT],
             "n_g_kw": self.shaft_power_w / 1000.0,
             "torque_knm": self.load_torque_nm / 1000.0,
+            "shaft_power_kw": self.shaft_power_w / 1000.0,
+            "shaft_torque_knm": self.load_torque_nm / 1000.0,
             "ambient_c": self.ambient.temperature_c,
             "ambient_kpa": self.ambient.pressure_kpa,
         }
         if self.device is not None and self.uses_device:
+            # may replace torque_knm and n_g_kw by the device's own measurement of them
             out.update(self.device.measurements(x, self.device_offset, x[FT]))
         return out

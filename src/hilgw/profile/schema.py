@@ -23,6 +23,7 @@ from hilgw.plant.loads.hydraulic_brake import HydraulicBrakeParams
 from hilgw.plant.loads.synchronous_generator import SynchronousGeneratorParams
 from hilgw.plant.params import PositiveFloat, StrictModel
 from hilgw.runtime.params import RuntimeParams
+from hilgw.runtime.protection import ProtectionParams
 
 LoadingDeviceParams = Annotated[
     HydraulicBrakeParams | DcGeneratorParams | SynchronousGeneratorParams,
@@ -81,6 +82,7 @@ class Profile(StrictModel):
     acquisition: AcquisitionParams = AcquisitionParams()
     endpoints: EndpointsParams = EndpointsParams()
     runtime: RuntimeParams = RuntimeParams()
+    protection: ProtectionParams = ProtectionParams()
 
     @model_validator(mode="after")
     def _check_model_parts(self) -> Profile:

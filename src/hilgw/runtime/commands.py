@@ -82,6 +82,11 @@ class CommandState:
             return
         self._apply_modes()
 
+    def reapply(self) -> None:
+        """Apply the controller's latest modes afresh at the next cycle boundary (after a
+        protection trip reset, which leaves the controllers in their shutdown modes)."""
+        self._applied = ()
+
     def _check_watchdog(self, t_s: float) -> None:
         w = self.watchdog
         if w.timeout_s is None or w.fired or w.last_beat_s is None:

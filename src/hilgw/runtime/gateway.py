@@ -2,10 +2,12 @@
 
 One runtime cycle (1 ms by default) at bench time t:
 1. poll every endpoint; accepted commands wait in :class:`CommandState`;
-2. apply them at the cycle boundary, and the heartbeat watchdog's verdict;
+2. apply them at the cycle boundary, and the heartbeat watchdog's verdict (a tripped
+   protection system then overrides the controllers: fuel off, brake to standstill);
 3. step the plant and its internal controllers when a solver step is due (after a stall,
    as many solver steps as the skipped time needs: physics only);
-4. update the channels (SCP due, RCP blocks) from the plant's snapshot;
+4. update the channels (SCP due, RCP blocks) from the plant's snapshot, and let the
+   protection system (:mod:`hilgw.runtime.protection`) judge the SCP readings;
 5. publish what is due on every endpoint.
 A status record (cycle, mode, timing, rejected commands, watchdog) is offered as gateway
 quantities, so status channels in the profile reach every fieldbus like any other.
@@ -31,6 +33,7 @@ from hilgw.profile.schema import Profile
 from hilgw.runtime.bench import Bench
 from hilgw.runtime.clock import Clock, LockstepClock, RealtimeClock, make_clock
 from hilgw.runtime.commands import CommandState
+from hilgw.runtime.protection import Protection
 from hilgw.runtime.scheduling import set_fifo_priority
 
 log = logging.getLogger(__name__)
@@ -65,6 +68,9 @@ class GatewayStatus:
     overruns: int
     rejected_commands: int
     watchdog_fired: bool
+    protection_tripped: bool
+    trip_cause: str
+    active_faults: list[str]
     n_fr_rpm: float
     n_t_rpm: float
     torque_knm: float
@@ -73,6 +79,8 @@ class GatewayStatus:
     def line(self) -> str:
         wait = " waiting for controller heartbeat" if self.waiting_for_controller else ""
         trip = " WATCHDOG" if self.watchdog_fired else ""
+        trip += f" TRIP {self.trip_cause}" if self.protection_tripped else ""
+        trip += f" faults={','.join(self.active_faults)}" if self.active_faults else ""
         return (
             f"t={self.bench_time_s:8.1f}s {self.time_mode} n_FR={self.n_fr_rpm:7.1f} "
             f"n_T={self.n_t_rpm:7.1f} rpm M={self.torque_knm:6.2f} kN*m "
@@ -92,8 +100,12 @@ class Gateway:
         time_mode: str | None = None,
         endpoints: list[Endpoint] | None = None,
         artifacts: ProfileArtifacts | None = None,
+        lower_level: bool = True,
     ) -> None:
         self.profile = profile
+        #: False: the plant alone, no measuring chain and no protection system (offline
+        #: runs of scenarios that read no channel: the paper's offline model, at full speed)
+        self.lower_level = lower_level
         self.artifacts = artifacts or build_artifacts(profile)
         self.artifacts.raise_problems()
         self.bench = Bench(profile, solver_step_s=profile.runtime.plant_step_s)
@@ -111,7 +123,8 @@ class Gateway:
         )
         self.endpoints: list[Endpoint] = list(endpoints or [])
         self.stop_event = threading.Event()
-        self._steps_per_solver = max(1, round(self.bench.dt_s / runtime.cycle_s))
+        # solver steps per runtime cycle: 1 live (1 ms each), 10 in plant-only offline runs
+        self._solver_steps_per_cycle = runtime.cycle_s / self.bench.dt_s
         self.on_status: Callable[[GatewayStatus], None] | None = None
         #: the test program or scenario that steers the bench, called every cycle
         self.program: Driver | None = None
@@ -120,6 +133,11 @@ class Gateway:
         #: active faults by id -> what they do (kept by the scenario layer's injector)
         self.active_faults: dict[str, str] = {}
         self._calls: deque[Callable[[], None]] = deque()
+        #: the bench's protection system: trips on the SCP readings, overrides when tripped
+        self.protection = Protection(
+            profile.protection, self.artifacts.registry, self.bench, emit=self.emit
+        )
+        self.protection.on_reset = self.commands.reapply
         self._events_sent = 0
         self._modes: tuple[str, str] | None = None
         if isinstance(self.clock, LockstepClock):
@@ -164,12 +182,18 @@ class Gateway:
         if self.program is not None:
             self.program.update(t_s)
         self._events(t_s)
-        target_steps = int(self.clock.cycle // self._steps_per_solver)
+        self.protection.enforce()
+        target_steps = int(self.clock.cycle * self._solver_steps_per_cycle + 1e-6)
         while self.bench.steps < target_steps:
             self.bench.step()
         snapshot = self.bench.plant.snapshot()
+        if not self.lower_level:
+            self.acquisition.quantities = snapshot
+            return
         snapshot.update(self.status_quantities())
         self.acquisition.update(t_s, self.clock.period_s * periods, snapshot)
+        reset = self.commands.values.get("trip_reset", 0.0) >= 0.5
+        self.protection.update(t_s, self.acquisition.scp.values, reset)
         for endpoint in self.endpoints:
             endpoint.publish(t_s)
 
@@ -196,6 +220,9 @@ class Gateway:
             overruns=self.clock.stats.overruns,
             rejected_commands=sum(e.counters["rejected"] for e in self.endpoints),
             watchdog_fired=self.commands.watchdog.fired,
+            protection_tripped=self.protection.tripped,
+            trip_cause=self.protection.cause,
+            active_faults=sorted(self.active_faults),
             n_fr_rpm=plant.n_fr_rpm,
             n_t_rpm=plant.n_t_rpm,
             torque_knm=plant.load_torque_nm / 1000.0,
@@ -224,6 +251,9 @@ class Gateway:
                 min(sum(e.counters["rejected"] for e in self.endpoints), 65535)
             ),
             "gateway_watchdog_fired": 1.0 if self.commands.watchdog.fired else 0.0,
+            "gateway_controller_seen": 1.0 if self.commands.controller_seen else 0.0,
+            "gateway_active_faults": float(len(self.active_faults)),
+            "gateway_protection_tripped": 1.0 if self.protection.tripped else 0.0,
         }
 
     # -- running --

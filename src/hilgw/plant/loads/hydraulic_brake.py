@@ -22,7 +22,12 @@ Model (one lumped water ring, gauge pressures in kPa):
   regulates the cushion volume (proportional level control), an air regulator the
   pressure (integral action on the air mass). Losing the water supply stops the pump;
   once the accumulator has run dry no water reaches the brake and it empties.
-* Torque arm with a load cell: F = M/L.
+* Torque arm with a load cell: F = M/L. The bench measures torque as M = F*L and power as
+  N = M*w from it, so :meth:`HydraulicBrake.measurements` reports ``torque_knm`` and
+  ``n_g_kw`` from the load cell (equal to the true values while it is healthy).
+* Faults (:class:`~hilgw.plant.faults.BrakeFaults`, ``brake.faults``): loss of the water
+  supply, stuck inlet or outlet valve, cavitation (air ingress), an air leak of the
+  accumulator and load-cell drift; see :mod:`hilgw.plant.faults` for their physics.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from hilgw.errors import OperatingPointError
+from hilgw.plant.faults import BrakeFaults
 from hilgw.plant.loads.base import (
     RPM_TO_RAD_S,
     LoadingDevice,
@@ -135,6 +141,7 @@ class HydraulicBrake(LoadingDevice):
     def __init__(self, params: HydraulicBrakeParams) -> None:
         self.params = params
         self.commands = BrakeCommands()
+        self.faults = BrakeFaults()
         acc = params.accumulator
         self._p_set_abs = acc.pressure_set_kpa + ATMOSPHERE_KPA
         self._max_torque_nm = params.max_torque_knm * 1000.0
@@ -179,7 +186,7 @@ class HydraulicBrake(LoadingDevice):
         q_in = self._inlet_coef * x[i] * math.sqrt(p_in) if p_in > 0.0 and water_left else 0.0
         fill = x[i + 2]
         q_out = self._outlet_coef * x[i + 1] * _sqrt_fill(fill) * n_rpm
-        share = (p_in - self._cav_zero_kpa) * self._cav_per_kpa
+        share = (p_in - self.faults.cavitation_kpa - self._cav_zero_kpa) * self._cav_per_kpa
         cavitation = 1.0 if share >= 1.0 else (share if share > 0.0 else 0.0)
         e = self._empty_share
         unclipped = self._k * n_rpm * n_rpm * (e + (1.0 - e) * fill * cavitation)
@@ -200,13 +207,20 @@ class HydraulicBrake(LoadingDevice):
         p = self.params
         acc = p.accumulator
         cmd = self.commands
+        faults = self.faults
         fill = x[i + 2]
         p_in, q_in, q_out, _, water_torque, _ = self._algebra(x, i, n_fr_rpm)
 
         t_valve = p.valve_time_constant_s
         r_valve = p.valve_rate_per_s
-        dx[i] = first_order(cmd.inlet_valve, x[i], t_valve, r_valve)
-        dx[i + 1] = first_order(cmd.outlet_valve, x[i + 1], t_valve, r_valve)
+        if faults.inlet_valve_stuck:
+            dx[i] = 0.0
+        else:
+            dx[i] = first_order(cmd.inlet_valve, x[i], t_valve, r_valve)
+        if faults.outlet_valve_stuck:
+            dx[i + 1] = 0.0
+        else:
+            dx[i + 1] = first_order(cmd.outlet_valve, x[i + 1], t_valve, r_valve)
         dfill = (q_in - q_out) / p.working_volume_m3
         if (fill >= 1.0 and dfill > 0.0) or (fill <= 0.0 and dfill < 0.0):
             dfill = 0.0
@@ -218,7 +232,7 @@ class HydraulicBrake(LoadingDevice):
         ) / p.thermal_time_constant_s
 
         supply = 0.0
-        if cmd.water_supply_on:
+        if cmd.water_supply_on and not faults.water_supply_lost:
             supply = acc.level_gain_m3_s_per_m3 * (x[i + 4] - acc.air_volume_set_m3)
             supply = min(max(supply, 0.0), acc.supply_flow_max_m3_s)
         dx[i + 4] = q_in - supply  # q_in is zero once the accumulator has run dry
@@ -226,6 +240,8 @@ class HydraulicBrake(LoadingDevice):
         dx[i + 5] = (self._p_set_abs - p_abs) / (
             self._p_set_abs * acc.air_regulator_time_constant_s
         )
+        if faults.air_leak_per_s:
+            dx[i + 5] -= faults.air_leak_per_s * x[i + 5]
 
         return water_torque + coulomb_friction_nm(p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm)
 
@@ -251,6 +267,8 @@ class HydraulicBrake(LoadingDevice):
         torque = water_torque + coulomb_friction_nm(
             p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm
         )
+        offset_kn = self.faults.load_cell_offset_kn
+        measured_nm = torque + offset_kn * 1000.0 * p.torque_arm_m  # M = F*L, F drifting
         return {
             "brake_fill": x[i + 2],
             "inlet_valve_pos": x[i],
@@ -262,7 +280,9 @@ class HydraulicBrake(LoadingDevice):
             "outlet_water_c": x[i + 3],
             "cavitation_factor": cav,
             "accumulator_air_m3": x[i + 4],
-            "load_cell_force_kn": torque / p.torque_arm_m / 1000.0,
+            "load_cell_force_kn": torque / p.torque_arm_m / 1000.0 + offset_kn,
+            "torque_knm": measured_nm / 1000.0,
+            "n_g_kw": measured_nm * n_fr_rpm * RPM_TO_RAD_S / 1000.0,
             "envelope_exceeded": float(n_fr_rpm > p.max_speed_rpm or unclipped > water_torque),
         }
 

@@ -1,0 +1,134 @@
+"""Plant faults: switches the plant's equations consult, all "healthy" by default.
+
+Two plain dataclasses hold them: :class:`PlantFaults` on the plant (``plant.faults``, the
+gas turbine) and :class:`BrakeFaults` on the hydraulic brake (``device.faults``). A
+scenario sets and clears them between cycles; the plant has no clock, so a fault that
+grows over time (load-cell drift) is updated by the caller. Healthy switches leave every
+equation exactly as printed: the checks are a few attribute reads per solver step. The
+physics reading of each fault:
+
+Gas turbine (:class:`PlantFaults`):
+
+* ``fuel_valve_stuck`` - the gas regulator sticks where it is: dA_DI/dt = 0 whatever
+  A_DIZ is commanded. The fuel shut-off valve (which the protection trips) still cuts
+  the fuel, so a stuck regulator does not defeat a trip.
+* ``flame_out`` - combustion is lost: no hot gas, so N_E = 0 at once, and the gas
+  generator runs down along its own lag (n_TS = 0, dn_T/dt = -n_T/T_NT). The regulator
+  and the fuel flow still follow their commands (unburnt fuel flows, which is why a
+  flame-out must trip); clearing the fault re-lights at whatever fuel flows then.
+* ``fouling_power_loss`` - compressor fouling, as the fraction of available power lost
+  at a given gas-generator speed: N_E = (1 - loss) * f3(n_T). 0.05: 5 % less power.
+* ``fouling_speed_loss`` - optionally, the fraction of gas-generator speed lost at a given
+  fuel flow (a fouled compressor needs more fuel for the same speed):
+  n_TS = (1 - loss) * f2(G_F).
+
+Hydraulic brake (:class:`BrakeFaults`):
+
+* ``water_supply_lost`` - the make-up water supply fails (pump trip, closed supply
+  valve): the same physics as ``BrakeCommands.water_supply_on = False``, but it
+  overrides the command, so a scenario cuts the supply without touching the commands.
+  The hydroaccumulator then drains; once it is dry no water reaches the brake.
+* ``inlet_valve_stuck`` / ``outlet_valve_stuck`` - the valve freezes where it is
+  (d(position)/dt = 0), whatever the loading-system controller commands.
+* ``cavitation_kpa`` - air ingress or a loss of suction head at the brake's inlet: the
+  water cavitates as if the inlet pressure were ``cavitation_kpa`` lower, so the
+  cavitation factor (1 at the onset pressure, 0 at the collapse pressure) and with it
+  the torque capacity drop. The line pressure the transmitters read is unchanged (the
+  gauges look healthy, the torque is not). Severity s in 0..1 maps naturally to
+  ``s * (pressure_set_kpa - cavitation_collapse_kpa)``: at s = 1 a brake at its
+  regulated pressure has cavitated completely.
+* ``air_leak_per_s`` - the hydroaccumulator's air cushion leaks: each second this
+  fraction of its air mass escapes, faster than the slow air regulator restores it, so
+  the inlet pressure falls (and, below the onset pressure, the brake cavitates).
+* ``load_cell_offset_kn`` - the torque-arm load cell drifts: its force reading is offset
+  by this many kN (the caller ramps it over time). The true torque and the plant's
+  dynamics are unaffected; the measured torque M = F*L and power N = M*w, which is what a
+  bench measures and what the ``torque_knm`` and ``n_g_kw`` quantities are, follow it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from hilgw.errors import ConfigError
+
+
+@dataclass(slots=True)
+class PlantFaults:
+    """Fault switches of the gas turbine (healthy by default)."""
+
+    fuel_valve_stuck: bool = False
+    flame_out: bool = False
+    fouling_power_loss: float = 0.0
+    fouling_speed_loss: float = 0.0
+
+    @property
+    def healthy(self) -> bool:
+        return self == PlantFaults()
+
+    def clear(self) -> None:
+        """Back to healthy."""
+        _clear(self)
+
+    def set(self, name: str, value: bool | float) -> None:
+        """Set one switch by name, checked (fractions in [0, 1))."""
+        _set(self, name, value, fractions=("fouling_power_loss", "fouling_speed_loss"))
+
+
+@dataclass(slots=True)
+class BrakeFaults:
+    """Fault switches of the hydraulic brake (healthy by default)."""
+
+    water_supply_lost: bool = False
+    inlet_valve_stuck: bool = False
+    outlet_valve_stuck: bool = False
+    cavitation_kpa: float = 0.0
+    air_leak_per_s: float = 0.0
+    load_cell_offset_kn: float = 0.0
+
+    @property
+    def healthy(self) -> bool:
+        return self == BrakeFaults()
+
+    def clear(self) -> None:
+        """Back to healthy."""
+        _clear(self)
+
+    def set(self, name: str, value: bool | float) -> None:
+        """Set one switch by name, checked (``cavitation_kpa``, ``air_leak_per_s`` >= 0)."""
+        _set(self, name, value, non_negative=("cavitation_kpa", "air_leak_per_s"))
+
+
+Faults = PlantFaults | BrakeFaults
+
+
+def _clear(faults: Faults) -> None:
+    for f in fields(faults):
+        setattr(faults, f.name, f.default)
+
+
+def _set(
+    faults: Faults,
+    name: str,
+    value: bool | float,
+    fractions: tuple[str, ...] = (),
+    non_negative: tuple[str, ...] = (),
+) -> None:
+    """Set ``name`` after checking its type and range; errors name the switch."""
+    kinds = {f.name: f.default for f in fields(faults)}
+    if name not in kinds:
+        raise ConfigError(
+            f"no fault '{name}' (known: {', '.join(kinds)})", field=type(faults).__name__
+        )
+    if isinstance(kinds[name], bool):
+        setattr(faults, name, bool(value))
+        return
+    number = float(value)
+    if not math.isfinite(number):
+        raise ConfigError(f"{number} is not a finite number", field=name)
+    if name in fractions and not 0.0 <= number < 1.0:
+        raise ConfigError(f"{number} is outside [0, 1)", field=name)
+    if name in non_negative and number < 0.0:
+        raise ConfigError(f"{number} is negative", field=name)
+    setattr(faults, name, number)

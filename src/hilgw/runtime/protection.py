@@ -1,0 +1,314 @@
+"""The bench's protection system: trips on measured channels, latches, shuts down safely.
+
+Like a real protection system it reads its own sensors (the SCP readings the channels
+deliver, after their sensors, lags, noise and faults), never the true plant state. Each
+trip of the profile's ``protection`` section is a k-out-of-n vote: it fires when at least
+``vote`` of its ``channels`` read beyond its threshold (``above`` or ``below``)
+continuously for ``delay_s``, while it is armed (``armed_when``: only while another channel
+reads above a value, e.g. the low-inlet-pressure trip only while the free turbine runs, so
+a bench at standstill with an unfilled brake does not trip). A channel without a sample
+yet (NaN) never votes.
+
+Trip sequence: the first trip latches the protection (its name is the first-out
+``cause``; later trips are logged too) and emits a ``protection`` event. While tripped,
+:meth:`Protection.enforce` overrides whatever the external controller or the test program
+commands, every cycle before the plant steps: the fuel shut-off valve closes (cutting the
+fuel at once, without the gas regulator's lag, so a stuck regulator cannot defeat it), the
+governor is off, and the loading-system controller holds speed 0 with a steep ramp, so the
+brake keeps loading until the rotor stands still (the watchdog's trip reaction, with its
+own ramp). When every ``standstill_rpm`` channel reads below its value a second event says
+the shutdown is complete. A ``trip_reset`` (a rising edge of the command, or
+:meth:`Protection.reset`) clears the latch only when no trip condition holds any more.
+
+Overspeed trips may state ``limit_rpm``, the never-exceed speed the trip must protect: its
+threshold plus the overshoot after the trip (detection latency plus the engine's power
+run-down) must stay below it; the threshold must lie below it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from pydantic import Field, model_validator
+
+from hilgw.channels.registry import ChannelRegistry
+from hilgw.errors import ConfigError
+from hilgw.plant.params import NonNegativeFloat, PositiveFloat, StrictModel
+
+if TYPE_CHECKING:
+    from hilgw.runtime.bench import Bench
+
+TRIP_NAME = r"^[a-z][a-z0-9_]*$"
+
+
+class ArmingParams(StrictModel):
+    """A trip is armed only while ``channel`` reads above ``above``."""
+
+    channel: str
+    above: float
+
+
+class TripParams(StrictModel):
+    """One trip: ``vote`` out of ``channels`` beyond the threshold for ``delay_s``."""
+
+    name: str = Field(pattern=TRIP_NAME)
+    description: str = ""
+    enabled: bool = True
+    channels: list[str] = Field(min_length=1, description="SCP channels of the registry")
+    vote: int = Field(1, ge=1, description="k of a k-out-of-n vote")
+    above: float | None = Field(None, description="trip when a reading is above this")
+    below: float | None = Field(None, description="trip when a reading is below this")
+    delay_s: NonNegativeFloat = Field(0.0, description="persistence before the trip fires")
+    armed_when: ArmingParams | None = None
+    limit_rpm: PositiveFloat | None = Field(
+        None, description="never-exceed speed this (overspeed) trip protects"
+    )
+
+    @model_validator(mode="after")
+    def _check_trip(self) -> TripParams:
+        if (self.above is None) == (self.below is None):
+            raise ValueError("give exactly one of above and below")
+        if self.vote > len(self.channels):
+            raise ValueError(f"vote {self.vote} exceeds the {len(self.channels)} channels")
+        if len(set(self.channels)) != len(self.channels):
+            raise ValueError("a channel is listed twice")
+        if self.limit_rpm is not None and (self.above is None or self.above >= self.limit_rpm):
+            raise ValueError("limit_rpm needs an 'above' threshold below it")
+        return self
+
+
+class ProtectionParams(StrictModel):
+    """The protection system of a bench (no trips: nothing is protected)."""
+
+    enabled: bool = True
+    stop_rate_rpm_s: PositiveFloat = Field(
+        500.0, description="speed ramp of the shutdown (the brake loads as hard as it can)"
+    )
+    standstill_rpm: dict[str, PositiveFloat] = Field(
+        default_factory=dict,
+        description="speed channels and the reading below which the shutdown is complete",
+    )
+    trips: list[TripParams] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _check_protection(self) -> ProtectionParams:
+        names = [trip.name for trip in self.trips]
+        duplicates = sorted({name for name in names if names.count(name) > 1})
+        if duplicates:
+            raise ValueError(f"duplicate trip names {duplicates}")
+        if self.trips and not self.standstill_rpm:
+            raise ValueError("standstill_rpm must name the speed channels of a shutdown")
+        return self
+
+
+@dataclass(slots=True)
+class _Trip:
+    """A trip's resolved channels and its persistence timer."""
+
+    params: TripParams
+    indices: tuple[int, ...]
+    threshold: float
+    is_above: bool
+    arm_index: int
+    arm_above: float
+    since_s: float | None = None
+
+    def holds(self, readings: Sequence[float]) -> bool:
+        """Armed and at least ``vote`` channels beyond the threshold."""
+        if self.arm_index >= 0 and not readings[self.arm_index] > self.arm_above:
+            return False
+        return self.count(readings) >= self.params.vote
+
+    def count(self, readings: Sequence[float]) -> int:
+        """How many channels read beyond the threshold (NaN: none)."""
+        threshold = self.threshold
+        n = 0
+        if self.is_above:
+            for k in self.indices:
+                if readings[k] > threshold:
+                    n += 1
+        else:
+            for k in self.indices:
+                if readings[k] < threshold:
+                    n += 1
+        return n
+
+
+Emit = Callable[[str, str, float], None]
+
+
+class Protection:
+    """Evaluates the trips every cycle and drives the shutdown while tripped."""
+
+    def __init__(
+        self,
+        params: ProtectionParams,
+        registry: ChannelRegistry,
+        bench: Bench,
+        emit: Emit | None = None,
+    ) -> None:
+        self.params = params
+        self.bench = bench
+        self.emit = emit
+        self.registry = registry
+        scp = registry.group("scp", "discrete")
+        self._position = {spec.name: k for k, spec in enumerate(scp)}
+        self._units = {spec.name: spec.unit for spec in scp}
+        self.trips: list[_Trip] = []
+        if params.enabled:
+            for k, trip in enumerate(params.trips):
+                if trip.enabled:
+                    self.trips.append(self._resolve(trip, f"protection.trips.{k}"))
+        self._standstill = [
+            (self._index(name, f"protection.standstill_rpm.{name}"), limit)
+            for name, limit in params.standstill_rpm.items()
+        ]
+        self._torque_loop = bench.torque_loop
+        #: called after a reset is accepted (the gateway re-applies the controller's commands)
+        self.on_reset: Callable[[], None] | None = None
+        #: every protection event, (bench time, text), also handed to ``emit``
+        self.events: list[tuple[float, str]] = []
+        self.tripped = False
+        self.cause = ""  # the first-out trip
+        self.causes: list[str] = []  # every trip that fired since the latch, in order
+        self.tripped_at_s: float | None = None
+        self.shutdown_complete = False
+        self.shutdown_complete_at_s: float | None = None
+        self._readings: Sequence[float] = [math.nan] * len(scp)
+        self._reset_level = False
+
+    def _index(self, name: str, field: str) -> int:
+        if name in self._position:
+            return self._position[name]
+        if name in self.registry:
+            group = self.registry[name].group
+            raise ConfigError(f"'{name}' is a {group} channel, not an SCP channel", field=field)
+        raise ConfigError(f"'{name}' is no SCP channel of the registry", field=field)
+
+    def _resolve(self, trip: TripParams, field: str) -> _Trip:
+        indices = tuple(
+            self._index(name, f"{field}.channels.{j}") for j, name in enumerate(trip.channels)
+        )
+        arm = trip.armed_when
+        arm_index = self._index(arm.channel, f"{field}.armed_when.channel") if arm else -1
+        is_above = trip.above is not None
+        threshold = trip.above if trip.above is not None else trip.below
+        return _Trip(
+            trip,
+            indices,
+            float(threshold if threshold is not None else 0.0),
+            is_above,
+            arm_index,
+            arm.above if arm else 0.0,
+        )
+
+    # -- every cycle --
+
+    def update(self, t_s: float, readings: Sequence[float], reset_request: bool = False) -> None:
+        """Evaluate every trip on the SCP ``readings`` (indexed like the registry's SCP and
+        discrete channels); ``reset_request`` is the level of the ``trip_reset`` command."""
+        self._readings = readings
+        for trip in self.trips:
+            if not trip.holds(readings):
+                trip.since_s = None
+                continue
+            if trip.since_s is None:
+                trip.since_s = t_s
+            if t_s - trip.since_s >= trip.params.delay_s - 1e-9:
+                self._fire(trip, t_s)
+        if self.tripped and not self.shutdown_complete:
+            self._check_standstill(t_s)
+        if reset_request and not self._reset_level:
+            self.reset(t_s)
+        self._reset_level = reset_request
+
+    def enforce(self) -> None:
+        """While tripped, override the controllers: fuel off, brake the rotor to standstill."""
+        if not self.tripped:
+            return
+        bench = self.bench
+        bench.plant.fuel_shutoff_open = False
+        governor = bench.governor
+        if governor.mode != "off":
+            governor.set_mode("off", 0.0)
+        dyno = bench.dyno
+        rate = self.params.stop_rate_rpm_s
+        if dyno.mode != "speed" or dyno.speed_rpm != 0.0 or dyno.speed_ref.rate_per_s != rate:
+            dyno.set_mode("speed", speed_rpm=0.0, speed_rate_rpm_s=rate)
+        if bench.torque_loop is None and self._torque_loop is not None:
+            bench.torque_loop = self._torque_loop  # loading mode "valves" is overridden too
+
+    # -- latch and reset --
+
+    def active(self) -> list[str]:
+        """The trips whose condition holds on the latest readings (delays aside)."""
+        return [trip.params.name for trip in self.trips if trip.holds(self._readings)]
+
+    def trip(self, cause: str, t_s: float, detail: str = "") -> None:
+        """Latch a trip named ``cause`` (the first one is the first-out cause)."""
+        if cause in self.causes:
+            return
+        self.causes.append(cause)
+        if self.tripped:
+            self._event(t_s, f"{cause} also tripped{detail}")
+            return
+        self.tripped = True
+        self.cause = cause
+        self.tripped_at_s = t_s
+        self.shutdown_complete = False
+        self.shutdown_complete_at_s = None
+        self._event(t_s, f"TRIP {cause}{detail}: fuel shut off, braking to standstill")
+        self.enforce()
+
+    def reset(self, t_s: float | None = None) -> bool:
+        """Clear the latch if no trip condition holds any more; True when it is clear."""
+        when = self.bench.time_s if t_s is None else t_s
+        if not self.tripped:
+            return True
+        persisting = self.active()
+        if persisting:
+            self._event(when, f"trip reset rejected: {', '.join(persisting)} still beyond limits")
+            return False
+        self._event(when, f"trip reset ({self.cause})")
+        self.tripped = False
+        self.cause = ""
+        self.causes.clear()
+        self.tripped_at_s = None
+        for trip in self.trips:
+            trip.since_s = None
+        self.bench.plant.fuel_shutoff_open = True
+        if self.on_reset is not None:
+            self.on_reset()
+        return True
+
+    def _fire(self, trip: _Trip, t_s: float) -> None:
+        if trip.params.name in self.causes:
+            return
+        p = trip.params
+        unit = self._units[p.channels[0]]
+        sense = "above" if trip.is_above else "below"
+        values = ", ".join(
+            f"{name} {self._readings[k]:.6g}"
+            for name, k in zip(p.channels, trip.indices, strict=True)
+        )
+        detail = (
+            f": {trip.count(self._readings)} of {len(p.channels)} {sense} {trip.threshold:g} "
+            f"{unit} (vote {p.vote}, {values})"
+        )
+        self.trip(p.name, t_s, detail)
+
+    def _check_standstill(self, t_s: float) -> None:
+        readings = self._readings
+        if all(readings[k] < limit for k, limit in self._standstill):
+            self.shutdown_complete = True
+            self.shutdown_complete_at_s = t_s
+            started = self.tripped_at_s if self.tripped_at_s is not None else t_s
+            self._event(t_s, f"shutdown complete {t_s - started:.1f} s after the trip")
+
+    def _event(self, t_s: float, text: str) -> None:
+        self.events.append((t_s, text))
+        if self.emit is not None:
+            self.emit("protection", text, t_s)
