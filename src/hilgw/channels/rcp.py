@@ -6,6 +6,10 @@ n_FR/60, amplitude ~ (n/n_ref)^exponent), fixed tones and Gaussian noise, digiti
 channel up to amplitude and phase, so a block is one small matrix product: channel
 weights (channels x 2H) times sin/cos basis signals (2H x samples); phases carry over
 from block to block, so the signals are continuous.
+
+Channel faults (:mod:`hilgw.channels.faults`: StuckAt, Offset, Saturation before the
+converter, Dropout after it) act on a faulted channel's rows of each block; with none
+active a block costs one truth test more.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from hilgw.channels.faults import ChannelFault, FaultStack, FaultTarget, unknown_channel
 from hilgw.channels.registry import ChannelRegistry
 from hilgw.channels.schema import RcpChannelParams
 
@@ -87,6 +92,11 @@ class RcpSystem:
         self._lsb32 = self._lsb.astype(np.float32)
         self._ramp = np.arange(0, dtype=np.float64)
         self.samples_generated = 0
+        self._index = {spec.name: k for k, spec in enumerate(self.specs)}
+        #: per faulted channel: its (fault id, started fault) in injection order
+        self._faults: dict[int, list[tuple[str, ChannelFault]]] = {}
+        self._faulted: list[tuple[int, FaultStack]] = []  # what ``block`` applies
+        self._last_block: NDArray[np.float32] | None = None
 
     def _noise_slice(self, shape: tuple[int, ...]) -> NDArray[np.float32]:
         """Unit Gaussian noise for one block, read from a seeded table at a random offset.
@@ -127,9 +137,59 @@ class RcpSystem:
         )
         if self._has_noise:
             out += self._noise * self._noise_slice(out.shape)
+        faulted = self._faulted
+        if faulted:
+            for row, stack in faulted:
+                for fault in stack.block:
+                    fault.on_block(out[row])
         np.clip(out, -self._full_scale, self._full_scale, out=out)
         out *= self._per_lsb  # quantise to the converter's step, in place
         np.rint(out, out=out)
         out *= self._lsb32
+        if faulted:
+            for row, stack in faulted:
+                for fault in stack.block_output:
+                    fault.on_block_output(out[row])
+        self._last_block = out
         self.samples_generated += n_samples * len(self.specs)
         return out
+
+    # -- fault injection --
+
+    def inject(self, name: str, fault_id: str, fault: ChannelFault) -> None:
+        """Start ``fault`` on RCP channel ``name`` under ``fault_id`` from the next block
+        on (StuckAt, Offset, Saturation, Dropout; ConfigError for the others and for
+        unknown names). Call it on the cycle thread while the gateway runs."""
+        k = self._index.get(name)
+        if k is None:
+            raise unknown_channel(name, self._index, "RCP channel")
+        last = self._last_block
+        value = float(last[k, -1]) if last is not None and last.shape[1] else math.nan
+        target = FaultTarget(
+            name, self.specs[k].sensor, (value, 0, 0), full_scale=float(self._full_scale[k, 0])
+        )
+        self._faults.setdefault(k, []).append((fault_id, fault.start(target)))
+        self._restack()
+
+    def clear(self, fault_id: str) -> None:
+        """End fault ``fault_id`` on every RCP channel it covers (an inactive id: no-op)."""
+        for k in list(self._faults):
+            self._faults[k] = [(f, fault) for f, fault in self._faults[k] if f != fault_id]
+            if not self._faults[k]:
+                del self._faults[k]
+        self._restack()
+
+    def active_faults(self) -> dict[str, list[str]]:
+        """Fault id -> the names of the RCP channels it is active on."""
+        out: dict[str, list[str]] = {}
+        for k, faults in self._faults.items():
+            for fault_id, _ in faults:
+                names = out.setdefault(fault_id, [])
+                if self.specs[k].name not in names:
+                    names.append(self.specs[k].name)
+        return out
+
+    def _restack(self) -> None:
+        self._faulted = [
+            (k, FaultStack([fault for _, fault in faults])) for k, faults in self._faults.items()
+        ]

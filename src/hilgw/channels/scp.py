@@ -5,21 +5,29 @@ gateway does an even share of the sampling in every cycle.
 
 Latest readings live in flat lists indexed like the registry's SCP and discrete channels
 (which come first in the registry), so endpoints read them without copying.
+
+Sensor and channel faults (:mod:`hilgw.channels.faults`) are injected per channel under a
+fault id. A channel with faults is sampled through its chain's ``sample_faulted`` path:
+``update`` calls one stored sampler per channel, swapped when faults come and go, so a
+channel without faults costs nothing more than before.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import random
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 from hilgw.channels.chain import AnalogChain, DiscreteChain, Reading, SpeedPickupChain
+from hilgw.channels.faults import ChannelFault, FaultStack, unknown_channel
 from hilgw.channels.registry import ChannelRegistry
 from hilgw.channels.schema import AnalogChannelParams, DiscreteChannelParams
 from hilgw.channels.sensors import SpeedPickupParams
 from hilgw.channels.status import STATUS_STALE
 
 Chain = AnalogChain | SpeedPickupChain | DiscreteChain
+Sampler = Callable[[float, float], Reading]
 
 
 class ScpSystem:
@@ -42,6 +50,12 @@ class ScpSystem:
             else:
                 self.chains.append(AnalogChain(params, offset, rng))
         n = len(self.specs)
+        self._index = {spec.name: k for k, spec in enumerate(self.specs)}
+        self._rcp_names = frozenset(spec.name for spec in registry.group("rcp"))
+        #: what ``update`` calls per channel: ``chain.sample``, or its faulted path
+        self._samplers: list[Sampler] = [chain.sample for chain in self.chains]
+        #: per faulted channel: its (fault id, started fault) in injection order
+        self._faults: dict[int, list[tuple[str, ChannelFault]]] = {}
         self.values = [math.nan] * n
         self.counts = [0] * n
         self.status = [STATUS_STALE] * n
@@ -70,13 +84,14 @@ class ScpSystem:
         """
         sampled = 0
         self.last_sampled.clear()
+        samplers = self._samplers
         for g, (period, members) in enumerate(self._groups):
             due = self._next_due[g]
             if t_s + 1e-9 < due:
                 continue
             self.last_sampled.extend(members)
             for k in members:
-                reading: Reading = self.chains[k].sample(quantities[self.quantity_of[k]], t_s)
+                reading: Reading = samplers[k](quantities[self.quantity_of[k]], t_s)
                 self.values[k], self.counts[k], self.status[k] = reading
                 self.sample_time_s[k] = t_s
             sampled += len(members)
@@ -86,10 +101,70 @@ class ScpSystem:
 
     def reading(self, name: str) -> Reading:
         """(value, counts, status) of one channel by name."""
-        for k, spec in enumerate(self.specs):
-            if spec.name == name:
-                return self.values[k], self.counts[k], self.status[k]
-        raise KeyError(f"no SCP channel named '{name}'")
+        k = self._index.get(name)
+        if k is None:
+            raise KeyError(f"no SCP channel named '{name}'")
+        return self.values[k], self.counts[k], self.status[k]
+
+    # -- fault injection --
+
+    def inject(self, name: str, fault_id: str, fault: ChannelFault) -> None:
+        """Start ``fault`` on channel ``name`` under ``fault_id`` from the next sample on.
+
+        Faults on one channel stack (each stage in injection order); one id may cover
+        several channels (inject it on each). ConfigError for an unknown channel or a
+        fault that does not apply to the channel's kind. Call it on the cycle thread
+        (``Gateway.call_soon``) while the gateway runs.
+        """
+        k = self._position(name)
+        reading = (self.values[k], self.counts[k], self.status[k])
+        started = fault.start(self.chains[k].fault_target(name, reading))
+        self._faults.setdefault(k, []).append((fault_id, started))
+        self._route(k)
+
+    def clear(self, fault_id: str) -> None:
+        """End fault ``fault_id`` on every channel it covers (the others' faults stay).
+
+        An id that is not active is no error (clearing is idempotent, so a scenario may
+        clear after a failed or partial injection).
+        """
+        for k in [k for k, faults in self._faults.items() if any(f == fault_id for f, _ in faults)]:
+            self._faults[k] = [(f, fault) for f, fault in self._faults[k] if f != fault_id]
+            self._route(k)
+
+    def active_faults(self) -> dict[str, list[str]]:
+        """Fault id -> the names of the channels it is active on."""
+        out: dict[str, list[str]] = {}
+        for k, faults in self._faults.items():
+            for fault_id, _ in faults:
+                names = out.setdefault(fault_id, [])
+                if self.specs[k].name not in names:
+                    names.append(self.specs[k].name)
+        return out
+
+    def faults_on(self, name: str) -> list[tuple[str, ChannelFault]]:
+        """(fault id, fault) active on channel ``name``, in injection order."""
+        return list(self._faults.get(self._position(name), ()))
+
+    def _position(self, name: str) -> int:
+        k = self._index.get(name)
+        if k is None:
+            if name in self._rcp_names:
+                hint = " (it is an RCP channel: inject it on the RCP system, acquisition.rcp)"
+                raise unknown_channel(name, (), "SCP or discrete channel", hint)
+            raise unknown_channel(name, self._index, "SCP or discrete channel")
+        return k
+
+    def _route(self, k: int) -> None:
+        """Point channel ``k``'s sampler at its faulted path, or back at the plain one."""
+        chain = self.chains[k]
+        faults = self._faults.get(k)
+        if not faults:
+            self._faults.pop(k, None)
+            self._samplers[k] = chain.sample
+            return
+        stack = FaultStack([fault for _, fault in faults])
+        self._samplers[k] = functools.partial(chain.sample_faulted, stack)
 
 
 def next_slot(t_s: float, period_s: float, offset_s: float) -> float:
