@@ -39,14 +39,20 @@ class Endpoint(ABC):
 
     def inject_fault(self, fault_id: str, fault: BusFault) -> None:
         """Start a bus fault (one the endpoint kind supports) on this endpoint."""
+        self.check_fault(fault)
+        self.faults[fault_id] = fault
+        self.counters["faults_injected"] += 1
+        self._faults_changed()
+
+    def check_fault(self, fault: BusFault) -> None:
+        """Raise ConfigError for a fault this endpoint cannot apply as written, without
+        starting it (a scenario checks its faults before the run). Kinds with targets
+        or parameters to check override this and call it first."""
         if fault.kind not in self.fault_kinds:
             known = ", ".join(sorted(self.fault_kinds)) or "none"
             raise ConfigError(
                 f"the {self.kind} endpoint cannot apply a '{fault.kind}' fault (it can: {known})"
             )
-        self.faults[fault_id] = fault
-        self.counters["faults_injected"] += 1
-        self._faults_changed()
 
     def clear_fault(self, fault_id: str) -> None:
         """End a bus fault; clearing one that is not active does nothing."""

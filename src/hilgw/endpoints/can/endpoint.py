@@ -5,11 +5,23 @@ Any python-can interface works (``socketcan``/``vcan0`` is the reference, ``virt
 one process, ``socketcand`` across machines). Frames are sent on the bench clock: each
 frame at absolute deadlines k * cycle; after a stall a late frame goes out once, not once
 per missed cycle. Standard 11-bit IDs unless the profile asks for extended ones.
+
+Bus faults (:mod:`hilgw.endpoints.faults`) act on this path while they are active. Targets
+are DBC message names: ``direction: tx`` faults act on the measurement frames the gateway
+sends, ``direction: rx`` ones on the command frames it receives (``SYNC``, the lockstep
+clock of the test harness, is not bench traffic and is never affected). ``error_frames``
+and ``bus_off`` act on the whole node. What a fault suppresses or alters is also what the
+taps (the socketcand relay) see, and every action is counted under a ``fault_*`` counter.
+With no fault active and nothing delayed, publish is the plain loop behind one check.
 """
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import logging
+import math
+import random
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
@@ -17,6 +29,7 @@ from hilgw.channels.scp import next_slot
 from hilgw.endpoints.base import CommandUpdate, Endpoint
 from hilgw.endpoints.can.codec import CommandDecoder, FrameCodec
 from hilgw.endpoints.can.layout import CanLayout
+from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.errors import CommandRejectedError, ConfigError
 
 if TYPE_CHECKING:
@@ -25,11 +38,75 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 SYNC_SIGNAL_BYTES = 2
 
+#: faults that act frame by frame on the named messages, either direction
+FRAME_FAULT_KINDS: frozenset[BusFaultKind] = frozenset(
+    {"drop", "delay", "duplicate", "corrupt", "stop"}
+)
+#: faults that act on the whole CAN node (no targets, no direction)
+NODE_FAULT_KINDS: frozenset[BusFaultKind] = frozenset({"error_frames", "bus_off"})
+#: the order frame faults are applied in: a frame lost is not also altered or delayed
+FAULT_ORDER: tuple[BusFaultKind, ...] = ("stop", "drop", "corrupt", "duplicate", "delay")
+
+# SocketCAN error-frame classes (linux/can/error.h), the class in the error frame's ID
+CAN_ERR_CRTL = 0x004  # controller problem, details in data[1]
+CAN_ERR_PROT = 0x008  # protocol violation, type in data[2]
+CAN_ERR_BUSOFF = 0x040
+CAN_ERR_BUSERROR = 0x080
+CAN_ERR_CNT = 0x200  # TX/RX error counters in data[6]/data[7]
+CAN_ERR_CRTL_TX_WARNING = 0x08
+CAN_ERR_CRTL_TX_PASSIVE = 0x20
+CAN_ERR_PROT_BIT = 0x01
+CAN_ERR_PROT_STUFF = 0x04
+ERROR_FRAME_DLC = 8
+#: the error frame of an ``error_frames`` fault: a bus error (stuff error), as EMI makes
+ERROR_FRAME = (
+    CAN_ERR_PROT | CAN_ERR_BUSERROR,
+    bytes([0, 0, CAN_ERR_PROT_STUFF, 0, 0, 0, 0, 0]),
+)
+TEC_STEP = 8  # a transmit error adds 8 to the transmit error counter (ISO 11898-1)
+TEC_WARNING, TEC_PASSIVE, TEC_BUS_OFF = 96, 128, 256
+
+
+def bus_off_burst() -> tuple[tuple[int, bytes], ...]:
+    """The error frames (class ID, data) of a node going bus-off from transmit errors.
+
+    One bit error per failed transmission, the transmit error counter rising by 8 each
+    time: error warning at 96, error passive at 128, bus-off at 256 (32 error frames), as
+    a SocketCAN controller reports them.
+    """
+    frames = []
+    for tec in range(TEC_STEP, TEC_BUS_OFF + 1, TEC_STEP):
+        class_id = CAN_ERR_PROT | CAN_ERR_BUSERROR | CAN_ERR_CNT
+        data = bytearray(ERROR_FRAME_DLC)
+        data[2] = CAN_ERR_PROT_BIT
+        data[6] = min(tec, 255)
+        if tec in (TEC_WARNING, TEC_PASSIVE):
+            class_id |= CAN_ERR_CRTL
+            data[1] = CAN_ERR_CRTL_TX_WARNING if tec == TEC_WARNING else CAN_ERR_CRTL_TX_PASSIVE
+        if tec == TEC_BUS_OFF:
+            class_id |= CAN_ERR_BUSOFF
+        frames.append((class_id, bytes(data)))
+    return tuple(frames)
+
+
+BUS_OFF_BURST = bus_off_burst()
+
+
+def flip_bit(payload: bytes, rng: random.Random) -> bytes:
+    """``payload`` with one bit, drawn from ``rng``, inverted (an empty payload as is)."""
+    if not payload:
+        return payload
+    bit = rng.randrange(len(payload) * 8)
+    data = bytearray(payload)
+    data[bit // 8] ^= 1 << (bit % 8)
+    return bytes(data)
+
 
 class CanEndpoint(Endpoint):
     """Measurement frames from the SCP readings; command frames to command updates."""
 
     kind = "can"
+    fault_kinds: frozenset[BusFaultKind] = FRAME_FAULT_KINDS | NODE_FAULT_KINDS
 
     def __init__(
         self,
@@ -70,6 +147,18 @@ class CanEndpoint(Endpoint):
         self.bus: can.BusABC | None = None
         #: called with every frame this endpoint sends or receives (the socketcand relay)
         self.taps: list[Callable[[can.Message], None]] = []
+        # bus faults: DBC names of the frames sent (in _tx order) and received (by ID)
+        self._tx_names = [codec.frame.name for _, codec, _, _ in self._tx]
+        self._rx_names = {f.frame_id: f.name for f in layout.frames if f.direction == "rx"}
+        #: frames held back by a delay fault: (due bench time, order, is_rx, frame), a heap
+        self._delayed: list[tuple[float, int, bool, can.Message]] = []
+        self._delay_order = itertools.count()
+        #: received frames whose delay is over, decoded at the next poll
+        self._rx_due: list[can.Message] = []
+        #: bench time of the last publish with faults active (rx delays count from it)
+        self._fault_time_s = 0.0
+        #: ids of bus_off faults whose burst of error frames is still to be sent
+        self._bus_off_pending: list[str] = []
 
     def _tx_periods(self) -> list[float]:
         return [period for _, _, _, period in self._tx]
@@ -113,10 +202,18 @@ class CanEndpoint(Endpoint):
                 tap(message)
             out.extend(self.handle(message))
             message = bus.recv(timeout=0.0)
+        if self._rx_due:
+            out.extend(self._release_rx())
         return out
 
     def handle(self, message: can.Message) -> list[CommandUpdate | CommandRejectedError]:
         """Check one received frame: a command update, a rejection, or nothing."""
+        if self.faults:
+            return self._handle_with_faults(message)
+        return self._check(message)
+
+    def _check(self, message: can.Message) -> list[CommandUpdate | CommandRejectedError]:
+        """The checks of :meth:`handle`, without bus faults."""
         if message.is_error_frame or message.is_remote_frame:
             self.counters["error_or_remote_frames"] += 1
             return []
@@ -140,6 +237,8 @@ class CanEndpoint(Endpoint):
         return [CommandUpdate("can", decoded.values)]
 
     def _publish_internal(self, t_s: float) -> int:
+        if self.faults or self._delayed:  # no fault, nothing delayed: the plain loop
+            return self._publish_with_faults(t_s)
         import can
 
         bus = self.bus
@@ -167,6 +266,266 @@ class CanEndpoint(Endpoint):
                 due = next_slot(t_s, period, offsets[k])
             next_due[k] = due
         return sent
+
+    # -- bus faults --
+
+    def inject_fault(self, fault_id: str, fault: BusFault) -> None:
+        """Start a bus fault; ConfigError for targets this node does not send or receive."""
+        super().inject_fault(fault_id, fault)
+        if fault.kind == "bus_off" and fault_id not in self._bus_off_pending:
+            self._bus_off_pending.append(fault_id)
+
+    def check_fault(self, fault: BusFault) -> None:
+        """Raise ConfigError for a fault this endpoint could not apply as written (unknown
+        message names, the wrong direction, a bad delay), without starting it: a scenario
+        can check its faults before the run, and :meth:`inject_fault` checks again."""
+        kind = fault.kind
+        if kind not in self.fault_kinds:
+            kinds = ", ".join(sorted(self.fault_kinds))
+            raise ConfigError(f"the can endpoint cannot apply a '{kind}' fault (it can: {kinds})")
+        if kind in NODE_FAULT_KINDS:
+            if fault.targets:
+                raise ConfigError(
+                    f"a '{kind}' fault acts on the whole CAN node: it takes no targets "
+                    f"(got {', '.join(sorted(fault.targets))})"
+                )
+            return
+        if fault.direction not in ("tx", "rx"):
+            raise ConfigError(f"fault direction '{fault.direction}': it is tx or rx")
+        if kind == "delay" and not (math.isfinite(fault.delay_s) and fault.delay_s >= 0.0):
+            raise ConfigError(f"delay_s {fault.delay_s!r}: a delay is a finite time >= 0 s")
+        tx_names, rx_names = set(self._tx_names), set(self._rx_names.values())
+        known, other = (tx_names, rx_names) if fault.direction == "tx" else (rx_names, tx_names)
+        unknown = sorted(fault.targets - known)
+        if not unknown:
+            return
+        sends = "sends" if fault.direction == "tx" else "receives"
+        hint = ""
+        if misplaced := [name for name in unknown if name in other]:
+            flip = "rx" if fault.direction == "tx" else "tx"
+            hint = f" ({', '.join(misplaced)}: direction {flip})"
+        if "SYNC" in unknown:
+            hint += " (SYNC is the lockstep clock, not bench traffic)"
+        raise ConfigError(
+            f"the CAN endpoint {sends} no message named {', '.join(unknown)}{hint}; "
+            f"direction {fault.direction} messages: {', '.join(sorted(known))}"
+        )
+
+    def _faults_changed(self) -> None:
+        """A bus-off cleared before its burst went out has no burst any more."""
+        self._bus_off_pending = [
+            fault_id
+            for fault_id in self._bus_off_pending
+            if (fault := self.faults.get(fault_id)) is not None and fault.kind == "bus_off"
+        ]
+
+    def _bus_off(self) -> bool:
+        return any(fault.kind == "bus_off" for fault in self.faults.values())
+
+    def _publish_with_faults(self, t_s: float) -> int:
+        """:meth:`_publish_internal` while faults are active or delayed frames are due.
+
+        The same grids as the plain loop (a suppressed frame still takes its slot, so the
+        frames resume on their grids when a fault ends); then the delayed frames now due.
+        """
+        import can
+
+        bus = self.bus
+        if bus is None:
+            return 0
+        self._fault_time_s = t_s
+        counters = self.counters
+        faults = list(self.faults.values())
+        bus_off = any(fault.kind == "bus_off" for fault in faults)
+        for _ in self._bus_off_pending:  # going bus-off: the node's last error frames
+            self._send_error_frames(bus, BUS_OFF_BURST)
+            counters["fault_bus_off"] += 1
+        self._bus_off_pending.clear()
+        for fault in faults:
+            if fault.kind == "error_frames" and fault.hits():
+                if bus_off:
+                    counters["fault_bus_off_suppressed"] += 1
+                else:
+                    self._send_error_frames(bus, (ERROR_FRAME,))
+        frame_faults = sorted(
+            (f for f in faults if f.direction == "tx" and f.kind in FRAME_FAULT_KINDS),
+            key=lambda f: FAULT_ORDER.index(f.kind),
+        )
+        sent = 0
+        readings = self.readings
+        next_due = self._next_due
+        offsets = self._offsets
+        names = self._tx_names
+        for k, (message, reader, period) in enumerate(self._sending):
+            due = next_due[k]
+            if t_s + 1e-9 < due:
+                continue
+            due += period
+            if due <= t_s:  # a stall: once, then the next point of its grid (no burst)
+                due = next_slot(t_s, period, offsets[k])
+            next_due[k] = due
+            if bus_off:
+                counters["fault_bus_off_suppressed"] += 1
+                continue
+            payload = reader(readings)
+            copies, delay_s = 1, None
+            if frame_faults:
+                copies, payload, delay_s = self._frame_faults(
+                    names[k], payload, frame_faults, "fault_"
+                )
+            if delay_s is not None:
+                for _ in range(copies):
+                    held = can.Message(
+                        arbitration_id=message.arbitration_id,
+                        data=payload,
+                        is_extended_id=message.is_extended_id,
+                    )
+                    heapq.heappush(
+                        self._delayed, (t_s + delay_s, next(self._delay_order), False, held)
+                    )
+                continue
+            if copies:
+                message.data = bytearray(payload)
+            for _ in range(copies):
+                sent += self._send(bus, message)
+        return sent + self._release_due(bus, t_s, bus_off)
+
+    def _frame_faults(
+        self, name: str, payload: bytes, faults: list[BusFault], prefix: str
+    ) -> tuple[int, bytes, float | None]:
+        """(copies, payload, delay or None) of one frame under ``faults`` (sorted by
+        :data:`FAULT_ORDER`); counts what it does as ``prefix`` + dropped, stopped, ...
+
+        0 copies: the frame is lost. Several delay faults: the longest delay.
+        """
+        counters = self.counters
+        copies, delay_s = 1, None
+        for fault in faults:
+            if not fault.affects(name):
+                continue
+            kind = fault.kind
+            if kind == "stop":
+                counters[prefix + "stopped"] += 1
+                return 0, payload, None
+            if not fault.hits():
+                continue
+            if kind == "drop":
+                counters[prefix + "dropped"] += 1
+                return 0, payload, None
+            if kind == "corrupt":
+                payload = flip_bit(payload, fault.rng)
+                counters[prefix + "corrupted"] += 1
+            elif kind == "duplicate":
+                copies += 1
+                counters[prefix + "duplicated"] += 1
+            elif kind == "delay":
+                delay_s = max(delay_s or 0.0, fault.delay_s)
+        if delay_s is not None:
+            counters[prefix + "delayed"] += copies
+        return copies, payload, delay_s
+
+    def _release_due(self, bus: can.BusABC, t_s: float, bus_off: bool) -> int:
+        """Send the delayed frames due at ``t_s`` in due order (received ones: to decode at
+        the next poll); a node gone bus-off loses its queued frames."""
+        sent = 0
+        delayed = self._delayed
+        while delayed and delayed[0][0] <= t_s + 1e-9:
+            _, _, is_rx, message = heapq.heappop(delayed)
+            if is_rx:
+                self._rx_due.append(message)
+            elif bus_off:
+                self.counters["fault_bus_off_suppressed"] += 1
+            else:
+                self.counters["fault_delayed_released"] += 1
+                sent += self._send(bus, message)
+        return sent
+
+    def _send(self, bus: can.BusABC, message: can.Message) -> int:
+        """Put one frame on the bus and show it to the taps; 1 if it went out."""
+        import can
+
+        sent = 0
+        try:
+            bus.send(message, timeout=0.0)
+            sent = 1
+        except can.CanError:
+            self.counters["send_errors"] += 1
+        for tap in self.taps:
+            tap(message)
+        return sent
+
+    def _send_error_frames(self, bus: can.BusABC, frames: tuple[tuple[int, bytes], ...]) -> None:
+        """Put error frames (class ID, data) on the bus (not counted as sent messages)."""
+        import can
+
+        for class_id, data in frames:
+            error = can.Message(
+                arbitration_id=class_id, data=data, is_error_frame=True, is_extended_id=False
+            )
+            self.counters["fault_error_frames"] += self._send(bus, error)
+
+    def _handle_with_faults(
+        self, message: can.Message
+    ) -> list[CommandUpdate | CommandRejectedError]:
+        """:meth:`handle` while faults are active: bus-off ignores every frame; rx faults
+        act on the command frames they name (SYNC, the harness's clock, is exempt)."""
+        is_data = not (message.is_error_frame or message.is_remote_frame)
+        if is_data and message.arbitration_id == self.sync_id:
+            return self._check(message)
+        if self._bus_off():
+            self.counters["fault_bus_off_ignored"] += 1
+            return []
+        name = self._rx_names.get(message.arbitration_id)
+        if not is_data or name is None or message.is_extended_id != self.extended:
+            return self._check(message)  # not a command frame: rejected or counted as usual
+        faults = sorted(
+            (
+                f
+                for f in self.faults.values()
+                if f.direction == "rx" and f.kind in FRAME_FAULT_KINDS
+            ),
+            key=lambda f: FAULT_ORDER.index(f.kind),
+        )
+        if not faults:
+            return self._check(message)
+        original = bytes(message.data)
+        copies, data, delay_s = self._frame_faults(name, original, faults, "fault_rx_")
+        if data != original:
+            message = self._with_data(message, data)
+        if delay_s is not None:
+            due_s = self._fault_time_s + delay_s
+            for _ in range(copies):
+                heapq.heappush(self._delayed, (due_s, next(self._delay_order), True, message))
+            return []
+        out: list[CommandUpdate | CommandRejectedError] = []
+        for _ in range(copies):
+            out.extend(self._check(message))
+        return out
+
+    @staticmethod
+    def _with_data(message: can.Message, data: bytes) -> can.Message:
+        """A copy of a received frame with other data (the original went to the taps)."""
+        import can
+
+        return can.Message(
+            timestamp=message.timestamp,
+            arbitration_id=message.arbitration_id,
+            data=data,
+            is_extended_id=message.is_extended_id,
+            channel=message.channel,
+        )
+
+    def _release_rx(self) -> list[CommandUpdate | CommandRejectedError]:
+        """Decode the received frames whose delay is over (ignored by a node bus-off)."""
+        due, self._rx_due = self._rx_due, []
+        if self._bus_off():
+            self.counters["fault_bus_off_ignored"] += len(due)
+            return []
+        out: list[CommandUpdate | CommandRejectedError] = []
+        for message in due:
+            self.counters["fault_rx_delayed_released"] += 1
+            out.extend(self._check(message))
+        return out
 
 
 def stagger(periods: list[float], slot_s: float) -> list[float]:

@@ -6,6 +6,7 @@ channel=...)``. The server speaks the rawmode subset python-can uses:
     server: < hi >             client: < open CHANNEL >     server: < ok >
     client: < rawmode >        server: < ok >
     server: < frame ID SECS.USECS HEXDATA >   (every frame on the bus)
+    server: < error CLASS SECS.USECS >        (an error frame on the bus)
     client: < send ID DLC B0 B1 ... >         (a frame onto the bus)
 
 Frames a client sends are handled by the gateway's CAN endpoint as if they came from the
@@ -174,10 +175,13 @@ class SocketcandServer(Endpoint):
         """Queue a frame for every client in raw mode."""
         if not self.clients:
             return
-        width = 8 if message.is_extended_id else 3
         stamp = message.timestamp or time.time()
-        data = bytes(message.data).hex().upper()
-        encoded = f"< frame {message.arbitration_id:0{width}X} {stamp:.6f} {data} >".encode()
+        if message.is_error_frame:  # socketcand's own form: the error class, no data
+            encoded = f"< error {message.arbitration_id:03X} {stamp:.6f} >".encode()
+        else:
+            width = 8 if message.is_extended_id else 3
+            data = bytes(message.data).hex().upper()
+            encoded = f"< frame {message.arbitration_id:0{width}X} {stamp:.6f} {data} >".encode()
         for client in self.clients:
             if client is not exclude and client.state == "raw":
                 client.outbox += encoded

@@ -4,6 +4,11 @@
 its sequence lock); ``poll`` takes the server's reports: accepted writes become command
 updates (applied at the next cycle boundary), refusals are counted by reason. pymodbus
 is imported only in the server process, so a CAN-only gateway never loads it.
+
+Bus faults (:mod:`hilgw.endpoints.modbus.faults`): the request faults go to the server
+process as plain data whenever the set changes; ``stale`` holds the target measurements'
+slots in the image, drawn once per cycle (``fault_stale_skipped`` counts every channel
+refresh so skipped).
 """
 
 from __future__ import annotations
@@ -15,14 +20,19 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Iterable
 from multiprocessing.connection import Connection
+
+import numpy as np
 
 from hilgw import __version__
 from hilgw.endpoints.base import CommandUpdate, Endpoint
-from hilgw.endpoints.modbus.encoding import MeasurementPacker
-from hilgw.endpoints.modbus.image import STATS, ImageLayout, RegisterImage
+from hilgw.endpoints.faults import BusFault, BusFaultKind
+from hilgw.endpoints.modbus.encoding import MeasurementPacker, index_table
+from hilgw.endpoints.modbus.faults import REQUEST_FAULT_KINDS, FaultSpec, fault_problem
+from hilgw.endpoints.modbus.image import STATS, HeldSlots, ImageLayout, RegisterImage
 from hilgw.endpoints.modbus.register_map import RegisterMap
-from hilgw.errors import CommandRejectedError, EndpointError
+from hilgw.errors import CommandRejectedError, ConfigError, EndpointError
 
 log = logging.getLogger(__name__)
 START_TIMEOUT_S = 60.0  # the spawned interpreter imports pymodbus: slow in the VM
@@ -45,6 +55,7 @@ class ModbusEndpoint(Endpoint):
     """Modbus TCP (and RTU) for one bench, served from its own process."""
 
     kind = "modbus"
+    fault_kinds: frozenset[BusFaultKind] = frozenset({"exception", "delay", "no_response", "stale"})
 
     def __init__(self, register_map: RegisterMap, readings: list[float], bench_name: str) -> None:
         super().__init__()
@@ -58,6 +69,78 @@ class ModbusEndpoint(Endpoint):
         self.conn: Connection | None = None
         self.port = register_map.params.port
         self._last_stats = dict.fromkeys(STATS, 0)
+        self._slots = self._measurement_slots()
+        #: the active stale faults and the slots each holds (empty: every slot refreshed)
+        self._stale: list[tuple[BusFault, HeldSlots]] = []
+        #: fault sets handed to the server, and the newest one it reported applied
+        self.fault_generation = 0
+        self.applied_fault_generation = 0
+
+    def _measurement_slots(self) -> dict[str, tuple[list[int], list[int]]]:
+        """Per measurement channel: its word slots and bit slots in the image."""
+        slots: dict[str, tuple[list[int], list[int]]] = {}
+        words = index_table(self.register_map, "input_register")
+        for entry, first in zip(words.entries, words.first_slot, strict=True):
+            slots[entry.channel.name] = (list(range(first, first + entry.words)), [])
+        bits = index_table(self.register_map, "discrete_input")
+        for entry, first in zip(bits.entries, bits.first_slot, strict=True):
+            slots[entry.channel.name] = ([], [first])
+        return slots
+
+    def _held(self, names: Iterable[str]) -> HeldSlots:
+        chosen = [self._slots[name] for name in sorted(names) if name in self._slots]
+        words = [slot for w, _ in chosen for slot in w]
+        bits = [slot for _, b in chosen for slot in b]
+        return HeldSlots(np.array(words, np.intp), np.array(bits, np.intp), len(chosen))
+
+    # -- bus faults --
+
+    def check_fault(self, fault: BusFault) -> None:
+        """ConfigError for a kind, exception code, probability, delay or target this
+        endpoint cannot apply (called by ``inject_fault`` and by a scenario's check)."""
+        super().check_fault(fault)
+        problem = fault_problem(fault, self.register_map)
+        if problem is not None:
+            raise ConfigError(f"modbus {fault.kind} fault: {problem}")
+
+    def _faults_changed(self) -> None:
+        """Hand the request faults to the server process; set up the stale ones here."""
+        self._stale = [
+            (fault, self._held(fault.targets or self._slots.keys()))
+            for fault in self.faults.values()
+            if fault.kind == "stale"
+        ]
+        if not self._stale and self.image is not None:
+            self.image.held = None
+        self._send_faults()
+
+    def _send_faults(self) -> None:
+        specs = {
+            fid: FaultSpec.of(fault)
+            for fid, fault in self.faults.items()
+            if fault.kind in REQUEST_FAULT_KINDS
+        }
+        if self.conn is None:
+            return  # not started: sent once the server is up
+        self.fault_generation += 1
+        try:
+            self.conn.send(("faults", self.fault_generation, specs))
+        except OSError as exc:  # the server is gone: poll counts it
+            log.warning("cannot hand the bus faults to the Modbus server: %s", exc)
+
+    def _stale_slots(self) -> HeldSlots | None:
+        """The slots this cycle's refresh leaves alone: every stale fault draws once."""
+        hit = [(fault, held) for fault, held in self._stale if fault.hits()]
+        if not hit:
+            return None
+        held = hit[0][1]
+        if len(hit) > 1:  # overlapping targets: each slot and channel once
+            names: set[str] = set()
+            for fault, _ in hit:
+                names.update(fault.targets or self._slots.keys())
+            held = self._held(names)
+        self.counters["fault_stale_skipped"] += held.channels
+        return held
 
     def _start(self) -> None:
         from hilgw.endpoints.modbus.server import ServerConfig
@@ -82,6 +165,8 @@ class ModbusEndpoint(Endpoint):
                 stdin.write(pickle.dumps(config))
                 stdin.close()
             port = self._wait_ready()
+            if self.faults:  # injected before the start
+                self._send_faults()
         except BaseException:
             self._stop()
             raise
@@ -138,6 +223,8 @@ class ModbusEndpoint(Endpoint):
                     items.append(CommandUpdate("modbus", message[1]))
                 elif message[0] == "rejected":
                     items.append(CommandRejectedError(message[1], message[2]))
+                elif message[0] == "faults_applied":
+                    self.applied_fault_generation = int(message[1])
                 if not conn.poll(0.0):
                     break
         except (EOFError, OSError):
@@ -146,8 +233,11 @@ class ModbusEndpoint(Endpoint):
         return items
 
     def _publish_internal(self, t_s: float) -> int:
-        if self.image is not None:
-            self.packer.pack(self.readings, self.image)
+        image = self.image
+        if image is not None:
+            if self._stale:
+                image.held = self._stale_slots()
+            self.packer.pack(self.readings, image)
         return 0  # Modbus is polled: nothing is sent unasked
 
     def stats(self) -> dict[str, int]:

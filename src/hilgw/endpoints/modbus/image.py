@@ -7,6 +7,8 @@ discrete-input bits, refreshed by the gateway every cycle under a sequence lock 
 writer makes the counter odd, writes, makes it even; a reader copies and retries when
 the counter was odd or moved), so one read request never mixes two cycles and never
 shows half a float. The server's statistics sit after them (written only by the server).
+A stale fault holds slots: a write then leaves them with the values they had before it
+(restored inside the write, so no reader ever sees them move).
 
 Layout: uint64 sequence | uint64 statistics[STATS] | uint16 words[n_words] | uint8 bits[n_bits].
 """
@@ -23,9 +25,28 @@ from numpy.typing import NDArray
 
 from hilgw.endpoints.modbus.register_map import RegisterMap
 
-STATS = ("requests", "exceptions", "dropped_frames", "connections", "refused_connections")
+STATS = (
+    "requests",
+    "exceptions",
+    "dropped_frames",
+    "connections",
+    "refused_connections",
+    # injected bus faults: answered with the fault's exception code, answered late, dropped
+    "fault_exceptions",
+    "fault_delayed",
+    "fault_unanswered",
+)
 READ_RETRIES = 10_000
 T = TypeVar("T", bound=np.generic)
+
+
+@dataclass(frozen=True, slots=True)
+class HeldSlots:
+    """Word and bit slots a write leaves as they were (stale measurements)."""
+
+    words: NDArray[np.intp]
+    bits: NDArray[np.intp]
+    channels: int  # how many channels these slots hold
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,6 +81,9 @@ class RegisterImage:
         self.bits: NDArray[np.uint8] = np.ndarray(
             (layout.n_bits,), np.uint8, buf, start + 2 * layout.n_words
         )
+        #: slots the writes leave unchanged (the writer's side; None: refresh everything)
+        self.held: HeldSlots | None = None
+        self._kept: tuple[HeldSlots, NDArray[np.uint16], NDArray[np.uint8]] | None = None
 
     @classmethod
     def create(cls, layout: ImageLayout) -> RegisterImage:
@@ -83,8 +107,17 @@ class RegisterImage:
 
     def begin_write(self) -> None:
         self.sequence[0] += 1  # odd: a write is in progress
+        held = self.held
+        if held is not None:  # copies (fancy indexing) of what the held slots hold now
+            self._kept = (held, self.words[held.words], self.bits[held.bits])
 
     def end_write(self) -> None:
+        kept = self._kept
+        if kept is not None:
+            held, words, bits = kept
+            self.words[held.words] = words
+            self.bits[held.bits] = bits
+            self._kept = None
         self.sequence[0] += 1
 
     def read_words(self, slots: NDArray[np.intp]) -> NDArray[np.uint16]:

@@ -13,6 +13,12 @@ longer than ``incomplete_frame_timeout_s`` closes it too. Clients outside
 ``allowed_clients`` or beyond ``max_connections`` are closed at once. Everything the
 gateway must know goes back over a pipe as reports: ``("command", values)`` for an
 accepted write, ``("rejected", reason, detail)`` for every refusal.
+
+Bus faults (:mod:`faults`): the gateway sends ``("faults", generation, {id: FaultSpec})``
+whenever its set changes, answered ``("faults_applied", generation)`` once they act. An
+answer a delay fault holds back waits in its connection's outbox, and the answers after
+it queue behind it (a connection's answers keep their order), while other connections
+are served as usual.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ import asyncio
 import contextlib
 import ipaddress
 import logging
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
@@ -28,6 +35,7 @@ from typing import Any
 
 from pymodbus.transport import CommParams, CommType, ModbusProtocol
 
+from hilgw.endpoints.modbus.faults import FaultSpec, RequestFaults
 from hilgw.endpoints.modbus.framing import (
     FramingError,
     decode_rtu,
@@ -47,6 +55,7 @@ log = logging.getLogger(__name__)
 GATEWAY_TARGET_FAILED = 0x0B  # a unit id that is not this device (TCP)
 TCP_ANY_UNIT = (0x00, 0xFF)  # "this device" on a direct TCP connection
 Report = Callable[[tuple[Any, ...]], None]
+DUE_TOLERANCE_S = 1e-6  # a timer may fire this much before its time
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,10 +75,13 @@ class ServerConfig:
 class RequestServer:
     """Transport-agnostic request handling: (unit, PDU) -> response PDU, with reports."""
 
-    def __init__(self, space: RegisterSpace, params: ModbusParams, report: Report) -> None:
+    def __init__(
+        self, space: RegisterSpace, params: ModbusParams, report: Report, faults: RequestFaults
+    ) -> None:
         self.space = space
         self.params = params
         self.report = report
+        self.faults = faults
         self.stats = space.image.stats
 
     def count(self, stat: str) -> None:
@@ -78,13 +90,29 @@ class RequestServer:
     def reject(self, reason: str, detail: str) -> None:
         self.report(("rejected", reason, detail))
 
-    def answer(self, pdu: bytes) -> bytes | None:
-        """The response to one request PDU (None: no answer at all)."""
+    def answer(self, pdu: bytes) -> tuple[bytes | None, float]:
+        """The response to one request PDU (None: no answer at all) and how many seconds
+        it is to be held back (a delay fault; 0 otherwise)."""
         self.count("requests")
         if not pdu:
             self.count("dropped_frames")
             self.reject("empty_pdu", "a frame without a function code")
-            return None
+            return None, 0.0
+        if not self.faults:
+            return self.execute(pdu), 0.0
+        verdict = self.faults.verdict(pdu)
+        if verdict.drop:  # read and dropped: nothing executed, no answer
+            self.count("fault_unanswered")
+            return None, 0.0
+        if verdict.delay_s > 0.0:
+            self.count("fault_delayed")
+        if verdict.exception_code is not None:  # nothing executed
+            self.count("fault_exceptions")
+            return exception_pdu(pdu[0], verdict.exception_code), verdict.delay_s
+        return self.execute(pdu), verdict.delay_s
+
+    def execute(self, pdu: bytes) -> bytes:
+        """Execute one (non-empty) request PDU: the response, reporting commands and refusals."""
         try:
             outcome = self.space.handle(pdu)
         except ModbusExceptionError as exc:
@@ -125,6 +153,9 @@ class _Connection(ModbusProtocol):
         self.max_buffer_size = 1 << 20  # frames are taken from our own buffer
         self.buffer = bytearray()
         self.partial_since: float | None = None
+        #: answers held back by a delay fault (and those after them): (loop time due, bytes)
+        self.outbox: deque[tuple[float, bytes]] = deque()
+        self.outbox_timer: asyncio.TimerHandle | None = None
 
     def callback_new_connection(self) -> ModbusProtocol:  # pragma: no cover - not a listener
         raise RuntimeError("a connection does not accept connections")
@@ -133,7 +164,35 @@ class _Connection(ModbusProtocol):
         pass
 
     def callback_disconnected(self, exc: Exception | None) -> None:
-        pass
+        if self.outbox_timer is not None:
+            self.outbox_timer.cancel()
+            self.outbox_timer = None
+        self.outbox.clear()
+
+    def queue(self, out: bytearray, frame: bytes, delay_s: float) -> None:
+        """Add one answer: to ``out`` (sent when this segment is done) or, when it is held
+        back or answers held back still wait, to the outbox behind them."""
+        if delay_s <= 0.0 and not self.outbox:
+            out += frame
+            return
+        due = self.loop.time() + delay_s
+        if self.outbox:
+            due = max(due, self.outbox[-1][0])
+        self.outbox.append((due, frame))
+        if self.outbox_timer is None:
+            self.outbox_timer = self.loop.call_at(due, self._send_due)
+
+    def _send_due(self) -> None:
+        """Send the outbox's answers that are due, in order; wait for the next one."""
+        self.outbox_timer = None
+        now = self.loop.time() + DUE_TOLERANCE_S
+        due = bytearray()
+        while self.outbox and self.outbox[0][0] <= now:
+            due += self.outbox.popleft()[1]
+        if due and self.transport is not None:
+            self.send(bytes(due))
+        if self.outbox and self.transport is not None:
+            self.outbox_timer = self.loop.call_at(self.outbox[0][0], self._send_due)
 
     def callback_data(self, data: bytes, addr: tuple[Any, ...] | None = None) -> int:
         self.buffer += data
@@ -198,15 +257,12 @@ class _TcpConnection(_Connection):
                 self.server.count("requests")
                 self.server.reject("unknown_unit", f"unit id {adu.unit_id} is not {device_id}")
                 function = adu.pdu[0] if adu.pdu else 0
-                out += encode_mbap(
-                    adu.transaction_id,
-                    adu.unit_id,
-                    exception_pdu(function, GATEWAY_TARGET_FAILED),
-                )
+                refusal = exception_pdu(function, GATEWAY_TARGET_FAILED)
+                self.queue(out, encode_mbap(adu.transaction_id, adu.unit_id, refusal), 0.0)
                 continue
-            response = self.server.answer(adu.pdu)
+            response, delay_s = self.server.answer(adu.pdu)
             if response is not None:
-                out += encode_mbap(adu.transaction_id, adu.unit_id, response)
+                self.queue(out, encode_mbap(adu.transaction_id, adu.unit_id, response), delay_s)
         return bytes(out)
 
 
@@ -233,9 +289,10 @@ class _RtuConnection(_Connection):
         frame = bytes(self.buffer)
         self.buffer.clear()
         self.partial_since = None
-        out = self._one(frame)
+        out = bytearray()
+        self._one(frame, out)
         if out and self.transport is not None:
-            self.send(out)
+            self.send(bytes(out))
 
     def take_frames(self) -> bytes:
         out = bytearray()
@@ -244,22 +301,22 @@ class _RtuConnection(_Connection):
         ) >= length:
             frame = bytes(self.buffer[:length])
             del self.buffer[:length]
-            out += self._one(frame)
+            self._one(frame, out)
         return bytes(out)
 
-    def _one(self, frame: bytes) -> bytes:
+    def _one(self, frame: bytes, out: bytearray) -> None:
         try:
             address, pdu = decode_rtu(frame)
         except FramingError as error:
             self.server.dropped(error)
-            return b""
+            return
         device_id = self.server.params.device_id
         if address not in (device_id, 0):
-            return b""  # another device's frame on a shared line
-        response = self.server.answer(pdu)
+            return  # another device's frame on a shared line
+        response, delay_s = self.server.answer(pdu)
         if response is None or address == 0:  # broadcast: executed, never answered
-            return b""
-        return encode_rtu(device_id, response)
+            return
+        self.queue(out, encode_rtu(device_id, response), delay_s)
 
 
 class _Listener(ModbusProtocol):
@@ -305,7 +362,7 @@ async def _serve(config: ServerConfig, conn: Connection) -> None:
     params = config.params
     image = RegisterImage.attach(config.image_name, config.layout)
     space = RegisterSpace(config.register_map, image, config.identity)
-    server = RequestServer(space, params, conn.send)
+    server = RequestServer(space, params, conn.send, RequestFaults(config.register_map))
     listeners: list[_Listener] = []
     tcp = _Listener(
         server,
@@ -344,6 +401,10 @@ async def _serve(config: ServerConfig, conn: Connection) -> None:
             return
         if message == ("stop",):
             stop.set()
+        elif message[0] == "faults":
+            specs: dict[str, FaultSpec] = message[2]
+            server.faults.update(specs)
+            conn.send(("faults_applied", message[1]))
 
     loop.add_reader(conn.fileno(), on_pipe)
     try:

@@ -7,14 +7,26 @@ events. ``poll`` takes commands (validated like on every endpoint) and answers t
 queryables (channel metadata, the profile, health, latest values). Subscribers and
 queryables use FIFO handlers read from the cycle thread: no Python callbacks run on
 Zenoh's threads, so they never take the GIL from the 1 kHz loop. Payloads: :mod:`codec`.
+
+Bus faults (``drop``, ``delay``) act on the publications of their target channels (SCP
+samples, RCP blocks); a fault without targets acts on every publication but the events
+(which report the faults themselves). Each affecting fault draws once per publication: a
+hit drop wins, the hit delays add up; a delayed publication waits in a queue and is put
+by the first ``publish`` at or after its bench time (``fault_dropped`` and
+``fault_delayed`` count them). Without an active fault or a waiting publication the
+publish path pays one check.
 """
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import json
 import logging
+import math
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -24,6 +36,7 @@ from hilgw.channels.acquisition import Acquisition
 from hilgw.channels.command_check import check_command
 from hilgw.channels.registry import ChannelSpec
 from hilgw.endpoints.base import CommandUpdate, Endpoint
+from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.endpoints.zenoh.codec import (
     decode_command_object,
     decode_command_value,
@@ -33,18 +46,34 @@ from hilgw.endpoints.zenoh.codec import (
 )
 from hilgw.endpoints.zenoh.keys import KeyEntry
 from hilgw.endpoints.zenoh.params import ZenohParams
-from hilgw.errors import CommandRejectedError, EndpointError
+from hilgw.errors import CommandRejectedError, ConfigError, EndpointError
 
 log = logging.getLogger(__name__)
 QUEUE = 4096
 RCP_QUEUE_BLOCKS = 4
 MAX_COMMANDS_PER_POLL = 1000
+#: publications a delay fault may hold at once; beyond, they are dropped and counted
+MAX_DELAYED_PUTS = 100_000
+DUE_TOLERANCE_S = 1e-9
+
+Faults = tuple[BusFault, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class _FaultPlan:
+    """The active faults that affect each publication, resolved once per change of the set."""
+
+    scp: list[Faults]  # per SCP channel
+    rcp: list[Faults]  # per RCP channel
+    every: Faults  # the snapshot and the status: faults without targets
+    active: bool  # False: only delayed publications are still waiting
 
 
 class ZenohEndpoint(Endpoint):
     """One bench on Zenoh, under ``<prefix>/<bench>``."""
 
     kind = "zenoh"
+    fault_kinds: frozenset[BusFaultKind] = frozenset({"drop", "delay"})
 
     def __init__(
         self,
@@ -103,6 +132,11 @@ class ZenohEndpoint(Endpoint):
         self._next_snapshot_s = 0.0
         self._next_status_s = 0.0
         self._pending_events: list[dict[str, Any]] = []
+        #: None unless a fault is active or a delayed publication waits (the hot path's check)
+        self._plan: _FaultPlan | None = None
+        #: delayed publications: (bench time due, order, publisher, payload)
+        self._delayed: list[tuple[float, int, Any, bytes | str]] = []
+        self._delay_order = itertools.count()
 
     def _metadata(self, keys: list[KeyEntry]) -> list[dict[str, Any]]:
         scp_index = {spec.name: k for k, spec in enumerate(self.acquisition.scp.specs)}
@@ -171,6 +205,100 @@ class ZenohEndpoint(Endpoint):
             self.session.close()
         self.session = None
         self._publishers, self._rcp_publishers, self._queryables = [], [], []
+        if self._delayed:  # their publishers are gone with the session
+            self.counters["fault_delayed_lost"] += len(self._delayed)
+            self._delayed.clear()
+            self._faults_changed()
+
+    # -- bus faults --
+
+    def publication_names(self) -> set[str]:
+        """The channels with a publication here: what a fault's targets may name."""
+        acquisition = self.acquisition
+        names = {
+            spec.name
+            for spec, key in zip(acquisition.scp.specs, self.scp_keys, strict=True)
+            if key is not None
+        }
+        rcp = zip(acquisition.rcp.specs, self.rcp_keys, strict=True)
+        return names | {spec.name for spec, key in rcp if key is not None}
+
+    def check_fault(self, fault: BusFault) -> None:
+        """ConfigError for a kind, probability, delay, direction or target this endpoint
+        cannot apply (called by ``inject_fault`` and by a scenario's check)."""
+        super().check_fault(fault)
+        problem = None
+        if not 0.0 <= fault.probability <= 1.0:
+            problem = f"probability {fault.probability} is not 0..1"
+        elif fault.direction != "tx":
+            problem = "only published messages (direction tx) can be dropped or delayed"
+        elif fault.kind == "delay" and not (math.isfinite(fault.delay_s) and fault.delay_s >= 0):
+            problem = f"delay_s {fault.delay_s} is not a finite number of seconds >= 0"
+        elif unknown := sorted(fault.targets - self.publication_names()):
+            problem = f"no Zenoh publication of: {', '.join(unknown)}"
+        if problem is not None:
+            raise ConfigError(f"zenoh {fault.kind} fault: {problem}")
+
+    def _faults_changed(self) -> None:
+        """Resolve which faults affect each publication (None: no fault, nothing waits).
+
+        When no delay fault is left, the publications still waiting go out at the next
+        publish, in the order they were due and before anything new (so a key's samples
+        never overtake each other and service is back at once)."""
+        faults = list(self.faults.values())
+        if self._delayed and not any(fault.kind == "delay" for fault in faults):
+            waiting = sorted(self._delayed, key=lambda item: item[:2])
+            self._delayed = [
+                (-math.inf, k, pub, payload) for k, (_, _, pub, payload) in enumerate(waiting)
+            ]
+        if not faults and not self._delayed:
+            self._plan = None
+            return
+
+        def affecting(name: str) -> Faults:
+            return tuple(fault for fault in faults if fault.affects(name))
+
+        self._plan = _FaultPlan(
+            [affecting(spec.name) for spec in self.acquisition.scp.specs],
+            [affecting(spec.name) for spec in self.acquisition.rcp.specs],
+            tuple(fault for fault in faults if not fault.targets),
+            bool(faults),
+        )
+
+    def _put(self, faults: Faults, publisher: Any, payload: bytes | str, t_s: float) -> int:
+        """Put one publication unless the faults drop or delay it; 1 when it went out."""
+        if faults:
+            drop = False
+            delay_s = 0.0
+            for fault in faults:
+                if fault.hits():  # every affecting fault draws
+                    if fault.kind == "drop":
+                        drop = True
+                    else:
+                        delay_s += fault.delay_s
+            if drop:
+                self.counters["fault_dropped"] += 1
+                return 0
+            if delay_s > 0.0:
+                if len(self._delayed) >= MAX_DELAYED_PUTS:
+                    self.counters["fault_delay_overflow"] += 1
+                    return 0
+                item = (t_s + delay_s, next(self._delay_order), publisher, payload)
+                heapq.heappush(self._delayed, item)
+                self.counters["fault_delayed"] += 1
+                return 0
+        publisher.put(payload)
+        return 1
+
+    def _release_delayed(self, t_s: float) -> int:
+        """Put the delayed publications that are due at ``t_s``, oldest due first."""
+        delayed = self._delayed
+        sent = 0
+        while delayed and delayed[0][0] <= t_s + DUE_TOLERANCE_S:
+            _, _, publisher, payload = heapq.heappop(delayed)
+            publisher.put(payload)
+            sent += 1
+        return sent
 
     def event(self, kind: str, text: str, t_s: float) -> None:
         """Published on ``.../events`` in the next cycle."""
@@ -248,6 +376,8 @@ class ZenohEndpoint(Endpoint):
     def _publish_internal(self, t_s: float) -> int:
         if self.session is None:
             return 0
+        if self._plan is not None:
+            return self._publish_faulted(t_s, self._plan)
         sent = 0
         scp = self.acquisition.scp
         publishers = self._publishers
@@ -256,24 +386,64 @@ class ZenohEndpoint(Endpoint):
             if publisher is not None:
                 publisher.put(encode_scp(t_s, scp.values[k], scp.counts[k], scp.status[k]))
                 sent += 1
-        if t_s + 1e-9 >= self._next_snapshot_s:
-            values = np.asarray(scp.values, dtype=np.float64)
-            status = np.asarray(scp.status, dtype=np.uint16)
-            self._snapshot.put(encode_snapshot(t_s, values, status))
-            self._next_snapshot_s = max(self._next_snapshot_s + self.params.snapshot_period_s, t_s)
+        snapshot = self._snapshot_due(t_s)
+        if snapshot is not None:
+            self._snapshot.put(snapshot)
             sent += 1
         sent += self._publish_rcp()
-        if t_s + 1e-9 >= self._next_status_s:
-            self._status.put(json.dumps(self.status_record()))
-            self._next_status_s = max(self._next_status_s + self.params.status_period_s, t_s)
+        status = self._status_due(t_s)
+        if status is not None:
+            self._status.put(status)
             sent += 1
+        return sent + self._publish_events()
+
+    def _publish_faulted(self, t_s: float, plan: _FaultPlan) -> int:
+        """The same publications, through the active faults; due delayed ones go first."""
+        sent = self._release_delayed(t_s)
+        scp = self.acquisition.scp
+        publishers = self._publishers
+        for k in scp.last_sampled:
+            publisher = publishers[k]
+            if publisher is not None:
+                payload = encode_scp(t_s, scp.values[k], scp.counts[k], scp.status[k])
+                sent += self._put(plan.scp[k], publisher, payload, t_s)
+        snapshot = self._snapshot_due(t_s)
+        if snapshot is not None:
+            sent += self._put(plan.every, self._snapshot, snapshot, t_s)
+        sent += self._publish_rcp(plan, t_s)
+        status = self._status_due(t_s)
+        if status is not None:
+            sent += self._put(plan.every, self._status, status, t_s)
+        if not plan.active and not self._delayed:
+            self._plan = None  # cleared, and the last delayed publication is out
+        return sent + self._publish_events()
+
+    def _snapshot_due(self, t_s: float) -> bytes | None:
+        """The all-SCP snapshot when one is due at ``t_s``."""
+        if t_s + 1e-9 < self._next_snapshot_s:
+            return None
+        scp = self.acquisition.scp
+        values = np.asarray(scp.values, dtype=np.float64)
+        status = np.asarray(scp.status, dtype=np.uint16)
+        self._next_snapshot_s = max(self._next_snapshot_s + self.params.snapshot_period_s, t_s)
+        return encode_snapshot(t_s, values, status)
+
+    def _status_due(self, t_s: float) -> str | None:
+        """The status record when one is due at ``t_s``."""
+        if t_s + 1e-9 < self._next_status_s:
+            return None
+        self._next_status_s = max(self._next_status_s + self.params.status_period_s, t_s)
+        return json.dumps(self.status_record())
+
+    def _publish_events(self) -> int:
+        """The new events (never faulted: they report the faults)."""
         for event in self._pending_events:
             self._events.put(json.dumps(event))
-            sent += 1
+        sent = len(self._pending_events)
         self._pending_events.clear()
         return sent
 
-    def _publish_rcp(self) -> int:
+    def _publish_rcp(self, plan: _FaultPlan | None = None, t_s: float = 0.0) -> int:
         """Queue each completed block's channels; put a few per cycle (oldest first).
 
         A block completes at most once per cycle (even while the RCP system catches up
@@ -300,10 +470,15 @@ class ZenohEndpoint(Endpoint):
         puts = self._rcp_puts_per_cycle
         if len(self._rcp_pending) > len(self._rcp_publishers):  # a backlog: drain it faster
             puts *= 2
-        for _ in range(min(puts, len(self._rcp_pending))):
-            k, samples, sequence, start = self._rcp_pending.popleft()
-            self._rcp_publishers[k].put(
-                encode_rcp(sequence, start, period, specs[k].unit, samples[k])
-            )
-            sent += 1
+        pending, publishers = self._rcp_pending, self._rcp_publishers
+        count = min(puts, len(pending))
+        if plan is None:
+            for _ in range(count):
+                k, samples, sequence, start = pending.popleft()
+                publishers[k].put(encode_rcp(sequence, start, period, specs[k].unit, samples[k]))
+            return count
+        for _ in range(count):
+            k, samples, sequence, start = pending.popleft()
+            payload = encode_rcp(sequence, start, period, specs[k].unit, samples[k])
+            sent += self._put(plan.rcp[k], publishers[k], payload, t_s)
         return sent
