@@ -21,8 +21,10 @@ from scipy.integrate import solve_ivp
 
 from hilgw.profile.loader import load_profile
 from hilgw.runtime.bench import Bench
-from hilgw.runtime.offline import apply_step, run_timeline
-from hilgw.scenarios.timeline import Conversion, Timeline, load_timeline
+from hilgw.scenarios.loader import load_scenario
+from hilgw.scenarios.runner import run_offline
+from hilgw.scenarios.schema import Scenario
+from hilgw.scenarios.setpoints import Conversion, apply_setpoints
 
 
 def step_cost_us(repeats: int = 30, steps: int = 2000) -> float:
@@ -38,11 +40,12 @@ def step_cost_us(repeats: int = 30, steps: int = 2000) -> float:
     return statistics.median(samples)
 
 
-def program_wall_s(timeline: Timeline) -> tuple[float, float]:
-    """(wall seconds, real-time factor) of the whole program, best of three."""
+def program_wall_s(timeline: Scenario) -> tuple[float, float]:
+    """(wall seconds, real-time factor) of the whole program as ``hilgw simulate`` runs it
+    (the plant alone: the program reads only plant quantities), best of three."""
     best = None
     for _ in range(3):
-        record = run_timeline(Bench(load_profile()), timeline)
+        record = run_offline(load_profile(), timeline).record
         if best is None or record.wall_s < best.wall_s:
             best = record
     assert best is not None
@@ -50,7 +53,7 @@ def program_wall_s(timeline: Timeline) -> tuple[float, float]:
 
 
 def segment_traces(
-    timeline: Timeline, segment_s: float, use_solve_ivp: bool
+    timeline: Scenario, segment_s: float, use_solve_ivp: bool
 ) -> tuple[list[float], list[float], float]:
     """n_FR and torque every 0.1 s over the segment, and the wall time taken."""
     bench = Bench(load_profile())
@@ -61,8 +64,8 @@ def segment_traces(
     elapsed = 0.0
     started = time.perf_counter()
     for step in timeline.steps:
-        apply_step(bench, step, conversion)
-        for _ in range(round(step.duration_s / bench.dt_s)):
+        apply_setpoints(bench, step.governor, step.dynamometer, conversion)
+        for _ in range(round(step.planned_s / bench.dt_s)):
             if bench.steps % 10 == 0:
                 speeds.append(plant.n_fr_rpm)
                 torques.append(plant.load_torque_nm)
@@ -95,7 +98,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--segment-s", type=float, default=300.0)
     args = parser.parse_args()
-    timeline = load_timeline("table2-acceptance")
+    timeline = load_scenario("table2-acceptance")
     cost = step_cost_us()
     wall, rtf = program_wall_s(timeline)
     ours_n, ours_m, ours_seg_s = segment_traces(timeline, args.segment_s, use_solve_ivp=False)

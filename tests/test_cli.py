@@ -113,7 +113,9 @@ def test_unknown_scenario_column_is_a_clear_error(
         "at_most: {n_frr_rpm: 1}}}\n"
     )
     assert main(["simulate", "--scenario", str(scenario), "--out", str(tmp_path), "--quiet"]) == 2
-    assert "unknown column 'n_frr_rpm'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "steps.0.check.at_most: no plant or gateway quantity 'n_frr_rpm'" in err
+    assert "similar: n_fr_rpm" in err
 
 
 def test_a_closed_pipe_ends_quietly() -> None:

@@ -9,7 +9,7 @@ import yaml
 
 from hilgw.errors import ConfigError
 from hilgw.profile.loader import bundled_dir, load_profile
-from hilgw.scenarios.timeline import load_timeline
+from hilgw.scenarios.loader import load_scenario
 
 BUNDLED = sorted(p.stem for p in bundled_dir("device_profiles").glob("*.yaml"))
 
@@ -121,8 +121,8 @@ def test_missing_profile_is_named(tmp_path: Path) -> None:
 
 
 def test_bundled_scenarios_load_with_their_variants() -> None:
-    base = load_timeline("table2-acceptance")
-    cold = load_timeline("table2-acceptance-minus60")
+    base = load_scenario("table2-acceptance")
+    cold = load_scenario("table2-acceptance-minus60")
     assert cold.ambient_c == -60 and base.ambient_c is None
     assert [s.name for s in cold.steps] == [s.name for s in base.steps]
     assert base.duration_s == pytest.approx(180 + 8 * 300 + 240)
@@ -167,7 +167,7 @@ def test_scenario_errors_name_file_and_field(
     path = tmp_path / "scenario.yaml"
     path.write_text(text)
     with pytest.raises(ConfigError) as caught:
-        load_timeline(path)
+        load_scenario(path)
     assert caught.value.source == str(path)
     assert any(f.startswith(field) for f, _ in caught.value.problems), caught.value.problems
     assert message in str(caught.value)
@@ -177,4 +177,4 @@ def test_scenario_extends_cycle_is_an_error(tmp_path: Path) -> None:
     (tmp_path / "a.yaml").write_text("extends: b.yaml\n")
     (tmp_path / "b.yaml").write_text("extends: a.yaml\n")
     with pytest.raises(ConfigError, match="cycle"):
-        load_timeline(tmp_path / "a.yaml")
+        load_scenario(tmp_path / "a.yaml")

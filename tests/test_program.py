@@ -11,9 +11,9 @@ import pytest
 
 from hilgw.profile.loader import load_profile
 from hilgw.results.summary import summarise
-from hilgw.runtime.bench import Bench
-from hilgw.runtime.offline import RunRecord, run_timeline
-from hilgw.scenarios.timeline import load_timeline
+from hilgw.scenarios.loader import load_scenario
+from hilgw.scenarios.record import RunRecord
+from hilgw.scenarios.runner import run_offline
 
 # Table 2's speed columns (+15, -60, +45 °C) per checked mode
 TABLE_2_SPEEDS = {
@@ -37,8 +37,9 @@ _cache: dict[tuple[str, str], tuple[RunRecord, dict[str, Any]]] = {}
 def _run(scenario: str, profile: str) -> tuple[RunRecord, dict[str, Any]]:
     key = (scenario, profile)
     if key not in _cache:
-        record = run_timeline(Bench(load_profile(profile)), load_timeline(scenario))
-        _cache[key] = (record, summarise(record))
+        result = run_offline(load_profile(profile), load_scenario(scenario))
+        assert result.passed == all(a.passed for a in result.assertions)
+        _cache[key] = (result.record, summarise(result.record))
     return _cache[key]
 
 

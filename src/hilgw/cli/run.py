@@ -1,10 +1,13 @@
 """``hilgw run``: the main job, the bench in real time behind its fieldbus endpoints.
 
-With ``--controller internal`` the internal reference controllers run a test program
+With ``--controller internal`` the internal reference controllers run a scenario
 (``--scenario``, default: the Table-2 acceptance program) from standstill. With
 ``--controller external`` the bench waits for a controller's heartbeat and then follows
-its commands. A live status line goes to stderr; Ctrl-C (SIGINT) or SIGTERM stops the
-run cleanly with everything closed. Exit code 0 after a clean stop.
+its commands; a ``--scenario`` then injects its faults, waits and checks its assertions
+against that controller (its setpoints are the controller's own). The run ends with the
+scenario. A live status line goes to stderr; Ctrl-C (SIGINT) or SIGTERM stops the run
+cleanly with everything closed. ``--out DIR`` writes the scenario's results (JUnit XML,
+report, run.csv, plot). Exit code 0 after a clean stop, 1 when an assertion failed.
 """
 
 from __future__ import annotations
@@ -34,8 +37,17 @@ def add_parser(subparsers: Any) -> None:
     )
     parser.add_argument("--controller", choices=("internal", "external"), default="internal")
     parser.add_argument(
-        "--scenario", default="table2-acceptance", help="program for the internal controllers"
+        "--scenario",
+        default=None,
+        help="scenario to run (default with the internal controller: table2-acceptance)",
     )
+    parser.add_argument(
+        "--param", action="append", default=[], metavar="NAME=VALUE", help="scenario parameter"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, metavar="DIR", help="write the scenario's results here"
+    )
+    parser.add_argument("--junit", type=Path, default=None, metavar="FILE")
     parser.add_argument("--time-mode", choices=("realtime", "fast", "lockstep"), default=None)
     parser.add_argument(
         "--can-interface",
@@ -99,9 +111,13 @@ def add_parser(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hilgw.cli.simulate import parse_parameters
     from hilgw.runtime.launch import build_gateway
 
     logging.basicConfig(level=logging.INFO, format="hilgw run: %(message)s")
+    scenario = args.scenario
+    if scenario is None and args.controller == "internal":
+        scenario = "table2-acceptance"
     gateway = build_gateway(
         args.profile,
         controller=args.controller,
@@ -113,7 +129,8 @@ def run(args: argparse.Namespace) -> int:
         realtime_priority=args.rt_priority,
         zenoh_listen=args.zenoh_listen,
         bench_id=args.bench_id,
-        scenario=args.scenario if args.controller == "internal" else None,
+        scenario=scenario,
+        scenario_parameters=parse_parameters(args.param),
         ambient_c=args.ambient_c,
         start_speed_rpm=args.start_speed_rpm,
         start_power_kw=args.start_power_kw,
@@ -136,8 +153,10 @@ def run(args: argparse.Namespace) -> int:
     endpoint_stats = {e.kind: e.stats() for e in gateway.endpoints}
     for kind, counters in endpoint_stats.items():
         print(f"{kind}: " + ", ".join(f"{k}={v}" for k, v in sorted(counters.items())))
-    for event in gateway.commands.watchdog.events:
-        print(f"event: {event}")
+    for event in gateway.event_log:
+        if event.kind != "mode":
+            print(f"event: {event.t_s:.3f} s {event.kind}: {event.text}")
+    code = _scenario_results(gateway, args)
     if args.status_json is not None:
         record = {
             "status": asdict(final),
@@ -146,7 +165,33 @@ def run(args: argparse.Namespace) -> int:
             "governor_mode": gateway.bench.governor.mode,
             "dyno_mode": gateway.bench.dyno.mode,
             "endpoints": endpoint_stats,
-            "events": list(gateway.commands.watchdog.events),
+            "events": [asdict(event) for event in gateway.event_log],
+            "active_faults": dict(gateway.active_faults),
         }
         args.status_json.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
-    return 0
+    return code
+
+
+def _scenario_results(gateway: Any, args: argparse.Namespace) -> int:
+    """Judge the scenario (if one ran), write its results; 1 when an assertion failed."""
+    from hilgw.scenarios.driver import ScenarioDriver
+
+    driver = gateway.program
+    if not isinstance(driver, ScenarioDriver):
+        return 0
+    from hilgw.cli.simulate import print_failures, write_results
+    from hilgw.scenarios.runner import result_of
+
+    if not driver.done:
+        driver.stop(gateway.clock.bench_time_s)
+    result = result_of(driver)
+    passed = sum(a.passed for a in result.assertions)
+    print(
+        f"scenario {result.scenario.name}: {passed} of {len(result.assertions)} assertions passed"
+    )
+    print_failures(result)
+    if args.out is not None or args.junit is not None:
+        out = args.out or args.junit.parent
+        write_results(result, out, junit=args.junit, plot=args.out is not None)
+        print(f"wrote the scenario's results to {out}")
+    return 1 if result.failures else 0

@@ -1,8 +1,10 @@
-"""``hilgw simulate``: run a test program offline, as fast as possible, and write results.
+"""``hilgw simulate``: run a scenario offline, as fast as possible, and write results.
 
-Writes ``DIR/run.csv`` (a row per save step), ``DIR/summary.json`` (per test mode: settled
-means and band verdicts) and ``DIR/run.png``. Exit code 0 when every check passed, 1 when
-one failed, 2 on invalid input.
+Writes ``DIR/run.csv`` (a row per save step), ``DIR/summary.json`` (per step: settled
+means and band verdicts), ``DIR/junit.xml`` (one test case per assertion),
+``DIR/report.md`` and ``DIR/report.json`` (verdicts, timeline, fault windows) and
+``DIR/run.png``. Exit code 0 when every assertion passed, 1 when one failed, 2 on
+invalid input.
 """
 
 from __future__ import annotations
@@ -26,42 +28,106 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument(
         "--scenario",
         default=DEFAULT_SCENARIO,
-        help=f"timeline YAML path or bundled name (default: {DEFAULT_SCENARIO})",
+        help=f"scenario YAML path or bundled name (default: {DEFAULT_SCENARIO})",
+    )
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a scenario parameter (repeatable)",
+    )
+    parser.add_argument(
+        "--junit", type=Path, default=None, help="JUnit XML path (default: DIR/junit.xml)"
     )
     parser.add_argument("--out", type=Path, default=Path("hilgw-out"), metavar="DIR")
     add_ambient_argument(parser)
     parser.add_argument("--solver-step", type=float, default=None, metavar="S")
     parser.add_argument("--save-step", type=float, default=None, metavar="S")
     parser.add_argument("--no-plot", action="store_true", help="skip run.png")
+    parser.add_argument(
+        "--lower-level",
+        action="store_true",
+        help="emulate the measuring chain and the protection system even when the scenario "
+        "reads only plant quantities (slower; automatic when it injects faults or reads channels)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from hilgw.profile.loader import load_profile
-    from hilgw.results.run_csv import write_run_csv
-    from hilgw.results.summary import summarise, write_summary
-    from hilgw.runtime.bench import Bench
-    from hilgw.runtime.offline import run_timeline
-    from hilgw.scenarios.timeline import load_timeline
+    from hilgw.scenarios.loader import load_scenario
+    from hilgw.scenarios.runner import run_offline
 
     profile = load_profile(args.profile)
-    timeline = load_timeline(args.scenario, ambient_c=args.ambient_c)
-    bench = Bench(profile, solver_step_s=args.solver_step)
-    progress = None if args.quiet else ProgressBar(f"simulate {timeline.name}")
-    record = run_timeline(bench, timeline, save_step_s=args.save_step, progress=progress)
-    out: Path = args.out
+    scenario = load_scenario(
+        args.scenario, ambient_c=args.ambient_c, parameters=parse_parameters(args.param)
+    )
+    progress = None if args.quiet else ProgressBar(f"simulate {scenario.name}")
+    result = run_offline(
+        profile,
+        scenario,
+        solver_step_s=args.solver_step,
+        save_step_s=args.save_step,
+        progress=progress,
+        lower_level=True if args.lower_level else None,
+    )
+    summary = write_results(result, args.out, junit=args.junit, plot=not args.no_plot)
+    _print_table(summary)
+    print_failures(result)
+    print(
+        f"wrote {args.out}/run.csv, summary.json, junit.xml, report.md, report.json"
+        f"{'' if args.no_plot else ', run.png'}"
+    )
+    return 0 if result.passed else 1
+
+
+def parse_parameters(items: list[str]) -> dict[str, Any]:
+    """``NAME=VALUE`` pairs; values that read as numbers become numbers."""
+    from hilgw.errors import ScenarioError
+
+    out: dict[str, Any] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name:
+            raise ScenarioError(f"'{item}' is not NAME=VALUE", source="--param")
+        try:
+            out[name] = float(text)
+        except ValueError:
+            out[name] = text
+    return out
+
+
+def write_results(result: Any, out: Path, *, junit: Path | None, plot: bool) -> dict[str, Any]:
+    """Every result file of a scenario run into ``out``; returns the summary."""
+    from hilgw.results.junit import write_junit
+    from hilgw.results.report import write_json_report, write_markdown_report
+    from hilgw.results.run_csv import write_run_csv
+    from hilgw.results.summary import summarise, write_summary
+
     out.mkdir(parents=True, exist_ok=True)
+    record = result.record
     write_run_csv(record, out / "run.csv")
     summary = summarise(record)
+    summary["passed"] = result.passed
     write_summary(summary, out / "summary.json")
-    if not args.no_plot:
+    write_junit(result, junit or out / "junit.xml")
+    write_json_report(result, out / "report.json")
+    if plot:
         from hilgw.results.plot import write_plot
 
-        write_plot(record, out / "run.png")
-    _print_table(summary)
-    print(f"wrote {out}/run.csv, summary.json{'' if args.no_plot else ', run.png'}")
-    return 0 if summary["passed"] else 1
+        write_plot(record, out / "run.png", result.fault_windows)
+    write_markdown_report(result, out / "report.md", "run.png" if plot else None)
+    return summary
+
+
+def print_failures(result: Any) -> None:
+    """One line per failed assertion (the summary table shows only band checks)."""
+    for failure in result.failures:
+        print(f"FAILED {failure.name}: {failure.message}")
+    if result.aborted:
+        print(f"ABORTED: {result.aborted}")
 
 
 def _print_table(summary: dict[str, Any]) -> None:
@@ -69,6 +135,8 @@ def _print_table(summary: dict[str, Any]) -> None:
         f"{summary['timeline']} at {summary['ambient_c']:g} °C: {summary['simulated_s']:.0f} s "
         f"simulated in {summary['wall_s']:.2f} s ({summary['realtime_factor']:.0f}x real time)"
     )
+    if not any(mode["checked"] for mode in summary["modes"]):
+        return
     print(f"{'mode':24s} {'n_FR rpm':>9s} {'torque kN*m':>12s} {'power kW':>9s}  verdict")
     for mode in summary["modes"]:
         if not mode["checked"]:

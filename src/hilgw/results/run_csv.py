@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from hilgw.runtime.offline import RunRecord
+from hilgw.scenarios.record import RunRecord
 
 
 def write_run_csv(record: RunRecord, path: Path) -> None:

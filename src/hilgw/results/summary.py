@@ -7,8 +7,8 @@ import statistics
 from pathlib import Path
 from typing import Any
 
-from hilgw.runtime.offline import RunRecord, StepWindow
-from hilgw.scenarios.timeline import Band
+from hilgw.scenarios.record import RunRecord, StepWindow
+from hilgw.scenarios.setpoints import Band
 
 QUANTITIES = (("speed_rpm", "n_fr_rpm"), ("torque_knm", "torque_knm"), ("power_kw", "n_g_kw"))
 

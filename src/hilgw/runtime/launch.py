@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import asdict
+from typing import Any
 
 from hilgw.endpoints.base import Endpoint
 from hilgw.plant.ambient import Ambient
 from hilgw.profile.loader import DEFAULT_PROFILE, load_profile, resolve
 from hilgw.runtime.clock import LockstepClock
 from hilgw.runtime.gateway import ControllerKind, Gateway
-from hilgw.runtime.program import ProgramDriver
 
 DEFAULT_SOCKETCAND_PORT = 29536
 
@@ -23,6 +23,7 @@ def build_gateway(
     can_channel: str | None = None,
     socketcand_port: int | None = None,
     scenario: str | None = None,
+    scenario_parameters: dict[str, Any] | None = None,
     ambient_c: float | None = None,
     start_speed_rpm: float | None = None,
     start_power_kw: float | None = None,
@@ -52,10 +53,6 @@ def build_gateway(
         gateway.bench.set_ambient(Ambient(ambient_c, profile.ambient.pressure_kpa))
     if start_speed_rpm is not None or start_power_kw is not None:
         gateway.bench.set_steady(speed_rpm=start_speed_rpm, power_kw=start_power_kw)
-    if scenario is not None and start_speed_rpm is None and controller == "internal":
-        from hilgw.scenarios.timeline import load_timeline
-
-        gateway.program = ProgramDriver(gateway.bench, load_timeline(scenario, ambient_c))
     endpoints: list[Endpoint] = []
     can_params = profile.endpoints.can
     if can_params.enabled:
@@ -110,4 +107,11 @@ def build_gateway(
             )
         )
     gateway.endpoints.extend(endpoints)
+    # after the endpoints: a scenario's bus faults are checked against them
+    if scenario is not None and start_speed_rpm is None:
+        from hilgw.scenarios.driver import ScenarioDriver
+        from hilgw.scenarios.loader import load_scenario
+
+        loaded = load_scenario(scenario, ambient_c=ambient_c, parameters=scenario_parameters)
+        gateway.program = ScenarioDriver(gateway, loaded)
     return gateway
