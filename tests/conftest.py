@@ -10,6 +10,8 @@ from hilgw.profile.loader import load_profile
 from hilgw.profile.schema import Profile
 from hilgw.runtime.bench import Bench
 
+pytest_plugins = ["pytester"]  # the hilgw plugin is tested on a user's test file
+
 
 @pytest.fixture(scope="session")
 def default_profile() -> Profile:
