@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import socket
 import statistics
+import sys
 import time
 from typing import Any
 
@@ -26,6 +28,11 @@ from hilgw.runtime.scheduling import bare_loop
 from hilgw.scenarios.fault_specs import FaultSpec
 from hilgw.scenarios.injector import FaultInjector
 from hilgw.scenarios.values import BenchValues
+
+# ``python bench/faults.py`` puts bench/ first on sys.path, where bench/zenoh.py would
+# shadow the zenoh package that the gateway's Zenoh endpoint imports when it starts
+_HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
 
 TEN_FAULTS: list[dict[str, Any]] = [
     {"id": "stuck", "kind": "stuck_at", "channels": ["n_fr_pickup_2_rpm"], "value": 6500},
@@ -40,6 +47,13 @@ TEN_FAULTS: list[dict[str, Any]] = [
     {"id": "can-dup", "kind": "duplicate", "endpoint": "can", "probability": 0.1},
     {"id": "fouling", "kind": "compressor_fouling", "severity": 0.03},
 ]  # fmt: skip
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port: int = probe.getsockname()[1]
+    return port
 
 
 class Timed:
@@ -66,7 +80,7 @@ def gateway_run(seconds: float, faults: bool, priority: int | None) -> dict[str,
         can_channel=f"bench-faults-{os.getpid()}",
         socketcand_port=0,
         modbus_port=0,
-        zenoh_listen="tcp/127.0.0.1:0",
+        zenoh_listen=f"tcp/127.0.0.1:{free_port()}",
         realtime_priority=priority,
         start_speed_rpm=6500,
         start_power_kw=12000,
