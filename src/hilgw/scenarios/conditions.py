@@ -61,9 +61,7 @@ class Condition(StrictModel):
         return f"{text} for {self.for_s:g} s" if self.for_s else text
 
 
-def band_text(
-    above: float | None, below: float | None, within: tuple[float, float] | None
-) -> str:
+def band_text(above: float | None, below: float | None, within: tuple[float, float] | None) -> str:
     """A band as people write it: ``> 5``, ``< 9``, ``in [1, 2]``, joined by ``and``."""
     parts = []
     if above is not None:
