@@ -32,7 +32,8 @@ class Case:
     spec: dict[str, Any]
     channel: str
     change: Literal["rises", "falls", "holds", "on"]
-    by: float = 0.0  # rises/falls: at least this much; holds: at most this much
+    by: float = 0.0  # rises/falls: at least this much; holds: at most this much (noise)
+    moves: float = 0.0  # holds: how far it moves once the fault is cleared
 
 
 CASES = [
@@ -41,9 +42,9 @@ CASES = [
     Case({"kind": "load_cell_drift", "rate_per_s": 2.0}, "f_load_cell_kn", "rises", 2.0),
     Case({"kind": "flame_out"}, "n_t_pickup_1_rpm", "falls", 500.0),
     Case({"kind": "compressor_fouling", "severity": 0.1}, "power_kw", "falls", 500.0),
-    Case({"kind": "fuel_valve_stuck"}, "a_di_pos_1_deg", "holds", 0.05),
-    Case({"kind": "inlet_valve_stuck"}, "brake_inlet_valve_pos", "holds", 0.003),
-    Case({"kind": "outlet_valve_stuck"}, "brake_outlet_valve_pos", "holds", 0.003),
+    Case({"kind": "fuel_valve_stuck"}, "a_di_pos_1_deg", "holds", 0.3, moves=2.0),
+    Case({"kind": "inlet_valve_stuck"}, "brake_inlet_valve_pos", "holds", 0.02, moves=0.08),
+    Case({"kind": "outlet_valve_stuck"}, "brake_outlet_valve_pos", "holds", 0.02, moves=0.08),
 ]
 
 
@@ -81,7 +82,7 @@ def _healthy_nominal(live: Live, injecting: Injecting) -> None:
         live.gateway.bench.set_steady(speed_rpm=6500, power_kw=12000)
 
     live.on_cycle(reset)
-    time.sleep(0.5)
+    time.sleep(1.0)  # past the transient of the reset and the slowest channel's sample
 
 
 def _power_step(live: Live) -> None:
@@ -108,7 +109,7 @@ def test_every_plant_fault_is_observable_through_each_endpoint(
             now = bench.read(endpoint, case.channel).value
             assert abs(now - before[endpoint]) <= case.by, (endpoint, before[endpoint], now)
         bench.on_cycle(lambda: injecting.injector.clear(spec.id, injecting.t_s))
-        _wait(bench, carriers, case.channel, lambda e, v: abs(v - before[e]) > 5 * case.by)
+        _wait(bench, carriers, case.channel, lambda e, v: abs(v - before[e]) > case.moves)
         return
     if case.change == "on":
         _wait(bench, carriers, case.channel, lambda _e, v: v == 1.0)

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from hilgw.errors import ConfigError
 from hilgw.plant.loads.hydraulic_brake import HydraulicBrake
+from hilgw.profile.artifacts import build_artifacts
 from hilgw.profile.loader import bundled_dir, load_profile, validate
 from hilgw.profile.schema import Profile
 from hilgw.runtime.gateway import ControllerKind, Gateway
@@ -313,3 +314,16 @@ def test_unknown_channels_fail_at_gateway_build(
     with pytest.raises(ConfigError, match=message) as err:
         Gateway(profile, time_mode="fast")
     assert err.value.field == field
+
+
+def test_profile_check_lists_every_bad_protection_channel() -> None:
+    """``hilgw profile check`` (the artifacts' problem list) names each one, not the first."""
+    data = _profile_with(channels=["n_fr_nope_rpm", "stop"])
+    data["protection"]["trips"][1]["armed_when"] = {"channel": "n_x_rpm", "above": 1.0}
+    problems = build_artifacts(validate(Profile, data, "<test>")).problems
+    fields = {field for field, _ in problems}
+    assert {
+        "protection.trips.0.channels.0",
+        "protection.trips.0.channels.1",
+        "protection.trips.1.armed_when.channel",
+    } <= fields, problems

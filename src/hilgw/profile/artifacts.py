@@ -18,6 +18,7 @@ from hilgw.plant.ambient import Ambient
 from hilgw.plant.loads import build_device
 from hilgw.plant.plant import Plant
 from hilgw.profile.schema import Profile
+from hilgw.runtime.protection import channel_problems
 
 
 def plant_quantities(profile: Profile) -> set[str]:
@@ -64,4 +65,5 @@ def build_artifacts(profile: Profile, source: str = "") -> ProfileArtifacts:
     modbus = build_register_map(registry, endpoints.modbus)
     keys, key_problems = build_keys(registry, endpoints.zenoh, profile.bench.id)
     problems = [*can.problems, *modbus.problems, *key_problems]
+    problems += channel_problems(profile.protection, registry)
     return ProfileArtifacts(profile, registry, can, modbus, keys, problems)

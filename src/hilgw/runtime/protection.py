@@ -140,6 +140,31 @@ class _Trip:
 Emit = Callable[[str, str, float], None]
 
 
+def channel_problems(params: ProtectionParams, registry: ChannelRegistry) -> list[tuple[str, str]]:
+    """Every protection channel that is no SCP channel of ``registry``, as (field, reason):
+    ``hilgw profile check`` lists them all, the gateway refuses to start on the first."""
+    if not params.enabled:
+        return []
+    names = {spec.name for spec in registry.group("scp", "discrete")}
+    wanted = [(f"protection.standstill_rpm.{name}", name) for name in params.standstill_rpm]
+    for k, trip in enumerate(params.trips):
+        field = f"protection.trips.{k}"
+        wanted += [(f"{field}.channels.{j}", name) for j, name in enumerate(trip.channels)]
+        if trip.armed_when is not None:
+            wanted.append((f"{field}.armed_when.channel", trip.armed_when.channel))
+    problems = []
+    for field, name in wanted:
+        if name in names:
+            continue
+        if name in registry:
+            problems.append(
+                (field, f"'{name}' is a {registry[name].group} channel, not an SCP channel")
+            )
+        else:
+            problems.append((field, f"'{name}' is no SCP channel of the registry"))
+    return problems
+
+
 class Protection:
     """Evaluates the trips every cycle and drives the shutdown while tripped."""
 
