@@ -54,7 +54,11 @@ def test_bad_commands_were_rejected_and_counted(status: dict[str, object]) -> No
 
 
 def test_lost_heartbeat_drove_the_safe_reaction(status: dict[str, object]) -> None:
-    assert any("heartbeat lost" in event for event in status["events"])  # type: ignore[attr-defined]
+    events = status["events"]  # the gateway's event log: {t_s, kind, text}
+    assert any(
+        event["kind"] == "watchdog" and "heartbeat lost" in event["text"]
+        for event in events  # type: ignore[attr-defined]
+    )
     assert status["status"]["watchdog_fired"] is True  # type: ignore[index]
     assert status["governor_mode"] == "off"  # the default reaction trips: fuel off
     assert status["status"]["bench_time_s"] == pytest.approx(2.0, abs=0.02)  # type: ignore[index]
