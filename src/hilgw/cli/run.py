@@ -20,7 +20,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from hilgw.cli.common import add_ambient_argument, add_profile_argument
+from hilgw.cli.common import add_ambient_argument, add_profile_argument, add_record_arguments
 
 
 def add_parser(subparsers: Any) -> None:
@@ -98,6 +98,7 @@ def add_parser(subparsers: Any) -> None:
         "controllers then hold that point instead of running --scenario",
     )
     parser.add_argument("--start-power-kw", type=float, default=None)
+    add_record_arguments(parser)
     add_ambient_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no live status line")
     parser.add_argument(
@@ -134,6 +135,9 @@ def run(args: argparse.Namespace) -> int:
         ambient_c=args.ambient_c,
         start_speed_rpm=args.start_speed_rpm,
         start_power_kw=args.start_power_kw,
+        record_dir=args.record,
+        record_rotate_s=args.record_rotate_s,
+        record_rotate_mb=args.record_rotate_mb,
     )
     interactive = sys.stderr.isatty()
     if not args.quiet:

@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from hilgw.cli.common import add_ambient_argument, add_profile_argument
+from hilgw.cli.common import add_ambient_argument, add_profile_argument, add_record_arguments
 from hilgw.cli.progress import ProgressBar
 
 DEFAULT_SCENARIO = "table2-acceptance"
@@ -51,6 +51,7 @@ def add_parser(subparsers: Any) -> None:
         help="emulate the measuring chain and the protection system even when the scenario "
         "reads only plant quantities (slower; automatic when it injects faults or reads channels)",
     )
+    add_record_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
 
@@ -71,7 +72,10 @@ def run(args: argparse.Namespace) -> int:
         solver_step_s=args.solver_step,
         save_step_s=args.save_step,
         progress=progress,
-        lower_level=True if args.lower_level else None,
+        lower_level=True if args.lower_level or args.record else None,
+        record_dir=args.record,
+        record_rotate_s=args.record_rotate_s,
+        record_rotate_mb=args.record_rotate_mb,
     )
     summary = write_results(result, args.out, junit=args.junit, plot=not args.no_plot)
     _print_table(summary)

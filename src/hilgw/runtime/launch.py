@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict
+from pathlib import Path
 from typing import Any
 
 from hilgw.endpoints.base import Endpoint
@@ -31,6 +32,9 @@ def build_gateway(
     realtime_priority: int | None = None,
     zenoh_listen: str | None = None,
     bench_id: str | None = None,
+    record_dir: str | Path | None = None,
+    record_rotate_s: float | None = None,
+    record_rotate_mb: float | None = None,
 ) -> Gateway:
     """A gateway with the endpoints the profile enables, ready to ``run``.
 
@@ -39,6 +43,8 @@ def build_gateway(
     ``realtime_priority`` the profile's SCHED_FIFO priority of the cycle thread,
     ``zenoh_listen`` the Zenoh listen endpoint (``off``: no Zenoh endpoint) and
     ``bench_id`` the bench's id in fieldbus names (two benches on one Zenoh network).
+    ``record_dir`` records the run there (:mod:`hilgw.recording`), rotating to a new
+    numbered part every ``record_rotate_s`` bench seconds or ``record_rotate_mb`` MB.
     """
     source = str(resolve(profile_name, "device_profiles", DEFAULT_PROFILE))
     profile = load_profile(source)
@@ -107,6 +113,14 @@ def build_gateway(
             )
         )
     gateway.endpoints.extend(endpoints)
+    if record_dir is not None:  # last: it sees what the others sent in the same cycle
+        from hilgw.recording.endpoint import recorder_for
+        from hilgw.recording.params import RecordParams
+
+        params = RecordParams(
+            Path(record_dir), rotate_s=record_rotate_s, rotate_mb=record_rotate_mb
+        )
+        gateway.endpoints.append(recorder_for(gateway, params))
     # after the endpoints: a scenario's bus faults are checked against them
     if scenario is not None and start_speed_rpm is None:
         from hilgw.scenarios.driver import ScenarioDriver

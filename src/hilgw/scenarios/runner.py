@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from hilgw.profile.schema import Profile
@@ -70,9 +71,14 @@ def offline_gateway(
     *,
     lower_level: bool = True,
     save_step_s: float | None = None,
+    record_dir: Path | None = None,
+    record_rotate_s: float | None = None,
+    record_rotate_mb: float | None = None,
 ) -> Gateway:
-    """A gateway for offline runs on the fast clock, without endpoints: with the lower
-    level one cycle per solver step, without it one cycle per save step."""
+    """A gateway for offline runs on the fast clock, without fieldbus endpoints: with the
+    lower level one cycle per solver step, without it one cycle per save step. With
+    ``record_dir`` its only endpoint is the recorder (the lower level is then always on:
+    a plant-only run has no channels to record)."""
     from hilgw.runtime.gateway import Gateway
 
     step = solver_step_s or profile.simulation.solver_step_s
@@ -82,9 +88,19 @@ def offline_gateway(
         per_save = round(save / step)
         cycle = per_save * step if per_save >= 1 and abs(per_save * step - save) < 1e-9 else step
     runtime = profile.runtime.model_copy(update={"cycle_s": cycle, "plant_step_s": step})
-    return Gateway(
+    gateway = Gateway(
         profile.model_copy(update={"runtime": runtime}), time_mode="fast", lower_level=lower_level
     )
+    if record_dir is not None:
+        from hilgw.errors import ConfigError
+        from hilgw.recording.endpoint import recorder_for
+        from hilgw.recording.params import RecordParams
+
+        if not lower_level:
+            raise ConfigError("recording needs the lower level (lower_level=True)")
+        params = RecordParams(record_dir, rotate_s=record_rotate_s, rotate_mb=record_rotate_mb)
+        gateway.endpoints.append(recorder_for(gateway, params))
+    return gateway
 
 
 def needs_lower_level(profile: Profile, scenario: Scenario) -> bool:
@@ -125,19 +141,31 @@ def run_offline(
     save_step_s: float | None = None,
     progress: Callable[[float], None] | None = None,
     lower_level: bool | None = None,
+    record_dir: Path | None = None,
+    record_rotate_s: float | None = None,
+    record_rotate_mb: float | None = None,
 ) -> ScenarioResult:
     """Run ``scenario`` from start to end as fast as possible; ``lower_level`` None
-    decides by what the scenario needs (:func:`needs_lower_level`)."""
+    decides by what the scenario needs (:func:`needs_lower_level`). ``record_dir``
+    records the run there (:mod:`hilgw.recording`) and turns the lower level on."""
     from hilgw.runtime.settings import SimulationSettings
 
     save = save_step_s or profile.simulation.save_step_s
     SimulationSettings(  # the paper's rule, checked before anything runs
         solver_step_s or profile.simulation.solver_step_s, save, scenario.duration_s or save
     )
+    if record_dir is not None:
+        lower_level = True  # a plant-only run has no channels to record
     if lower_level is None:
         lower_level = needs_lower_level(profile, scenario)
     gateway = offline_gateway(
-        profile, solver_step_s, lower_level=lower_level, save_step_s=save_step_s
+        profile,
+        solver_step_s,
+        lower_level=lower_level,
+        save_step_s=save_step_s,
+        record_dir=record_dir,
+        record_rotate_s=record_rotate_s,
+        record_rotate_mb=record_rotate_mb,
     )
     driver = ScenarioDriver(gateway, scenario, save_step_s=save_step_s)
     gateway.program = driver

@@ -1,0 +1,72 @@
+"""The candump ``.log`` of one part: every CAN frame the gateway's CAN endpoint sent (T)
+or received (R), through python-can's :class:`can.io.CanutilsLogWriter`.
+
+Timestamps are ``start_epoch_s`` + bench time (so in real time they are wall-clock
+times as candump writes them; bench time = timestamp - the TDMS root's
+``start_epoch_s``). ``can.LogReader`` reads the file back.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from pathlib import Path
+from typing import Any
+
+from hilgw.recording.batch import Frame, yield_gil
+
+FRAMES_PER_CHUNK = 200
+
+
+class CandumpPart:
+    """One open candump log."""
+
+    def __init__(self, path: Path, channel: str, start_epoch_s: float) -> None:
+        import can
+
+        self._file = path.open("w", encoding="ascii", newline="\n")
+        self._text = io.StringIO()  # a batch's lines, appended to the file in one write
+        self._writer: Any = can.io.CanutilsLogWriter(self._text, channel=channel)
+        self._message = can.Message
+        self.start_epoch_s = start_epoch_s
+
+    def write(self, frames: list[Frame]) -> None:
+        message = self._message
+        on_message = self._writer.on_message_received
+        epoch = self.start_epoch_s
+        for n, frame in enumerate(frames, 1):
+            if n % FRAMES_PER_CHUNK == 0:
+                yield_gil()
+            on_message(
+                message(
+                    timestamp=epoch + frame.t_s,
+                    arbitration_id=frame.arbitration_id,
+                    data=frame.data,
+                    is_extended_id=frame.is_extended_id,
+                    is_error_frame=frame.is_error_frame,
+                    is_remote_frame=frame.is_remote_frame,
+                    is_rx=not frame.tx,
+                    check=False,
+                )
+            )
+
+    @property
+    def bytes_written(self) -> int:
+        return self._file.tell()
+
+    def flush(self) -> None:
+        text = self._text
+        if text.tell():
+            self._file.write(text.getvalue())
+            text.seek(0)
+            text.truncate()
+        self._file.flush()
+
+    def sync(self) -> None:
+        os.fsync(self._file.fileno())
+
+    def close(self) -> None:
+        self.flush()
+        self.sync()
+        self._writer.stop()  # closes the in-memory text
+        self._file.close()
