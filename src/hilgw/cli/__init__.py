@@ -8,10 +8,21 @@ import sys
 from collections.abc import Sequence
 
 from hilgw import __version__
-from hilgw.cli import controller, profile, router, run, simulate, steady, watch
+from hilgw.cli import (
+    compare,
+    controller,
+    identify,
+    profile,
+    replay,
+    router,
+    run,
+    simulate,
+    steady,
+    watch,
+)
 from hilgw.errors import HilgwError
 
-SUBCOMMANDS = (simulate, steady, run, controller, router, profile, watch)
+SUBCOMMANDS = (simulate, steady, run, controller, router, profile, watch, compare, replay, identify)
 
 
 def build_parser() -> argparse.ArgumentParser:

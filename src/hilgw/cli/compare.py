@@ -1,0 +1,346 @@
+"""``hilgw compare``: the adequacy check of a model run against a measured run (paper §5).
+
+Reads two CSVs in the ``run.csv`` layout (a header row of column names, one row per
+sample, a time column), interpolates the simulated series onto the measured time stamps
+over the span both cover, and prints per channel Theil's uncertainty coefficient C_T of
+eq. 9 in percent (the paper's Table 3), its bias/variance/covariance proportions, and
+Theil's C_T and the RMSE on the deviations from the operating point (see
+:mod:`hilgw.analysis.adequacy` for why both are reported). Exit 0; invalid input exits 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
+
+    from hilgw.analysis.adequacy import ChannelAdequacy
+
+#: the paper's Table 3 channels, compared by default when both files have them
+TABLE3_CHANNELS = ("n_t_rpm", "n_fr_rpm", "g_f_kg_s")
+#: column-name suffix -> unit, longest first (the run.csv naming convention)
+UNIT_SUFFIXES = (
+    ("_kg_s", "kg/s"),
+    ("_rpm", "rpm"),
+    ("_knm", "kN·m"),
+    ("_kpa", "kPa"),
+    ("_deg", "deg"),
+    ("_kw", "kW"),
+    ("_kn", "kN"),
+    ("_m3", "m³"),
+    ("_c", "°C"),
+    ("_s", "s"),
+)
+
+
+def add_parser(subparsers: Any) -> None:
+    parser: argparse.ArgumentParser = subparsers.add_parser(
+        "compare",
+        help="adequacy check: Theil's coefficient (paper eq. 9) of a model run against a "
+        "measured run",
+    )
+    parser.add_argument("measured", type=Path, metavar="MEASURED.csv")
+    parser.add_argument("simulated", type=Path, metavar="SIMULATED.csv")
+    parser.add_argument(
+        "--channels",
+        default=None,
+        metavar="A,B,...",
+        help="columns to compare (default: those of n_t_rpm, n_fr_rpm, g_f_kg_s both files "
+        "have, else every numeric column they share)",
+    )
+    parser.add_argument("--time-column", default="time_s", metavar="NAME")
+    parser.add_argument(
+        "--operating-point-s",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="operating point = mean of the measured channel over the first S seconds of "
+        "the overlap (default 0: its first sample)",
+    )
+    parser.add_argument("--plot", type=Path, default=None, metavar="FILE.png")
+    parser.add_argument("--json", type=Path, default=None, metavar="FILE")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from hilgw.errors import ConfigError
+
+    if not args.operating_point_s >= 0.0:
+        raise ConfigError("must be >= 0 s", source="--operating-point-s")
+    channels = None
+    if args.channels is not None:
+        channels = [name.strip() for name in args.channels.split(",") if name.strip()]
+        if not channels:
+            raise ConfigError("names no column", source="--channels")
+    comparison = compare_files(
+        args.measured,
+        args.simulated,
+        channels=channels,
+        time_column=args.time_column,
+        operating_point_s=args.operating_point_s,
+    )
+    print_table(comparison)
+    if args.json is not None:
+        args.json.write_text(json.dumps(comparison_json(comparison), indent=2) + "\n")
+        print(f"wrote {args.json}")
+    if args.plot is not None:
+        from hilgw.results.compare_plot import write_compare_plot
+
+        write_compare_plot(
+            args.plot,
+            comparison.time_s,
+            {r.channel: comparison.series[r.channel] for r in comparison.results},
+            results=comparison.results,
+            units={r.channel: unit_of(r.channel) for r in comparison.results},
+        )
+        print(f"wrote {args.plot}")
+    return 0
+
+
+@dataclass(frozen=True)
+class CsvSeries:
+    """The columns of one CSV: numeric ones as arrays, and the names of the others."""
+
+    path: Path
+    columns: dict[str, NDArray[np.float64]]
+    non_numeric: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """A measured/simulated comparison: the aligned samples and each channel's figures."""
+
+    measured: Path
+    simulated: Path
+    time_column: str
+    overlap_s: tuple[float, float]
+    time_s: NDArray[np.float64]  # measured time stamps inside the overlap
+    series: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]  # measured, simulated
+    results: list[ChannelAdequacy]
+
+
+def read_series_csv(path: Path) -> CsvSeries:
+    """A ``run.csv``-style file; empty cells and ``nan`` read as NaN; a column with any
+    other non-number is non-numeric. Raises :class:`ConfigError` naming the file."""
+    import numpy as np
+
+    from hilgw.errors import ConfigError
+
+    try:
+        with path.open(newline="", encoding="utf-8") as handle:
+            rows = list(csv.reader(handle))
+    except OSError as exc:
+        raise ConfigError(f"cannot read: {exc.strerror or exc}", source=str(path)) from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError("not a UTF-8 text file", source=str(path)) from exc
+    rows = [row for row in rows if row]
+    if not rows:
+        raise ConfigError("empty file, expected a header row of column names", source=str(path))
+    header = [name.strip() for name in rows[0]]
+    duplicates = sorted({name for name in header if header.count(name) > 1})
+    if duplicates:
+        raise ConfigError("duplicate column", source=str(path), field=",".join(duplicates))
+    for number, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise ConfigError(
+                f"row {number} has {len(row)} fields, the header {len(header)}", source=str(path)
+            )
+    columns: dict[str, NDArray[np.float64]] = {}
+    non_numeric: list[str] = []
+    for index, name in enumerate(header):
+        try:
+            values = [float(row[index]) if row[index].strip() else math.nan for row in rows[1:]]
+        except ValueError:
+            non_numeric.append(name)
+            continue
+        columns[name] = np.asarray(values, dtype=np.float64)
+    return CsvSeries(path=path, columns=columns, non_numeric=tuple(non_numeric))
+
+
+def compare_files(
+    measured: Path,
+    simulated: Path,
+    *,
+    channels: list[str] | None = None,
+    time_column: str = "time_s",
+    operating_point_s: float = 0.0,
+) -> Comparison:
+    """Read both files, align the simulated onto the measured times and assess each channel."""
+    return compare_series(
+        read_series_csv(measured),
+        read_series_csv(simulated),
+        channels=channels,
+        time_column=time_column,
+        operating_point_s=operating_point_s,
+    )
+
+
+def compare_series(
+    measured: CsvSeries,
+    simulated: CsvSeries,
+    *,
+    channels: list[str] | None = None,
+    time_column: str = "time_s",
+    operating_point_s: float = 0.0,
+) -> Comparison:
+    """The comparison of two read files (see :func:`compare_files`)."""
+    import numpy as np
+
+    from hilgw.analysis.adequacy import (
+        AdequacyInputError,
+        assess_channel,
+        overlap_s,
+        resample_onto,
+    )
+    from hilgw.errors import ConfigError
+
+    t_meas = _column(measured, time_column)
+    t_sim = _column(simulated, time_column)
+    span = overlap_s(t_meas, t_sim)
+    if span is None:
+        raise ConfigError(
+            f"no time overlap: {measured.path} covers {_span_text(t_meas)}, "
+            f"{simulated.path} covers {_span_text(t_sim)}",
+            source=f"{measured.path}, {simulated.path}",
+            field=time_column,
+        )
+    names = channels if channels is not None else default_channels(measured, simulated, time_column)
+    if not names:
+        raise ConfigError(
+            "the files share no numeric column besides the time",
+            source=f"{measured.path}, {simulated.path}",
+        )
+    inside = (t_meas >= span[0]) & (t_meas <= span[1])
+    time_s = t_meas[inside]
+    series: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+    results = []
+    for name in names:
+        m = _column(measured, name)[inside]
+        try:
+            s = resample_onto(time_s, t_sim, _column(simulated, name))
+        except AdequacyInputError as exc:
+            raise ConfigError(str(exc), source=str(simulated.path), field=time_column) from exc
+        point = None
+        if operating_point_s > 0.0:
+            head = m[(time_s <= time_s[0] + operating_point_s) & ~np.isnan(m) & ~np.isnan(s)]
+            point = float(np.mean(head)) if head.size else None
+        try:
+            results.append(assess_channel(name, m, s, operating_point=point))
+        except AdequacyInputError as exc:
+            raise ConfigError(
+                str(exc), source=f"{measured.path}, {simulated.path}", field=name
+            ) from exc
+        series[name] = (m, s)
+    return Comparison(
+        measured=measured.path,
+        simulated=simulated.path,
+        time_column=time_column,
+        overlap_s=span,
+        time_s=time_s,
+        series=series,
+        results=results,
+    )
+
+
+def default_channels(measured: CsvSeries, simulated: CsvSeries, time_column: str) -> list[str]:
+    """The Table-3 channels both files have, else every numeric column they share.
+
+    A Table-3 column that is not numeric in one file stays in (and fails with its name)
+    rather than silently dropping out of the check.
+    """
+    present = [(*s.columns, *s.non_numeric) for s in (measured, simulated)]
+    table3 = [name for name in TABLE3_CHANNELS if all(name in names for names in present)]
+    shared = [n for n in measured.columns if n in simulated.columns and n != time_column]
+    return table3 or shared
+
+
+def unit_of(column: str) -> str:
+    """The unit a ``run.csv`` column name ends in, or '' when it names none."""
+    for suffix, unit in UNIT_SUFFIXES:
+        if column.endswith(suffix):
+            return unit
+    return ""
+
+
+def print_table(comparison: Comparison) -> None:
+    """Table 3 of the paper, widened: C_T in %, Theil's proportions and the deviation figures."""
+    start, stop = comparison.overlap_s
+    print(
+        f"{comparison.simulated} against {comparison.measured}: "
+        f"{start:g}-{stop:g} s, {comparison.time_s.size} measured samples"
+    )
+    print(
+        f"{'channel':18s} {'C_T %':>8s} {'U^M':>6s} {'U^S':>6s} {'U^C':>6s} "
+        f"{'RMSE dev':>16s} {'C_T dev %':>9s} {'n':>7s}"
+    )
+    for r in comparison.results:
+        rmse = f"{r.deviation_rmse:.4g} {unit_of(r.channel)}".strip()
+        print(
+            f"{r.channel:18s} {100.0 * r.theil_u:8.3f} {_fraction(r.bias_proportion)} "
+            f"{_fraction(r.variance_proportion)} {_fraction(r.covariance_proportion)} "
+            f"{rmse:>16s} {100.0 * r.deviation_theil_u:9.2f} {r.n_samples:7d}"
+        )
+    print(
+        "C_T: Theil's coefficient (paper eq. 9) on the levels; U^M/U^S/U^C: bias/variance/"
+        "covariance shares of the MSE; dev: on the deviations from the operating point"
+    )
+
+
+def comparison_json(comparison: Comparison) -> dict[str, Any]:
+    """The comparison as JSON-ready data; undefined figures (NaN) become null."""
+    return {
+        "measured": str(comparison.measured),
+        "simulated": str(comparison.simulated),
+        "time_column": comparison.time_column,
+        "overlap_s": list(comparison.overlap_s),
+        "samples": int(comparison.time_s.size),
+        "channels": [
+            {
+                **{k: _finite_or_none(v) for k, v in asdict(r).items()},
+                "unit": unit_of(r.channel),
+                "theil_u_pct": _finite_or_none(100.0 * r.theil_u),
+                "deviation_theil_u_pct": _finite_or_none(100.0 * r.deviation_theil_u),
+            }
+            for r in comparison.results
+        ],
+    }
+
+
+def _column(series: CsvSeries, name: str) -> NDArray[np.float64]:
+    from hilgw.errors import ConfigError
+
+    if name in series.columns:
+        return series.columns[name]
+    if name in series.non_numeric:
+        raise ConfigError("column is not numeric", source=str(series.path), field=name)
+    known = ", ".join(list(series.columns)[:12])
+    more = ", ..." if len(series.columns) > 12 else ""
+    raise ConfigError(
+        f"no such column (the file has: {known}{more})", source=str(series.path), field=name
+    )
+
+
+def _span_text(time_s: NDArray[np.float64]) -> str:
+    import numpy as np
+
+    if np.isnan(time_s).all():
+        return "no time stamps"
+    return f"{float(np.nanmin(time_s)):g}-{float(np.nanmax(time_s)):g} s"
+
+
+def _fraction(value: float) -> str:
+    return f"{'-':>6s}" if math.isnan(value) else f"{value:6.3f}"
+
+
+def _finite_or_none(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

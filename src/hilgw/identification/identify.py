@@ -1,0 +1,260 @@
+"""Identification of eq. 7 from step-load records (paper §4.1, §5).
+
+1. Static characteristics f1, f2, f3 from the steady points
+   (:mod:`hilgw.identification.steady_points`), converted to corrected (ISO) values with
+   the profile's ambient, as the plant's tables are.
+2. The time constants stage by stage, by output-error least squares with bounds
+   (``scipy.optimize.least_squares``) on the vectorised model of
+   :mod:`hilgw.identification.dynamics`; each stage is driven by the model output of the
+   stages before it (already identified), never by a noisy measurement:
+
+   * T_DI from the measured A_DI (given A_DIZ); without an A_DI column T_DI and T_GF are
+     fitted together on G_F (then only their pair is well determined: with a near-linear
+     f1 the two lags commute);
+   * T_GF from G_F; T_NT from n_T;
+   * T_NFR, K_N, T_N and the starting speed n_FR(0) from n_FR given N_E = f3(n_T) and
+     the recorded load power.
+
+   Time constants are fitted on a log scale (positive, scale-free).
+3. Adequacy: the identified profile replayed through the plant (:func:`replay`) on the
+   record's inputs, Theil's C_T (paper eq. 9) for every measured output.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hilgw.errors import ConfigError
+from hilgw.identification.dynamics import (
+    EngineConstants,
+    FineGrid,
+    StaticMaps,
+    free_turbine_speed,
+    fuel_flow,
+    gas_generator_speed,
+    regulator,
+)
+from hilgw.identification.records import ANGLE, LOAD, FloatArray, Record
+from hilgw.identification.replay import _device_inertia, replay
+from hilgw.identification.steady_points import (
+    SteadyPoint,
+    characteristic_table,
+    find_steady_points,
+)
+from hilgw.plant.ambient import Ambient
+from hilgw.plant.gas_turbine import RPM_TO_RAD_S, GasTurbineParams
+from hilgw.profile.schema import Profile
+
+MIN_TIME_CONSTANT_S = 0.02  # twice the default solver step: the plant's own limit
+MAX_TIME_CONSTANT_S = 100.0
+MIN_STEADY_POINTS = 3
+
+
+@dataclass
+class Identification:
+    """What identification found, and how well the identified model fits the record."""
+
+    constants: EngineConstants
+    engine: GasTurbineParams
+    profile: Profile
+    steady_points: list[SteadyPoint]
+    n_fr0_rpm: float
+    theil: dict[str, float] = field(default_factory=dict)
+    wall_s: float = 0.0
+
+
+def prior_constants(profile: Profile) -> EngineConstants:
+    """The profile's coefficients: the start of the fit."""
+    gg = profile.engine.gas_generator
+    ft = profile.engine.free_turbine
+    if ft is None:
+        raise ConfigError("identification fits the bench model (eq. 7)", field="engine.model")
+    inertia = ft.inertia_kg_m2 + _device_inertia(profile)
+    return EngineConstants(
+        t_di_s=gg.t_di_s,
+        t_gf_s=gg.t_gf_s,
+        t_nt_s=gg.t_nt_s,
+        t_nfr_w_s_per_rpm2=inertia * RPM_TO_RAD_S**2,
+        k_n=ft.k_n,
+        t_n_s=ft.t_n_s,
+    )
+
+
+def _fit(
+    residuals: Callable[[FloatArray], FloatArray],
+    start: list[float],
+    lower: list[float],
+    upper: list[float],
+) -> FloatArray:
+    from scipy.optimize import least_squares
+
+    x0 = np.clip(np.asarray(start, dtype=np.float64), lower, upper)
+    result = least_squares(residuals, x0, bounds=(lower, upper), x_scale="jac", xtol=1e-10)
+    return np.asarray(result.x, dtype=np.float64)
+
+
+def _log_bounds(n: int) -> tuple[list[float], list[float]]:
+    return [math.log(MIN_TIME_CONSTANT_S)] * n, [math.log(MAX_TIME_CONSTANT_S)] * n
+
+
+def static_engine(
+    record: Record, prior: Profile, points: list[SteadyPoint]
+) -> tuple[GasTurbineParams, StaticMaps]:
+    """The prior engine with f1, f2, f3 through the steady points (corrected tables)."""
+    if len(points) < MIN_STEADY_POINTS:
+        raise ConfigError(
+            f"found {len(points)} steady points, need at least {MIN_STEADY_POINTS} "
+            "(segments of constant A_DIZ that settle)",
+            source=record.source,
+            field=ANGLE,
+        )
+    ambient = Ambient(prior.ambient.temperature_c, prior.ambient.pressure_kpa)
+    sf, ff = ambient.speed_factor, ambient.flow_factor
+    gg = prior.engine.gas_generator
+    a = np.array([p.a_di_deg for p in points])
+    g = np.array([p.g_f_kg_s for p in points])
+    n_t = np.array([p.n_t_rpm for p in points])
+    n_e = np.array([p.n_e_kw for p in points])
+    try:
+        # chained nodes (f1's outputs are f2's inputs ...), so the model's steady power at
+        # each recorded angle is the recorded steady power whatever the noise of G_F, n_T
+        f1 = characteristic_table(a, g, gg.f1_fuel_flow, name="f1")
+        f2 = characteristic_table(g / ff, n_t / sf, gg.f2_gas_generator_speed, name="f2")
+        f3 = characteristic_table(n_t / sf, n_e / ff, gg.f3_available_power, name="f3")
+    except ConfigError as exc:
+        raise ConfigError(exc.reason, source=record.source, field=exc.field) from exc
+    new_gg = gg.model_copy(
+        update={"f1_fuel_flow": f1, "f2_gas_generator_speed": f2, "f3_available_power": f3}
+    )
+    engine = prior.engine.model_copy(update={"gas_generator": new_gg})
+    return engine, StaticMaps(new_gg, sf, ff)
+
+
+def fit_constants(
+    record: Record, maps: StaticMaps, start: EngineConstants, *, substeps: int = 10
+) -> tuple[EngineConstants, float]:
+    """The time constants, stage by stage; returns them and the fitted n_FR(0)."""
+    grid = FineGrid.from_record(record.time_s, record.column(ANGLE), record.column(LOAD), substeps)
+    g_meas = record.column("g_f_kg_s")
+    lo1, hi1 = _log_bounds(1)
+    if record.has("a_di_deg"):
+        a_meas = record.columns["a_di_deg"]
+        x = _fit(
+            lambda p: grid.sample(regulator(grid, maps, math.exp(p[0]))) - a_meas,
+            [math.log(start.t_di_s)],
+            lo1,
+            hi1,
+        )
+        t_di = math.exp(x[0])
+        a_di = regulator(grid, maps, t_di)
+        x = _fit(
+            lambda p: grid.sample(fuel_flow(grid, maps, a_di, math.exp(p[0]))) - g_meas,
+            [math.log(start.t_gf_s)],
+            lo1,
+            hi1,
+        )
+        t_gf = math.exp(x[0])
+    else:
+
+        def fuel_residual(p: FloatArray) -> FloatArray:
+            a = regulator(grid, maps, math.exp(p[0]))
+            return grid.sample(fuel_flow(grid, maps, a, math.exp(p[1]))) - g_meas
+
+        lo2, hi2 = _log_bounds(2)
+        x = _fit(fuel_residual, [math.log(start.t_di_s), math.log(start.t_gf_s)], lo2, hi2)
+        t_di, t_gf = math.exp(x[0]), math.exp(x[1])
+    g_f = fuel_flow(grid, maps, regulator(grid, maps, t_di), t_gf)
+    nt_meas = record.column("n_t_rpm")
+    x = _fit(
+        lambda p: grid.sample(gas_generator_speed(grid, maps, g_f, math.exp(p[0]))) - nt_meas,
+        [math.log(start.t_nt_s)],
+        lo1,
+        hi1,
+    )
+    t_nt = math.exp(x[0])
+    imbalance_w = maps.n_e_w(gas_generator_speed(grid, maps, g_f, t_nt)) - grid.load_power_w
+    nfr_meas = record.column("n_fr_rpm")
+    n0 = float(np.mean(nfr_meas[: max(1, min(10, nfr_meas.size))]))
+
+    def turbine_residual(p: FloatArray) -> FloatArray:
+        n = free_turbine_speed(grid, imbalance_w, math.exp(p[0]), p[1], math.exp(p[2]), p[3])
+        return grid.sample(n) - nfr_meas
+
+    x = _fit(
+        turbine_residual,
+        [math.log(start.t_nfr_w_s_per_rpm2), start.k_n, math.log(start.t_n_s), n0],
+        [math.log(1e-4), 0.0, math.log(MIN_TIME_CONSTANT_S), 0.5 * n0],
+        [math.log(1e4), 100.0, math.log(MAX_TIME_CONSTANT_S), 1.5 * n0],
+    )
+    constants = EngineConstants(
+        t_di_s=t_di,
+        t_gf_s=t_gf,
+        t_nt_s=t_nt,
+        t_nfr_w_s_per_rpm2=math.exp(x[0]),
+        k_n=float(x[1]),
+        t_n_s=math.exp(x[2]),
+    )
+    return constants, float(x[3])
+
+
+def engine_profile(prior: Profile, engine: GasTurbineParams, constants: EngineConstants) -> Profile:
+    """``prior`` with the identified engine: characteristics and coefficients."""
+    device_inertia = _device_inertia(prior)
+    inertia = constants.t_nfr_w_s_per_rpm2 / RPM_TO_RAD_S**2 - device_inertia
+    if inertia <= 0.0:
+        raise ConfigError(
+            f"identified shaft inertia {inertia + device_inertia:.3g} kg*m^2 is below the "
+            f"loading device's own {device_inertia:.3g} kg*m^2: the record does not fit "
+            "this profile's device",
+            field="engine.free_turbine.inertia_kg_m2",
+        )
+    data = prior.model_dump(mode="json")
+    eng = engine.model_dump(mode="json")
+    eng["gas_generator"].update(
+        t_di_s=constants.t_di_s, t_gf_s=constants.t_gf_s, t_nt_s=constants.t_nt_s
+    )
+    eng["free_turbine"].update(
+        inertia_kg_m2=float(f"{inertia:.12g}"), k_n=constants.k_n, t_n_s=constants.t_n_s
+    )
+    data["engine"] = eng
+    return Profile.model_validate(data)
+
+
+def identify(
+    record: Record,
+    prior: Profile,
+    *,
+    substeps: int = 10,
+    window_s: float = 5.0,
+    drift_tolerance: float = 0.002,
+    assess: bool = True,
+    passes: int = 2,
+) -> Identification:
+    """Identify eq. 7 of ``prior``'s engine from a step-load ``record``."""
+    started = time.perf_counter()
+    for name in (ANGLE, LOAD, "g_f_kg_s", "n_t_rpm", "n_fr_rpm"):
+        record.column(name)
+    constants = prior_constants(prior)
+    for _ in range(passes):  # the steady points need the constants, the fit the points
+        points = find_steady_points(
+            record, window_s=window_s, drift_tolerance=drift_tolerance, constants=constants
+        )
+        engine, maps = static_engine(record, prior, points)
+        constants, n_fr0 = fit_constants(record, maps, constants, substeps=substeps)
+    profile = engine_profile(prior, engine, constants)
+    result = Identification(
+        constants=constants,
+        engine=profile.engine,
+        profile=profile,
+        steady_points=points,
+        n_fr0_rpm=n_fr0,
+    )
+    if assess:
+        result.theil = replay(record, profile, n_fr0_rpm=n_fr0).theil
+    result.wall_s = time.perf_counter() - started
+    return result
