@@ -223,21 +223,7 @@ class Live:
 
     def on_cycle(self, call: Callable[[], None]) -> None:
         """Run ``call`` on the gateway's cycle thread and wait for it (errors come back)."""
-        done = threading.Event()
-        errors: list[BaseException] = []
-
-        def run() -> None:
-            try:
-                call()
-            except BaseException as exc:  # handed to the test thread
-                errors.append(exc)
-            finally:
-                done.set()
-
-        self.gateway.call_soon(run)
-        assert done.wait(WAIT_S), "the cycle thread did not run the call"
-        if errors:
-            raise errors[0]
+        assert self.gateway.run_on_cycle(call, WAIT_S), "the cycle thread did not run the call"
 
     def reading(self, name: str) -> Reading:
         return self.gateway.acquisition.scp.reading(name)

@@ -20,7 +20,6 @@ import random
 import select
 import socket
 import struct
-import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -60,16 +59,7 @@ class Bench:
 
     def on_cycle(self, call: Callable[[], None]) -> None:
         """Run ``call`` on the cycle thread and wait for it."""
-        done = threading.Event()
-
-        def run() -> None:
-            try:
-                call()
-            finally:
-                done.set()
-
-        self.gateway.call_soon(run)
-        assert done.wait(APPLY_TIMEOUT_S), "the cycle thread did not run the call"
+        assert self.gateway.run_on_cycle(call, APPLY_TIMEOUT_S), "the cycle did not run it"
 
     def _applied(self) -> None:
         modbus = self.modbus

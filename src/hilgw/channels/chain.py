@@ -69,8 +69,8 @@ class AnalogChain:
         self.alpha = 1.0 - math.exp(-self.period_s / tau) if tau > 0.0 else 1.0
         self.lagged: float | None = None
 
-    def sample(self, value: float, t_s: float) -> Reading:
-        """One sample of the physical ``value`` at time ``t_s``."""
+    def _measured(self, value: float, t_s: float) -> float:
+        """The sensor's lag, offset, drift and noise: the value it senses, in units."""
         p = self.params
         if self.lagged is None:
             self.lagged = value
@@ -79,6 +79,11 @@ class AnalogChain:
         measured = self.lagged + self.offset + p.drift_per_h * t_s / 3600.0
         if p.noise > 0.0:
             measured += self.rng.gauss(0.0, p.noise)
+        return measured
+
+    def sample(self, value: float, t_s: float) -> Reading:
+        """One sample of the physical ``value`` at time ``t_s``."""
+        measured = self._measured(value, t_s)
         if self.computed:
             return measured, 0, STATUS_OK
         signal = self.sensor.signal(measured)
@@ -90,14 +95,7 @@ class AnalogChain:
     def sample_faulted(self, faults: FaultStack, value: float, t_s: float) -> Reading:
         """:meth:`sample` with ``faults`` applied at their stages (the same draws from the
         chain's own noise generator, so other channels' noise is unchanged)."""
-        p = self.params
-        if self.lagged is None:
-            self.lagged = value
-        else:
-            self.lagged += self.alpha * (value - self.lagged)
-        measured = self.lagged + self.offset + p.drift_per_h * t_s / 3600.0
-        if p.noise > 0.0:
-            measured += self.rng.gauss(0.0, p.noise)
+        measured = self._measured(value, t_s)
         for fault in faults.value:
             measured = fault.on_value(measured, t_s)
         if self.computed:

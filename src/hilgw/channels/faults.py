@@ -392,3 +392,17 @@ def unknown_channel(name: str, known: Collection[str], what: str, hint: str = ""
     close = difflib.get_close_matches(name, list(known), n=5, cutoff=0.6)
     matches = f"; close matches: {', '.join(close)}" if close else ""
     return ConfigError(f"no {what} named '{name}'{matches}{hint}")
+
+
+def channels_by_fault(
+    faults: dict[int, list[tuple[str, ChannelFault]]], names: Sequence[str]
+) -> dict[str, list[str]]:
+    """Fault id -> the names of the channels it is active on, from a channel system's
+    faults by channel index (SCP and RCP keep them alike)."""
+    out: dict[str, list[str]] = {}
+    for k, active in faults.items():
+        for fault_id, _ in active:
+            owners = out.setdefault(fault_id, [])
+            if names[k] not in owners:
+                owners.append(names[k])
+    return out

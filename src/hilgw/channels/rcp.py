@@ -19,7 +19,13 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from hilgw.channels.faults import ChannelFault, FaultStack, FaultTarget, unknown_channel
+from hilgw.channels.faults import (
+    ChannelFault,
+    FaultStack,
+    FaultTarget,
+    channels_by_fault,
+    unknown_channel,
+)
 from hilgw.channels.registry import ChannelRegistry
 from hilgw.channels.schema import RcpChannelParams
 
@@ -181,13 +187,7 @@ class RcpSystem:
 
     def active_faults(self) -> dict[str, list[str]]:
         """Fault id -> the names of the RCP channels it is active on."""
-        out: dict[str, list[str]] = {}
-        for k, faults in self._faults.items():
-            for fault_id, _ in faults:
-                names = out.setdefault(fault_id, [])
-                if self.specs[k].name not in names:
-                    names.append(self.specs[k].name)
-        return out
+        return channels_by_fault(self._faults, [spec.name for spec in self.specs])
 
     def _restack(self) -> None:
         self._faulted = [

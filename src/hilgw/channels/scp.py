@@ -20,7 +20,7 @@ import random
 from collections.abc import Callable, Mapping
 
 from hilgw.channels.chain import AnalogChain, DiscreteChain, Reading, SpeedPickupChain
-from hilgw.channels.faults import ChannelFault, FaultStack, unknown_channel
+from hilgw.channels.faults import ChannelFault, FaultStack, channels_by_fault, unknown_channel
 from hilgw.channels.registry import ChannelRegistry
 from hilgw.channels.schema import AnalogChannelParams, DiscreteChannelParams
 from hilgw.channels.sensors import SpeedPickupParams
@@ -134,13 +134,7 @@ class ScpSystem:
 
     def active_faults(self) -> dict[str, list[str]]:
         """Fault id -> the names of the channels it is active on."""
-        out: dict[str, list[str]] = {}
-        for k, faults in self._faults.items():
-            for fault_id, _ in faults:
-                names = out.setdefault(fault_id, [])
-                if self.specs[k].name not in names:
-                    names.append(self.specs[k].name)
-        return out
+        return channels_by_fault(self._faults, [spec.name for spec in self.specs])
 
     def faults_on(self, name: str) -> list[tuple[str, ChannelFault]]:
         """(fault id, fault) active on channel ``name``, in injection order."""

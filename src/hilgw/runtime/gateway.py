@@ -163,6 +163,28 @@ class Gateway:
         another thread (a test, a scenario fixture) changes the bench between cycles only."""
         self._calls.append(call)
 
+    def run_on_cycle(self, call: Callable[[], object], timeout_s: float) -> bool:
+        """Run ``call`` at the next cycle boundary and wait for it (from another thread);
+        an exception it raises is raised here, not on the cycle thread. False: the cycle
+        did not take it within ``timeout_s``."""
+        done = threading.Event()
+        errors: list[BaseException] = []
+
+        def run() -> None:
+            try:
+                call()
+            except BaseException as exc:  # handed to the caller's thread
+                errors.append(exc)
+            finally:
+                done.set()
+
+        self.call_soon(run)
+        if not done.wait(timeout_s):
+            return False
+        if errors:
+            raise errors[0]
+        return True
+
     def emit(self, kind: str, text: str, t_s: float | None = None) -> None:
         """Log an event and hand it to every endpoint (Zenoh publishes it)."""
         when = self.clock.bench_time_s if t_s is None else t_s

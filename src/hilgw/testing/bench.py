@@ -155,14 +155,5 @@ class LiveBench:
 
     def _on_cycle(self, call: Callable[[], object], what: str) -> None:
         """Run ``call`` on the cycle thread at the next cycle boundary and wait for it."""
-        done = threading.Event()
-
-        def run() -> None:
-            try:
-                call()
-            finally:
-                done.set()
-
-        self.gateway.call_soon(run)
-        if not done.wait(WALL_MARGIN_S):
+        if not self.gateway.run_on_cycle(call, WALL_MARGIN_S):
             raise ScenarioError(f"{what}: the bench did not take it within {WALL_MARGIN_S} s")
