@@ -296,6 +296,8 @@ def print_table(comparison: Comparison) -> None:
 
 def comparison_json(comparison: Comparison) -> dict[str, Any]:
     """The comparison as JSON-ready data; undefined figures (NaN) become null."""
+    from hilgw.results.json_values import without_nan
+
     return {
         "measured": str(comparison.measured),
         "simulated": str(comparison.simulated),
@@ -304,10 +306,10 @@ def comparison_json(comparison: Comparison) -> dict[str, Any]:
         "samples": int(comparison.time_s.size),
         "channels": [
             {
-                **{k: _finite_or_none(v) for k, v in asdict(r).items()},
+                **{k: without_nan(v) for k, v in asdict(r).items()},
                 "unit": unit_of(r.channel),
-                "theil_u_pct": _finite_or_none(100.0 * r.theil_u),
-                "deviation_theil_u_pct": _finite_or_none(100.0 * r.deviation_theil_u),
+                "theil_u_pct": without_nan(100.0 * r.theil_u),
+                "deviation_theil_u_pct": without_nan(100.0 * r.deviation_theil_u),
             }
             for r in comparison.results
         ],
@@ -338,9 +340,3 @@ def _span_text(time_s: NDArray[np.float64]) -> str:
 
 def _fraction(value: float) -> str:
     return f"{'-':>6s}" if math.isnan(value) else f"{value:6.3f}"
-
-
-def _finite_or_none(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value

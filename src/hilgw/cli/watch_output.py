@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from pathlib import Path
 from typing import Any, Protocol, TextIO
 
@@ -25,6 +24,7 @@ import numpy as np
 
 from hilgw.cli.watch_view import Message, block_mean_rms
 from hilgw.endpoints.zenoh.codec import RcpBlock, ScpSample, Snapshot
+from hilgw.results.json_values import finite, without_nan
 
 SUFFIXES = (".csv", ".jsonl")
 CSV_COLUMNS = (
@@ -48,28 +48,12 @@ class Recorder(Protocol):
     def close(self) -> None: ...
 
 
-def finite(value: float) -> float | None:
-    """``value``, or None when it is NaN or infinite (JSON has neither)."""
-    return value if math.isfinite(value) else None
-
-
 def finite_list(values: np.ndarray[Any, Any]) -> list[float | None]:
     """An array as a JSON-ready list (non-finite values as None)."""
     listed: list[float | None] = values.tolist()
     if not np.isfinite(values).all():
         listed = [finite(v) for v in values.tolist()]
     return listed
-
-
-def without_nan(value: Any) -> Any:
-    """``value`` with every non-finite float, however deep, replaced by None."""
-    if isinstance(value, float):
-        return finite(value)
-    if isinstance(value, dict):
-        return {k: without_nan(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [without_nan(v) for v in value]
-    return value
 
 
 def block_fields(block: RcpBlock) -> dict[str, Any]:

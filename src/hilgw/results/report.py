@@ -7,29 +7,18 @@ the window of every fault; the Markdown links the plot (``run.png``) when there 
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
+from hilgw.results.json_values import without_nan
 from hilgw.scenarios.runner import ScenarioResult
-
-
-def _clean(value: Any) -> Any:
-    """JSON has no NaN or infinity: they become null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    return value
 
 
 def report_dict(result: ScenarioResult) -> dict[str, Any]:
     """The report as plain data."""
     record = result.record
     sim_s = record.rows[-1][0] if record.rows else 0.0
-    data: dict[str, Any] = _clean(
+    data: dict[str, Any] = without_nan(
         {
             "scenario": result.scenario.name,
             "description": result.scenario.description,
