@@ -7,10 +7,15 @@ the record's steady points):
 
 * ours: :func:`hilgw.identification.identify.identify` (steady points, stage-by-stage
   output error on the vectorised exact discretisation, two passes, plus the adequacy
-  replay);
+  replay); it also refines the ordinates of f2 and f3 at the steady points, a larger
+  problem than the baseline's;
 * baseline: one ``least_squares`` over all six coefficients, each residual evaluation a
   ``solve_ivp`` (RK45) run of the plant over the whole record, residuals of A_DI, G_F,
-  n_T and n_FR scaled by their noise.
+  n_T and n_FR scaled by their noise, with the characteristics fixed at the steady
+  points.
+
+The truth's characteristics are the default profile's curves, of which the record's
+steady points only sample 15 points (identification cannot know the curve between).
 
 Printed: wall time, each coefficient's error in %, Theil's C_T of n_T, n_FR and G_F
 (the identified profile replayed through the plant). Goal: ours >= 5x faster at equal or
@@ -38,13 +43,7 @@ from hilgw.identification.identify import (
 from hilgw.identification.records import ANGLE, LOAD, FloatArray, Record
 from hilgw.identification.replay import build_replay_plant, replay
 from hilgw.identification.steady_points import find_steady_points
-from hilgw.identification.synthetic import (
-    DEFAULT_LEVELS_DEG,
-    NoiseLevels,
-    engine_sampled_at,
-    engine_with,
-    step_test_record,
-)
+from hilgw.identification.synthetic import NoiseLevels, engine_with, step_test_record
 from hilgw.plant.plant import FT, GG
 from hilgw.profile.loader import load_profile
 from hilgw.profile.schema import Profile
@@ -130,9 +129,8 @@ def main() -> None:
     args = parser.parse_args()
     prior = load_profile()
     truth = engine_with(
-        engine_sampled_at(prior, DEFAULT_LEVELS_DEG),
-        t_di_s=0.25, t_gf_s=0.12, t_nt_s=1.8, inertia_kg_m2=45.0, k_n=0.2, t_n_s=0.7,
-    )  # fmt: skip
+        prior, t_di_s=0.25, t_gf_s=0.12, t_nt_s=1.8, inertia_kg_m2=45.0, k_n=0.2, t_n_s=0.7
+    )
     record = step_test_record(truth, seed=args.seed)
     print(f"record: {record.time_s[-1]:.0f} s at {record.step_s:g} s, {record.time_s.size} rows")
     ours = identify(record, prior)

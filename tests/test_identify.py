@@ -10,27 +10,26 @@ import pytest
 from hilgw.cli import main
 from hilgw.identification.identify import Identification, identify, prior_constants
 from hilgw.identification.records import Record, write_record
-from hilgw.identification.synthetic import (
-    DEFAULT_LEVELS_DEG,
-    engine_sampled_at,
-    engine_with,
-    step_test_record,
-)
+from hilgw.identification.synthetic import DEFAULT_LEVELS_DEG, engine_with, step_test_record
 from hilgw.profile.loader import load_profile
 from hilgw.profile.model_files import read_model_xml
 from hilgw.profile.schema import Profile
 
 # paper Table 3 (worst of the two tests), as fractions
 TABLE3 = {"n_t_rpm": 0.0005, "n_fr_rpm": 0.003, "g_f_kg_s": 0.004}
-TIME_CONSTANTS = ("t_di_s", "t_gf_s", "t_nt_s", "t_nfr_w_s_per_rpm2")
+SEEDS = [1, 2, 3]
 
 
 @cache
 def _truth() -> Profile:
-    """The default engine with other coefficients (the fit starts from the default)."""
-    sampled = engine_sampled_at(load_profile(), DEFAULT_LEVELS_DEG)
+    """The default engine with other coefficients (the fit starts from the default).
+
+    Its characteristics are the default's curves, which the record samples at only its
+    steady points: identification has to interpolate between them as it would on a
+    real engine.
+    """
     return engine_with(
-        sampled, t_di_s=0.25, t_gf_s=0.12, t_nt_s=1.8, inertia_kg_m2=45.0, k_n=0.2, t_n_s=0.7
+        load_profile(), t_di_s=0.25, t_gf_s=0.12, t_nt_s=1.8, inertia_kg_m2=45.0, k_n=0.2, t_n_s=0.7
     )
 
 
@@ -40,17 +39,18 @@ def _identified(seed: int) -> tuple[Record, Identification]:
     return record, identify(record, load_profile())
 
 
-@pytest.mark.parametrize("seed", [1, 2])
-def test_time_constants_recovered_within_5_percent(seed: int) -> None:
+@pytest.mark.parametrize("seed", SEEDS)
+def test_every_coefficient_recovered_within_5_percent(seed: int) -> None:
     _, result = _identified(seed)
     truth = prior_constants(_truth()).as_dict()
     found = result.constants.as_dict()
-    for name in TIME_CONSTANTS:
-        assert found[name] == pytest.approx(truth[name], rel=0.05), name
+    assert set(found) == {"t_di_s", "t_gf_s", "t_nt_s", "t_nfr_w_s_per_rpm2", "k_n", "t_n_s"}
+    for name, value in truth.items():
+        assert found[name] == pytest.approx(value, rel=0.05), name
     assert len(result.steady_points) == len(DEFAULT_LEVELS_DEG)
 
 
-@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize("seed", SEEDS)
 @pytest.mark.parametrize("channel", sorted(TABLE3))
 def test_theil_at_least_as_good_as_table_3(seed: int, channel: str) -> None:
     _, result = _identified(seed)

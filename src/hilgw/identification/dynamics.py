@@ -31,6 +31,7 @@ import numpy as np
 from hilgw.errors import ConfigError
 from hilgw.identification.records import FloatArray
 from hilgw.plant.gas_turbine import GasGeneratorParams
+from hilgw.plant.params import RisingTableParams
 
 
 @dataclass(frozen=True)
@@ -66,12 +67,21 @@ class StaticMaps:
             return PchipInterpolator(np.asarray(x), np.asarray(y)), x[0], x[-1]
 
         g = gas_generator
+        self.tables = gas_generator
         self._f1 = build(g.f1_fuel_flow.x, g.f1_fuel_flow.y)
         self._f2 = build(g.f2_gas_generator_speed.x, g.f2_gas_generator_speed.y)
         self._f3 = build(g.f3_available_power.x, g.f3_available_power.y)
         self.speed_factor = speed_factor
         self.flow_factor = flow_factor
         self.a_di_max_deg = g.a_di_max_deg
+
+    def replaced(
+        self, *, f2: RisingTableParams | None = None, f3: RisingTableParams | None = None
+    ) -> StaticMaps:
+        """These maps with f2 and/or f3 replaced (a trial point of a fit)."""
+        update = {"f2_gas_generator_speed": f2, "f3_available_power": f3}
+        tables = self.tables.model_copy(update={k: v for k, v in update.items() if v})
+        return StaticMaps(tables, self.speed_factor, self.flow_factor)
 
     @staticmethod
     def _eval(f: tuple[Any, float, float], x: FloatArray) -> FloatArray:

@@ -11,11 +11,16 @@
    * T_DI from the measured A_DI (given A_DIZ); without an A_DI column T_DI and T_GF are
      fitted together on G_F (then only their pair is well determined: with a near-linear
      f1 the two lags commute);
-   * T_GF from G_F; T_NT from n_T;
-   * T_NFR, K_N, T_N and the starting speed n_FR(0) from n_FR given N_E = f3(n_T) and
-     the recorded load power.
+   * T_GF from G_F; T_NT and the ordinates of f2 at the steady points from n_T;
+   * T_NFR, K_N, T_N, the starting speed n_FR(0) and the ordinates of f3 at the steady
+     points from n_FR given N_E = f3(n_T) and the recorded load power.
 
-   Time constants are fitted on a log scale (positive, scale-free).
+   Time constants are fitted on a log scale (positive, scale-free). The ordinates of f2
+   and f3 start at the steady points' means and are refined with the dynamics, from the
+   whole record rather than a few seconds of each window: the free turbine integrates
+   the small difference N_E - N_G, so a steady point's noise (a fraction of an rpm of
+   n_T, a few kW of N_E) otherwise passes into K_N and T_N, which only shape short
+   transients.
 3. Adequacy: the identified profile replayed through the plant (:func:`replay`) on the
    record's inputs, Theil's C_T (paper eq. 9) for every measured output.
 """
@@ -39,7 +44,7 @@ from hilgw.identification.dynamics import (
     gas_generator_speed,
     regulator,
 )
-from hilgw.identification.records import ANGLE, LOAD, FloatArray, Record
+from hilgw.identification.records import ANGLE, LOAD, FloatArray, IntArray, Record
 from hilgw.identification.replay import _device_inertia, replay
 from hilgw.identification.steady_points import (
     SteadyPoint,
@@ -48,6 +53,7 @@ from hilgw.identification.steady_points import (
 )
 from hilgw.plant.ambient import Ambient
 from hilgw.plant.gas_turbine import RPM_TO_RAD_S, GasTurbineParams
+from hilgw.plant.params import RisingTableParams
 from hilgw.profile.schema import Profile
 
 MIN_TIME_CONSTANT_S = 0.02  # twice the default solver step: the plant's own limit
@@ -135,10 +141,39 @@ def static_engine(
     return engine, StaticMaps(new_gg, sf, ff)
 
 
+def _steady_nodes(table: RisingTableParams, points_x: FloatArray) -> IntArray:
+    """Indices of ``table``'s nodes that came from steady points (not the scaled prior)."""
+    x = np.asarray(table.x)
+    lo, hi = float(np.min(points_x)), float(np.max(points_x))
+    return np.flatnonzero((x >= lo - 1e-9 * abs(lo)) & (x <= hi + 1e-9 * abs(hi)))
+
+
+def _with_ordinates(table: RisingTableParams, nodes: IntArray, y: FloatArray) -> RisingTableParams:
+    """``table`` with new y values at ``nodes`` (unvalidated: a trial point of a fit)."""
+    values = np.asarray(table.y, dtype=np.float64).copy()
+    values[nodes] = y
+    return RisingTableParams.model_construct(x=table.x, y=values.tolist())
+
+
+def _rising(table: RisingTableParams) -> RisingTableParams:
+    """A fitted table made non-decreasing (noise may leave a step down) and validated."""
+    y = np.maximum.accumulate(np.asarray(table.y, dtype=np.float64))
+    return RisingTableParams(x=list(table.x), y=[float(v) for v in y])
+
+
 def fit_constants(
-    record: Record, maps: StaticMaps, start: EngineConstants, *, substeps: int = 10
-) -> tuple[EngineConstants, float]:
-    """The time constants, stage by stage; returns them and the fitted n_FR(0)."""
+    record: Record,
+    maps: StaticMaps,
+    start: EngineConstants,
+    *,
+    substeps: int = 10,
+    points: list[SteadyPoint] | None = None,
+) -> tuple[EngineConstants, float, StaticMaps]:
+    """The time constants, stage by stage; returns them, the fitted n_FR(0) and the maps.
+
+    With ``points`` (the steady points ``maps`` was built from), the ordinates of f2 and
+    f3 at those points are fitted along with T_NT and with the free turbine's constants.
+    """
     grid = FineGrid.from_record(record.time_s, record.column(ANGLE), record.column(LOAD), substeps)
     g_meas = record.column("g_f_kg_s")
     lo1, hi1 = _log_bounds(1)
@@ -170,27 +205,45 @@ def fit_constants(
         t_di, t_gf = math.exp(x[0]), math.exp(x[1])
     g_f = fuel_flow(grid, maps, regulator(grid, maps, t_di), t_gf)
     nt_meas = record.column("n_t_rpm")
+    f2, f3 = maps.tables.f2_gas_generator_speed, maps.tables.f3_available_power
+    if points:
+        g_corrected = np.array([p.g_f_kg_s for p in points]) / maps.flow_factor
+        f2_nodes = _steady_nodes(f2, g_corrected)
+        f3_nodes = _steady_nodes(f3, np.array([p.n_t_rpm for p in points]) / maps.speed_factor)
+    else:
+        f2_nodes = f3_nodes = np.zeros(0, dtype=np.intp)
+
+    def speed_residual(p: FloatArray) -> FloatArray:
+        trial = maps.replaced(f2=_with_ordinates(f2, f2_nodes, p[1:]))
+        return grid.sample(gas_generator_speed(grid, trial, g_f, math.exp(p[0]))) - nt_meas
+
+    f2_y = np.asarray(f2.y)[f2_nodes]
     x = _fit(
-        lambda p: grid.sample(gas_generator_speed(grid, maps, g_f, math.exp(p[0]))) - nt_meas,
-        [math.log(start.t_nt_s)],
-        lo1,
-        hi1,
+        speed_residual,
+        [math.log(start.t_nt_s), *f2_y],
+        [*lo1, *(f2_y - np.inf)],
+        [*hi1, *(f2_y + np.inf)],
     )
     t_nt = math.exp(x[0])
-    imbalance_w = maps.n_e_w(gas_generator_speed(grid, maps, g_f, t_nt)) - grid.load_power_w
+    maps = maps.replaced(f2=_rising(_with_ordinates(f2, f2_nodes, x[1:])))
+    n_t = gas_generator_speed(grid, maps, g_f, t_nt)
     nfr_meas = record.column("n_fr_rpm")
     n0 = float(np.mean(nfr_meas[: max(1, min(10, nfr_meas.size))]))
 
     def turbine_residual(p: FloatArray) -> FloatArray:
+        trial = maps.replaced(f3=_with_ordinates(f3, f3_nodes, p[4:]))
+        imbalance_w = trial.n_e_w(n_t) - grid.load_power_w
         n = free_turbine_speed(grid, imbalance_w, math.exp(p[0]), p[1], math.exp(p[2]), p[3])
         return grid.sample(n) - nfr_meas
 
+    f3_y = np.asarray(f3.y)[f3_nodes]
     x = _fit(
         turbine_residual,
-        [math.log(start.t_nfr_w_s_per_rpm2), start.k_n, math.log(start.t_n_s), n0],
-        [math.log(1e-4), 0.0, math.log(MIN_TIME_CONSTANT_S), 0.5 * n0],
-        [math.log(1e4), 100.0, math.log(MAX_TIME_CONSTANT_S), 1.5 * n0],
+        [math.log(start.t_nfr_w_s_per_rpm2), start.k_n, math.log(start.t_n_s), n0, *f3_y],
+        [math.log(1e-4), 0.0, math.log(MIN_TIME_CONSTANT_S), 0.5 * n0, *(f3_y - np.inf)],
+        [math.log(1e4), 100.0, math.log(MAX_TIME_CONSTANT_S), 1.5 * n0, *(f3_y + np.inf)],
     )
+    maps = maps.replaced(f3=_rising(_with_ordinates(f3, f3_nodes, x[4:])))
     constants = EngineConstants(
         t_di_s=t_di,
         t_gf_s=t_gf,
@@ -199,7 +252,7 @@ def fit_constants(
         k_n=float(x[1]),
         t_n_s=math.exp(x[2]),
     )
-    return constants, float(x[3])
+    return constants, float(x[3]), maps
 
 
 def engine_profile(prior: Profile, engine: GasTurbineParams, constants: EngineConstants) -> Profile:
@@ -245,7 +298,10 @@ def identify(
             record, window_s=window_s, drift_tolerance=drift_tolerance, constants=constants
         )
         engine, maps = static_engine(record, prior, points)
-        constants, n_fr0 = fit_constants(record, maps, constants, substeps=substeps)
+        constants, n_fr0, maps = fit_constants(
+            record, maps, constants, substeps=substeps, points=points
+        )
+    engine = engine.model_copy(update={"gas_generator": maps.tables})
     profile = engine_profile(prior, engine, constants)
     result = Identification(
         constants=constants,

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from hilgw.errors import ConfigError
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
 
 TIME = "time_s"
 ANGLE = "a_diz_deg"

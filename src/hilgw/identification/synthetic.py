@@ -3,10 +3,17 @@
 A known engine (a profile) is driven by a staircase of gas-regulator angles with a load
 power that steps with it and settles, through a first-order lag (the loading device's
 response), at the engine's steady power for the new angle, so every step settles and
-gives a steady point. The plant's equations (:meth:`Plant.rates_for_solver`) are
-integrated by ``solve_ivp`` (RK45, tight tolerances) between the command changes, so the
-record does not inherit the fixed-step integrator's error or the vectorised model's
-discretisation (no "inverse crime"); measurement noise is added afterwards.
+gives a steady point. While the angle is held, the load also steps up and back down
+(a step increase and a step decrease of load, as in the paper's §5 tests, with ramps of
+the brake's valve stroke): with the engine's power constant the free turbine answers
+that pulse alone, which is what makes K_N and T_N observable; the angle steps, where the
+load follows the engine, mostly show the gas generator. The pulse goes up and down by
+the same amount, so the free turbine's speed comes back and the test stays in range.
+
+The plant's equations (:meth:`Plant.rates_for_solver`) are integrated by ``solve_ivp``
+(RK45, tight tolerances) between the kinks of the inputs, so the record does not inherit
+the fixed-step integrator's error or the vectorised model's discretisation (no "inverse
+crime"); measurement noise is added afterwards.
 """
 
 from __future__ import annotations
@@ -14,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
@@ -37,6 +45,32 @@ class NoiseLevels:
     load_power_kw: float = 0.0
 
 
+@dataclass(frozen=True)
+class LoadPulse:
+    """A load step up and back down while the angle is held, in every segment.
+
+    Trapezoids: from ``start_s`` into the segment the load ramps up by ``power_kw`` over
+    ``ramp_s``, holds ``hold_s``, ramps down through the base load to ``-power_kw``,
+    holds, and ramps back; its integral is zero. Knots fall on the record's sample grid
+    when the times are whole multiples of the sample step, so a record's linear
+    interpolation of the load is exact.
+    """
+
+    power_kw: float = 1000.0
+    start_s: float = 6.0
+    ramp_s: float = 0.3
+    hold_s: float = 2.0
+
+    def knots(self) -> tuple[list[float], list[float]]:
+        """(time into the segment, load added in W) at the kinks of the pulse."""
+        a, r, h, p = self.start_s, self.ramp_s, self.hold_s, 1000.0 * self.power_kw
+        times = [a, a + r, a + r + h, a + 3 * r + h, a + 3 * r + 2 * h, a + 4 * r + 2 * h]
+        return times, [0.0, p, p, -p, -p, 0.0]
+
+
+NO_PULSE = LoadPulse(power_kw=0.0)
+
+
 def step_test_record(
     profile: Profile,
     *,
@@ -44,6 +78,7 @@ def step_test_record(
     sample_s: float = 0.1,
     levels_deg: Sequence[float] = DEFAULT_LEVELS_DEG,
     load_lag_s: float = 2.2,
+    pulse: LoadPulse | None = None,
     n_fr0_rpm: float = 6000.0,
     noise: NoiseLevels | None = None,
     seed: int = 1,
@@ -69,6 +104,7 @@ def step_test_record(
     rows[0] = x
     load_w = np.empty(n)
     power_w = steady_w[0]  # the load at the start of the current segment
+    pulse_t, pulse_w = (pulse or LoadPulse()).knots()
     for segment in range((n - 1 + hold - 1) // hold):
         start, stop = segment * hold, min((segment + 1) * hold, n - 1)
         target = steady_w[min(segment, len(steady_w) - 1)]
@@ -76,21 +112,32 @@ def step_test_record(
         p0 = power_w
 
         def load(t: float, p0: float = p0, target: float = target, t0: float = t0) -> float:
-            return target + (p0 - target) * math.exp(-(t - t0) / load_lag_s)
+            settling = target + (p0 - target) * math.exp(-(t - t0) / load_lag_s)
+            return settling + float(np.interp(t - t0, pulse_t, pulse_w))
 
         def rates(t: float, y: list[float], load: object = load) -> list[float]:
             device.power_w = load(t)  # type: ignore[operator]
             return plant.rates_for_solver(t, list(y))
 
         plant.a_diz_deg = float(a_diz[start])
+        t_end = float(time_s[stop])
+        kinks = [t0 + k for k in pulse_t if 0.0 < k < t_end - t0]
+        for piece_start, piece_stop in pairwise([t0, *kinks, t_end]):
+            inside = (time_s >= piece_start - 1e-9) & (time_s <= piece_stop + 1e-9)
+            solution = solve_ivp(
+                rates,
+                (piece_start, piece_stop),
+                x,
+                t_eval=np.clip(time_s[inside], piece_start, piece_stop),
+                rtol=1e-9,
+                atol=1e-9,
+                method="RK45",
+            )
+            rows[inside] = solution.y.T
+            x = list(solution.y[:, -1])
         span = time_s[start : stop + 1]
-        solution = solve_ivp(
-            rates, (span[0], span[-1]), x, t_eval=span, rtol=1e-9, atol=1e-9, method="RK45"
-        )
-        rows[start : stop + 1] = solution.y.T
         load_w[start : stop + 1] = [load(float(t)) for t in span]
-        x = list(solution.y[:, -1])
-        power_w = load(float(span[-1]))
+        power_w = load(t_end)
     noise = noise or NoiseLevels()
     rng = np.random.default_rng(seed)
 
@@ -116,35 +163,4 @@ def engine_with(profile: Profile, **constants: float) -> Profile:
     for key, value in constants.items():
         section = "gas_generator" if key in gg_keys else "free_turbine"
         data["engine"][section][key] = value
-    return Profile.model_validate(data)
-
-
-def engine_sampled_at(profile: Profile, levels_deg: Sequence[float]) -> Profile:
-    """``profile`` with f1, f2, f3 re-tabulated with nodes at the steady points of
-    ``levels_deg`` (and the original nodes outside their range), same curves at the nodes.
-
-    A map measured at a test's operating points is what identification can recover;
-    a truth of this kind lets a test check the dynamic coefficients without the
-    (unrecoverable) shape of a characteristic between the record's steady points.
-    """
-    from hilgw.plant.characteristic import Characteristic
-
-    gg = profile.engine.gas_generator
-    tables = [gg.f1_fuel_flow, gg.f2_gas_generator_speed, gg.f3_available_power]
-    curves = [Characteristic(t.x, t.y) for t in tables]
-    nodes = sorted(set(levels_deg))
-    new: list[dict[str, list[float]]] = []
-    for table, curve in zip(tables, curves, strict=True):
-        lo, hi = nodes[0], nodes[-1]
-        margin = 0.01 * (hi - lo)
-        xs = (
-            [x for x in table.x if x < lo - margin]
-            + nodes
-            + [x for x in table.x if x > hi + margin]
-        )
-        new.append({"x": xs, "y": [curve(x) for x in xs]})
-        nodes = [curve(x) for x in nodes]  # the next characteristic's inputs
-    data = profile.model_dump()
-    g = data["engine"]["gas_generator"]
-    g["f1_fuel_flow"], g["f2_gas_generator_speed"], g["f3_available_power"] = new
     return Profile.model_validate(data)
