@@ -8,7 +8,10 @@ p50/p99/max, drift of bench time against wall time, and the gateway's closed-loo
 then the most CAN frames/s the gateway's encode+send path sustains beside bare python-can
 on the same virtual bus. Goals are ratios to the bare loop (this is a shared VM).
 
-Run: ``python bench/loop.py [--seconds 60] [--rt-priority 50]`` (both loops under SCHED_FIFO).
+Run: ``python bench/loop.py [--seconds 60] [--rt-priority 50] [--cpu N]``: SCHED_FIFO for
+both loops; ``--cpu`` puts both loops on that CPU alone and everything else of the
+process, the controller process among them, on the others (``runtime.cycle_cpu``);
+``--cpu -1`` leaves placement to the scheduler.
 """
 
 from __future__ import annotations
@@ -60,7 +63,7 @@ def percentile(values: list[float], q: float) -> float:
 
 
 def gateway_loop(
-    seconds: float, port: int, priority: int | None
+    seconds: float, port: int, priority: int | None, cpu: int | None
 ) -> tuple[LatenessStats, float, list[float], int]:
     """(lateness, max |drift| s, closed-loop latencies s, rejected) with the controller."""
     gateway = build_gateway(
@@ -75,6 +78,7 @@ def gateway_loop(
         start_speed_rpm=6500,
         start_power_kw=12000,
         realtime_priority=priority,
+        cycle_cpu=cpu,
     )
     stamped = Stamped(gateway.endpoints[1])  # the socketcand server carries the commands
     drift = [0.0]
@@ -164,11 +168,18 @@ def main() -> None:
         default=0,
         help="SCHED_FIFO priority of both loops (0: normal scheduling, the default)",
     )
+    parser.add_argument(
+        "--cpu",
+        type=int,
+        default=(os.cpu_count() or 1) - 1,
+        help="CPU of both loops, alone (default: the last; -1: no placement)",
+    )
     args = parser.parse_args()
     priority = args.rt_priority or None
-    bare_before, _ = bare_loop(args.seconds / 4, priority)
-    ours, drift, latencies, rejected = gateway_loop(args.seconds, args.port, priority)
-    bare_after, _ = bare_loop(args.seconds / 4, priority)
+    cpu = args.cpu if args.cpu >= 0 else None
+    bare_before, _ = bare_loop(args.seconds / 4, priority, cpu=cpu)
+    ours, drift, latencies, rejected = gateway_loop(args.seconds, args.port, priority, cpu)
+    bare_after, _ = bare_loop(args.seconds / 4, priority, cpu=cpu)
     bare = LatenessStats()
     for sample in bare_before.samples + bare_after.samples:
         bare.add(sample)
@@ -177,11 +188,14 @@ def main() -> None:
     rate, bare_rate = frame_rate(3.0)
     b, g = bare.summary(), ours.summary()
     policy = f"SCHED_FIFO {priority}" if priority else "normal scheduling"
+    policy += f", cycle on CPU {cpu} alone" if cpu is not None else ", no CPU placement"
     print(f"| measure ({policy}) | bare loop | gateway | ratio |")
     print("|---|---|---|---|")
     for key in ("lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms"):
         ratio = g[key] / b[key] if b[key] > 0 else float("nan")
-        print(f"| {key} | {b[key]:.3f} | {g[key]:.3f} | {ratio:.2f}x |")
+        goal = " (goal <= 1.25x)" if key != "lateness_max_ms" else ""
+        name = key.replace("_ms", ", µs")
+        print(f"| {name} | {1000 * b[key]:.1f} | {1000 * g[key]:.1f} | {ratio:.2f}x{goal} |")
     print(
         f"| deadline misses | {b['overruns']:.0f} of {b['cycles']:.0f} | "
         f"{g['overruns']:.0f} of {g['cycles']:.0f} | |"

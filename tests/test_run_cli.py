@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 from pymodbus.client import ModbusTcpClient
 
+from hilgw.runtime.gateway import Gateway
 from hilgw.runtime.launch import build_gateway
 
 RUN = [
@@ -79,20 +80,25 @@ def test_quick_start_main_job() -> None:
     assert "timing: cycles=" in done.stdout
 
 
+def realtime_gateway(name: str, **options: int) -> Gateway:
+    """A real-time gateway on its own virtual bus, CAN only."""
+    return build_gateway(
+        None,
+        time_mode="realtime",
+        can_interface="virtual",
+        can_channel=f"{name}-{os.getpid()}",
+        socketcand_port=0,
+        modbus_port=-1,
+        zenoh_listen="off",
+        **options,  # type: ignore[arg-type]
+    )
+
+
 def test_rt_priority_puts_the_cycle_under_sched_fifo_and_restores_it(
     caplog: pytest.LogCaptureFixture,
 ) -> None:
     """--rt-priority: the cycle thread runs under SCHED_FIFO while the gateway runs."""
-    gateway = build_gateway(
-        None,
-        time_mode="realtime",
-        can_interface="virtual",
-        can_channel=f"rt-{os.getpid()}",
-        socketcand_port=0,
-        modbus_port=-1,
-        zenoh_listen="off",
-        realtime_priority=20,
-    )
+    gateway = realtime_gateway("rt", realtime_priority=20)
     seen: list[tuple[int, int]] = []
     gateway.on_status = lambda _: seen.append(
         (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
@@ -135,3 +141,61 @@ def test_run_serves_modbus_and_reports_its_server_counters(tmp_path: Path) -> No
     assert modbus["server_requests"] == 6
     assert modbus["server_connections"] == 1
     assert "modbus: " in out and "server_requests=6" in out
+
+
+def _affinities(pid: int) -> dict[int, set[int]]:
+    """CPU sets of every thread of a process (threads that end meanwhile are left out)."""
+    found: dict[int, set[int]] = {}
+    for name in os.listdir(f"/proc/{pid}/task"):
+        try:
+            found[int(name)] = os.sched_getaffinity(int(name))
+        except OSError:
+            continue
+    return found
+
+
+def test_cycle_cpu_gives_the_cycle_a_cpu_of_its_own_and_moves_the_rest() -> None:
+    """--cycle-cpu: seen from outside, one thread on that CPU, the others and the Modbus
+    server process on the remaining ones; after the run everything may use every CPU."""
+    mask = os.sched_getaffinity(0)
+    cpu = max(mask)
+    process = subprocess.Popen(
+        [*RUN, "--duration", "8", "--quiet", "--cycle-cpu", str(cpu)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert process.stderr is not None
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:  # the Modbus server is up: the run has started
+        if "Modbus TCP server on 127.0.0.1:" in process.stderr.readline():
+            break
+    time.sleep(1.0)
+    threads = _affinities(process.pid)
+    children = [
+        int(pid)
+        for tid in threads
+        for pid in Path(f"/proc/{process.pid}/task/{tid}/children").read_text().split()
+    ]
+    child_threads = {tid: cpus for pid in children for tid, cpus in _affinities(pid).items()}
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 0, err
+    if len(mask) < 2:  # one CPU: nothing to place, said in the log
+        assert "not usable" in err
+        return
+    assert children, "the Modbus server runs in a child process"
+    assert [cpus for cpus in threads.values() if cpus == {cpu}] == [{cpu}], threads
+    assert all(cpus == mask - {cpu} for cpus in threads.values() if cpus != {cpu}), threads
+    assert child_threads and all(cpus == mask - {cpu} for cpus in child_threads.values())
+
+
+def test_cycle_cpu_out_of_the_mask_is_refused_with_a_warning(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    gateway = realtime_gateway("cpu", cycle_cpu=4096)
+    seen: list[set[int]] = []
+    gateway.on_status = lambda _: seen.append(os.sched_getaffinity(0))
+    before = os.sched_getaffinity(0)
+    gateway.run(0.6)
+    assert seen and all(cpus == before for cpus in seen)
+    assert any("cycle CPU 4096 not usable" in r.message for r in caplog.records)

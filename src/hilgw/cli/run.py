@@ -91,6 +91,14 @@ def add_parser(subparsers: Any) -> None:
         "CAP_SYS_NICE or LimitRTPRIO; default: the profile's, normal scheduling)",
     )
     parser.add_argument(
+        "--cycle-cpu",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run the cycle thread alone on CPU N and the gateway's other threads and "
+        "server processes on the other CPUs (default: the profile's, no placement)",
+    )
+    parser.add_argument(
         "--start-speed-rpm",
         type=float,
         default=None,
@@ -128,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
         socketcand_port=args.socketcand_port,
         modbus_port=args.modbus_port,
         realtime_priority=args.rt_priority,
+        cycle_cpu=args.cycle_cpu,
         zenoh_listen=args.zenoh_listen,
         bench_id=args.bench_id,
         scenario=scenario,

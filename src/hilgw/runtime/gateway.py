@@ -34,7 +34,7 @@ from hilgw.runtime.bench import Bench
 from hilgw.runtime.clock import Clock, LockstepClock, RealtimeClock, make_clock
 from hilgw.runtime.commands import CommandState
 from hilgw.runtime.protection import Protection
-from hilgw.runtime.scheduling import set_fifo_priority
+from hilgw.runtime.scheduling import CpuPlacement, set_fifo_priority
 
 log = logging.getLogger(__name__)
 ControllerKind = Literal["internal", "external"]
@@ -294,6 +294,10 @@ class Gateway:
         # status lines, where a pause costs the least.
         realtime = isinstance(self.clock, RealtimeClock)
         restore_policy = None
+        placement = None
+        if realtime and self.profile.runtime.cycle_cpu is not None:
+            placement = CpuPlacement(self.profile.runtime.cycle_cpu)
+            placement.apply()
         if realtime and self.profile.runtime.realtime_priority is not None:
             restore_policy = set_fifo_priority(self.profile.runtime.realtime_priority)
         if realtime:
@@ -312,11 +316,15 @@ class Gateway:
                     next_status = time.monotonic() + self.profile.runtime.status_line_s
                     if realtime:
                         gc.collect(0)
+                    if placement is not None:
+                        placement.refresh()
                     if self.on_status is not None:
                         self.on_status(self.status())
         finally:
             if restore_policy is not None:
                 os.sched_setscheduler(0, *restore_policy)
+            if placement is not None:
+                placement.restore()
             if realtime:
                 gc.enable()
                 gc.unfreeze()

@@ -30,6 +30,7 @@ def build_gateway(
     start_power_kw: float | None = None,
     modbus_port: int | None = None,
     realtime_priority: int | None = None,
+    cycle_cpu: int | None = None,
     zenoh_listen: str | None = None,
     bench_id: str | None = None,
     record_dir: str | Path | None = None,
@@ -41,6 +42,7 @@ def build_gateway(
     ``modbus_port`` overrides the profile's Modbus TCP port (0: any free port, -1: no
     Modbus endpoint), as ``socketcand_port`` does for the socketcand server (0: off);
     ``realtime_priority`` the profile's SCHED_FIFO priority of the cycle thread,
+    ``cycle_cpu`` the CPU it runs on alone,
     ``zenoh_listen`` the Zenoh listen endpoint (``off``: no Zenoh endpoint) and
     ``bench_id`` the bench's id in fieldbus names (two benches on one Zenoh network).
     ``record_dir`` records the run there (:mod:`hilgw.recording`), rotating to a new
@@ -51,8 +53,13 @@ def build_gateway(
     if bench_id is not None:
         identity = profile.bench.model_copy(update={"id": bench_id})
         profile = profile.model_copy(update={"bench": identity})
-    if realtime_priority is not None:
-        runtime = profile.runtime.model_copy(update={"realtime_priority": realtime_priority})
+    runtime_update = {
+        key: value
+        for key, value in (("realtime_priority", realtime_priority), ("cycle_cpu", cycle_cpu))
+        if value is not None
+    }
+    if runtime_update:
+        runtime = profile.runtime.model_copy(update=runtime_update)
         profile = profile.model_copy(update={"runtime": runtime})
     gateway = Gateway(profile, controller=controller, time_mode=time_mode)
     if ambient_c is not None:

@@ -31,3 +31,9 @@ class RuntimeParams(StrictModel):
         description="SCHED_FIFO priority of the cycle thread in real time (needs CAP_SYS_NICE "
         "or LimitRTPRIO); none: the normal scheduler",
     )
+    cycle_cpu: int | None = Field(
+        None,
+        ge=0,
+        description="CPU the cycle thread runs on alone in real time; the gateway's other "
+        "threads and server processes move to the remaining CPUs; none: no placement",
+    )
