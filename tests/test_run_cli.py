@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -37,6 +38,12 @@ def test_fast_run_writes_its_status(tmp_path: Path) -> None:
     assert record["status"]["bench_time_s"] == pytest.approx(2.0)
     assert record["endpoints"]["can"]["sent"] > 500
     assert record["status"]["n_t_rpm"] > 0.0  # the internal start-up program is running
+    # the duration ends the run inside the Table-2 program: said plainly, not a failure
+    assert re.search(
+        r"NOT FINISHED: run ended at 2\.0 s in step '[^']+' \(1 of \d+\); "
+        r"the rest of the scenario did not run",
+        done.stdout,
+    ), done.stdout
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

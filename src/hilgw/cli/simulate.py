@@ -131,7 +131,7 @@ def print_failures(result: Any) -> None:
     for failure in result.failures:
         print(f"FAILED {failure.name}: {failure.message}")
     if result.aborted:
-        print(f"ABORTED: {result.aborted}")
+        print(f"NOT FINISHED: {result.aborted}")
 
 
 def _print_table(summary: dict[str, Any]) -> None:

@@ -282,11 +282,19 @@ class ScenarioDriver:
         if self.stop_when_done:
             self.gateway.stop_event.set()
 
-    def stop(self, t_s: float, why: str = "run stopped before the scenario ended") -> None:
+    def stop(self, t_s: float, why: str | None = None) -> None:
         """End the run early (Ctrl-C, a duration limit): open assertions are judged on what
         they saw, and the rest of the program is reported as not run."""
         if self.done:
             return
+        if why is None:
+            steps = self.scenario.steps
+            where = (
+                f"in step '{steps[self.index].name}' ({self.index + 1} of {len(steps)})"
+                if 0 <= self.index < len(steps)
+                else "before its first step"
+            )
+            why = f"run ended at {t_s:.1f} s {where}; the rest of the scenario did not run"
         if self.index >= 0:
             for assertion in self._open:
                 self.results.append(assertion.result(end_s=t_s))
