@@ -2,7 +2,7 @@
 process (through the socketcand server), beside a bare loop measured in the same run.
 
 Prints, for the bare loop (sleep-then-spin to absolute 1 ms deadlines, no work; measured
-before and after the gateway) and for the gateway: deadline misses, cycle lateness
+in turns with the gateway, ``--rounds`` times) and for the gateway: deadline misses, cycle lateness
 p50/p99/max, drift of bench time against wall time, and the gateway's closed-loop latency
 (command frame received -> first measurement frame sent after it was applied) p50/p99;
 then the most CAN frames/s the gateway's encode+send path sustains beside bare python-can
@@ -174,17 +174,34 @@ def main() -> None:
         default=(os.cpu_count() or 1) - 1,
         help="CPU of both loops, alone (default: the last; -1: no placement)",
     )
+    parser.add_argument(
+        "--rounds",
+        type=int,
+        default=6,
+        help="alternate the bare loop and the gateway this many times (the VM's noise "
+        "comes in phases of seconds to a minute: both loops must sample the same ones); "
+        "1: one long gateway run, for drift over long times",
+    )
     args = parser.parse_args()
     priority = args.rt_priority or None
     cpu = args.cpu if args.cpu >= 0 else None
-    bare_before, _ = bare_loop(args.seconds / 4, priority, cpu=cpu)
-    ours, drift, latencies, rejected = gateway_loop(args.seconds, args.port, priority, cpu)
-    bare_after, _ = bare_loop(args.seconds / 4, priority, cpu=cpu)
-    bare = LatenessStats()
-    for sample in bare_before.samples + bare_after.samples:
-        bare.add(sample)
-    bare.overruns = bare_before.overruns + bare_after.overruns
-    bare.max_s = max(bare_before.max_s, bare_after.max_s)
+    rounds = max(1, args.rounds)
+    slot_s = args.seconds / rounds
+    bare, ours = LatenessStats(), LatenessStats()
+    drift, latencies, rejected = 0.0, [], 0
+    per_round: list[tuple[float, float]] = []
+    for index in range(rounds + 1):
+        bare_part, _ = bare_loop(slot_s / 2 if index < rounds else slot_s / 4, priority, cpu=cpu)
+        merge(bare, bare_part)
+        if index == rounds:
+            break
+        part, part_drift, part_latencies, part_rejected = gateway_loop(
+            slot_s, args.port + index, priority, cpu
+        )
+        merge(ours, part)
+        drift, rejected = max(drift, part_drift), rejected + part_rejected
+        latencies += part_latencies
+        per_round.append((bare_part.percentile(99.0), part.percentile(99.0)))
     rate, bare_rate = frame_rate(3.0)
     b, g = bare.summary(), ours.summary()
     policy = f"SCHED_FIFO {priority}" if priority else "normal scheduling"
@@ -214,6 +231,18 @@ def main() -> None:
         f"{rate:.0f} | {rate / bare_rate:.2f}x |"
     )
     print(f"| rejected commands | | {rejected} | |")
+    print(
+        "p99 lateness per round (bare before it / gateway), µs: "
+        + ", ".join(f"{1e6 * b_p99:.1f} / {1e6 * g_p99:.1f}" for b_p99, g_p99 in per_round)
+    )
+
+
+def merge(into: LatenessStats, part: LatenessStats) -> None:
+    """Add ``part``'s samples, overruns and maximum to ``into``."""
+    for sample in part.samples:
+        into.add(sample)
+    into.overruns += part.overruns
+    into.max_s = max(into.max_s, part.max_s)
 
 
 if __name__ == "__main__":
