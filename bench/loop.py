@@ -2,11 +2,15 @@
 process (through the socketcand server), beside a bare loop measured in the same run.
 
 Prints, for the bare loop (sleep-then-spin to absolute 1 ms deadlines, no work; measured
-in turns with the gateway, ``--rounds`` times) and for the gateway: deadline misses, cycle lateness
-p50/p99/max, drift of bench time against wall time, and the gateway's closed-loop latency
-(command frame received -> first measurement frame sent after it was applied) p50/p99;
+in turns with the gateway, ``--rounds`` times, as long as it) and for the gateway: deadline
+misses, cycle lateness p50/p99/max, drift of bench time against wall time, and the
+gateway's closed-loop latency (command frame received -> first measurement frame sent
+after it was applied) p50/p99;
 then the most CAN frames/s the gateway's encode+send path sustains beside bare python-can
-on the same virtual bus. Goals are ratios to the bare loop (this is a shared VM).
+on the same virtual bus. Goals are ratios to the bare loop (this is a shared VM). The VM
+has noise bursts of a second or two in which most cycles of any loop start µs late; the
+table counts them for both loops and gives, beside the pooled p99, the median over the
+rounds of each round's p99, which one burst in one round does not decide.
 
 Run: ``python bench/loop.py [--seconds 60] [--rt-priority 50] [--cpu N]``: SCHED_FIFO for
 both loops; ``--cpu`` puts both loops on that CPU alone and everything else of the
@@ -18,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -178,8 +183,8 @@ def main() -> None:
         "--rounds",
         type=int,
         default=6,
-        help="alternate the bare loop and the gateway this many times (the VM's noise "
-        "comes in phases of seconds to a minute: both loops must sample the same ones); "
+        help="alternate the bare loop and the gateway (each for --seconds/rounds) this many "
+        "times (the VM's noise comes in bursts: both loops must sample the same phases); "
         "1: one long gateway run, for drift over long times",
     )
     args = parser.parse_args()
@@ -190,15 +195,16 @@ def main() -> None:
     bare, ours = LatenessStats(), LatenessStats()
     drift, latencies, rejected = 0.0, [], 0
     per_round: list[tuple[float, float]] = []
-    for index in range(rounds + 1):
-        bare_part, _ = bare_loop(slot_s / 2 if index < rounds else slot_s / 4, priority, cpu=cpu)
+    bursts = {"bare": 0, "gateway": 0}
+    for index in range(rounds):
+        bare_part, _ = bare_loop(slot_s, priority, cpu=cpu)
         merge(bare, bare_part)
-        if index == rounds:
-            break
+        bursts["bare"] += noise_bursts(bare_part)
         part, part_drift, part_latencies, part_rejected = gateway_loop(
             slot_s, args.port + index, priority, cpu
         )
         merge(ours, part)
+        bursts["gateway"] += noise_bursts(part)
         drift, rejected = max(drift, part_drift), rejected + part_rejected
         latencies += part_latencies
         per_round.append((bare_part.percentile(99.0), part.percentile(99.0)))
@@ -231,9 +237,36 @@ def main() -> None:
         f"{rate:.0f} | {rate / bare_rate:.2f}x |"
     )
     print(f"| rejected commands | | {rejected} | |")
+    bare_median = statistics.median(b_p99 for b_p99, _ in per_round)
+    ours_median = statistics.median(g_p99 for _, g_p99 in per_round)
+    print(
+        f"| median over rounds of the round's p99, µs | {1e6 * bare_median:.1f} | "
+        f"{1e6 * ours_median:.1f} | {ours_median / bare_median:.2f}x (goal <= 1.25x) |"
+    )
+    print(
+        f"| noise bursts: 1 s windows with > {BURST_SHARE:.0%} of cycles > "
+        f"{1e6 * BURST_LATE_S:.0f} µs late | {bursts['bare']} of {b['cycles'] / 1000:.0f} s | "
+        f"{bursts['gateway']} of {g['cycles'] / 1000:.0f} s | |"
+    )
     print(
         "p99 lateness per round (bare before it / gateway), µs: "
         + ", ".join(f"{1e6 * b_p99:.1f} / {1e6 * g_p99:.1f}" for b_p99, g_p99 in per_round)
+    )
+
+
+BURST_LATE_S = 2e-6
+BURST_SHARE = 0.1
+
+
+def noise_bursts(stats: LatenessStats, window: int = 1000) -> int:
+    """1 s windows (of 1 ms cycles, in order) where the machine, not the loop, was slow:
+    more than BURST_SHARE of the cycles start more than BURST_LATE_S late. They come in
+    seconds-long phases, to the bare loop as much as to the gateway; a phase that falls
+    into one loop's share of a run decides the pooled p99 ratio on its own."""
+    samples = stats.samples
+    return sum(
+        sum(1 for x in samples[i : i + window] if x > BURST_LATE_S) > BURST_SHARE * window
+        for i in range(0, len(samples) - window + 1, window)
     )
 
 
