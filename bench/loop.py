@@ -12,8 +12,8 @@ has noise bursts of a second or two in which most cycles of any loop start µs l
 table counts them for both loops and gives, beside the pooled p99, the median over the
 rounds of each round's p99, which one burst in one round does not decide.
 
-Run: ``python bench/loop.py [--seconds 60] [--rt-priority 50] [--cpu N]``: SCHED_FIFO for
-both loops; ``--cpu`` puts both loops on that CPU alone and everything else of the
+Run: ``python bench/loop.py [--seconds 300] [--rounds 30] [--rt-priority 50] [--cpu N]``:
+SCHED_FIFO for both loops; ``--cpu`` puts both loops on that CPU alone and everything else of the
 process, the controller process among them, on the others (``runtime.cycle_cpu``);
 ``--cpu -1`` leaves placement to the scheduler.
 """
@@ -165,7 +165,12 @@ def frame_rate(seconds: float) -> tuple[float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument(
+        "--seconds",
+        type=float,
+        default=300.0,
+        help="gateway time in all (and as much bare loop); 300 s sees ~10 noise bursts each",
+    )
     parser.add_argument("--port", type=int, default=29601)
     parser.add_argument(
         "--rt-priority",
@@ -182,7 +187,7 @@ def main() -> None:
     parser.add_argument(
         "--rounds",
         type=int,
-        default=6,
+        default=30,
         help="alternate the bare loop and the gateway (each for --seconds/rounds) this many "
         "times (the VM's noise comes in bursts: both loops must sample the same phases); "
         "1: one long gateway run, for drift over long times",
