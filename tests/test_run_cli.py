@@ -120,14 +120,10 @@ def test_rt_priority_puts_the_cycle_under_sched_fifo_and_restores_it(
     assert os.sched_getscheduler(0) == before  # restored after the run
 
 
-def test_run_serves_modbus_and_reports_its_server_counters(tmp_path: Path) -> None:
-    """hilgw run starts the profile's Modbus endpoint; the status JSON carries its counters."""
-    status = tmp_path / "status.json"
+def start_run(*options: str) -> tuple[subprocess.Popen[str], int]:
+    """``hilgw run`` in a child process, once its Modbus server is up; (process, port)."""
     process = subprocess.Popen(
-        [*RUN, "--duration", "4", "--quiet", "--status-json", str(status)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+        [*RUN, *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     assert process.stderr is not None
     port = 0
@@ -136,7 +132,14 @@ def test_run_serves_modbus_and_reports_its_server_counters(tmp_path: Path) -> No
         line = process.stderr.readline()
         if "Modbus TCP server on 127.0.0.1:" in line:
             port = int(line.split("127.0.0.1:")[1].split()[0])
-    assert port
+    assert port, "hilgw run did not start its Modbus server"
+    return process, port
+
+
+def test_run_serves_modbus_and_reports_its_server_counters(tmp_path: Path) -> None:
+    """hilgw run starts the profile's Modbus endpoint; the status JSON carries its counters."""
+    status = tmp_path / "status.json"
+    process, port = start_run("--duration", "4", "--quiet", "--status-json", str(status))
     client = ModbusTcpClient("127.0.0.1", port=port)
     assert client.connect()
     answers = [client.read_input_registers(0, count=10, device_id=1) for _ in range(6)]
@@ -163,21 +166,11 @@ def _affinities(pid: int) -> dict[int, set[int]]:
 
 def test_cycle_cpu_gives_the_cycle_a_cpu_of_its_own_and_moves_the_rest() -> None:
     """--cycle-cpu: seen from outside, one thread on that CPU, the others and the Modbus
-    server process on the remaining ones; after the run everything may use every CPU."""
+    server process on the remaining ones."""
     mask = os.sched_getaffinity(0)
     cpu = max(mask)
-    process = subprocess.Popen(
-        [*RUN, "--duration", "8", "--quiet", "--cycle-cpu", str(cpu)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    assert process.stderr is not None
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:  # the Modbus server is up: the run has started
-        if "Modbus TCP server on 127.0.0.1:" in process.stderr.readline():
-            break
-    time.sleep(1.0)
+    process, _ = start_run("--duration", "8", "--quiet", "--cycle-cpu", str(cpu))
+    time.sleep(1.0)  # the Modbus server is up: the run has started
     threads = _affinities(process.pid)
     children = [
         int(pid)
