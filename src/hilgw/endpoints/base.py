@@ -8,9 +8,12 @@ endpoint's edge, and nowhere else.
 
 from __future__ import annotations
 
+import json
 from abc import ABC, abstractmethod
 from collections import Counter
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Literal, Protocol
 
 from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.errors import CommandRejectedError, ConfigError
@@ -22,6 +25,48 @@ class CommandUpdate:
 
     source: str
     values: dict[str, float]
+
+
+OperatorAction = Literal["command", "trip_reset", "scenario_stop"]
+OPERATOR_ACTIONS: tuple[OperatorAction, ...] = ("command", "trip_reset", "scenario_stop")
+
+
+@dataclass(frozen=True, slots=True)
+class OperatorRequest:
+    """An operator's request that passed every check of the endpoint it came by.
+
+    ``values`` (action ``command`` only; empty otherwise) are command channel names and
+    values checked by the rule of every fieldbus command
+    (:func:`hilgw.channels.command_check.check_command`)."""
+
+    operator: str
+    action: OperatorAction
+    values: Mapping[str, float]
+
+
+@dataclass(frozen=True, slots=True)
+class OperatorReply:
+    """The answer to an operator request: accepted with what will happen, or refused
+    with why (``text`` is then the reason)."""
+
+    accepted: bool
+    text: str
+
+    def to_json(self) -> str:
+        key = "text" if self.accepted else "reason"
+        return json.dumps({"accepted": self.accepted, key: self.text})
+
+
+class OperatorDesk(Protocol):
+    """Where an endpoint hands operator requests: the gateway (on the cycle thread)."""
+
+    def request(self, request: OperatorRequest) -> OperatorReply:
+        """Act on a checked request (or refuse it) and say what happens."""
+        ...
+
+    def refused(self, operator: str, reason: str) -> None:
+        """Note a request the endpoint refused (``operator`` "" when it named none)."""
+        ...
 
 
 class Endpoint(ABC):

@@ -12,6 +12,11 @@ down normally (fuel off, run-down; while held, the governor stays off), ``trip_r
 clears a watchdog trip once its cause has cleared: a reset while the heartbeat is still
 missing is refused (one event per reset request), so a reset held at 1 cannot make the
 watchdog fire and reset every cycle.
+
+An operator may take manual control of a bench whose internal controllers ran
+(:meth:`CommandState.hand_to_operator`): the values are seeded from what the bench runs,
+and from then on they drive it like an external controller's, without the heartbeat
+watchdog (an operator sends no heartbeat).
 """
 
 from __future__ import annotations
@@ -80,6 +85,8 @@ class CommandState:
         self._start_level = False
         self._stop_level = False
         self.controller_seen = False
+        #: False once an operator holds manual control: no heartbeat is supervised
+        self.supervised = True
 
     def receive(self, values: dict[str, float], t_s: float) -> None:
         """Take accepted values; they are applied at the next cycle boundary."""
@@ -95,8 +102,9 @@ class CommandState:
         if self.pending:
             self.values.update(self.pending)
             self.pending.clear()
-        self._reset_watchdog(t_s, self.values.get("trip_reset", 0.0) >= 0.5)
-        self._check_watchdog(t_s)
+        if self.supervised:
+            self._reset_watchdog(t_s, self.values.get("trip_reset", 0.0) >= 0.5)
+            self._check_watchdog(t_s)
         if not self.controller_seen:
             return
         if self.watchdog.fired and self.reaction != "hold":
@@ -108,6 +116,29 @@ class CommandState:
         """Apply the controller's latest modes afresh at the next cycle boundary (after a
         protection trip reset, which leaves the controllers in their shutdown modes)."""
         self._applied = ()
+
+    def hand_to_operator(self, values: dict[str, float]) -> None:
+        """Manual control: ``values`` (the bench's modes and setpoints as commands) replace
+        the held ones, anything pending is dropped, and from the next :meth:`apply` they
+        drive the bench, unsupervised (the start and stop levels follow them: no edge)."""
+        self.pending.clear()
+        self.values.update({name: value for name, value in values.items() if name in self.values})
+        self.controller_seen = True
+        self.supervised = False
+        self.watchdog.fired = False
+        self._applied = ()
+        self._start_level = self.values.get("start", 0.0) >= 0.5
+        self._stop_level = self.values.get("stop", 0.0) >= 0.5
+
+    def reset_watchdog_once(self, t_s: float) -> bool:
+        """One trip-reset pulse for the watchdog (an operator's request, never held);
+        True unless it stays fired (the heartbeat is still lost: an event says so)."""
+        w = self.watchdog
+        if not w.fired:
+            return True
+        w.reset_refused = False  # a pulse: its refusal is noted every time
+        self._reset_watchdog(t_s, True)
+        return not w.fired
 
     def _reset_watchdog(self, t_s: float, requested: bool) -> None:
         """A trip reset clears a fired watchdog only while the heartbeat is back."""

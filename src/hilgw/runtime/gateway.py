@@ -12,6 +12,11 @@ One runtime cycle (1 ms by default) at bench time t:
 A status record (cycle, mode, timing, rejected commands, watchdog) is offered as gateway
 quantities, so status channels in the profile reach every fieldbus like any other.
 
+Operator requests (an operator station's, through the Zenoh ``op`` queryable) are acted on
+as they are polled, by :class:`hilgw.runtime.operator.Operators`: with the internal
+controllers an operator's command takes manual control, and the command state then drives
+the bench every cycle as for an external controller (fieldbus commands no longer reach it).
+
 The cycle's budget: whatever clients send and however long the bench has run, one cycle
 does bounded work. Each endpoint takes at most a fixed number of commands or queries per
 poll (the rest wait in its bounded queue, and overflow is counted), payloads are
@@ -44,6 +49,7 @@ from hilgw.runtime.clock import Clock, LockstepClock, RealtimeClock, make_clock
 from hilgw.runtime.commands import CommandState
 from hilgw.runtime.events import EventLog, GatewayEvent
 from hilgw.runtime.health import EVENTS_IN_HEALTH, GatewayStatus, HealthSnapshot
+from hilgw.runtime.operator import Operators, program_status
 from hilgw.runtime.protection import Protection
 from hilgw.runtime.scheduling import CpuPlacement, set_fifo_priority
 from hilgw.runtime.timing import DurationStats
@@ -115,6 +121,8 @@ class Gateway:
             profile.protection, self.artifacts.registry, self.bench, emit=self.emit
         )
         self.protection.on_reset = self.commands.reapply
+        #: acts on operator requests (endpoints hand them over); who holds manual control
+        self.operators = Operators(self)
         self._events_sent = 0
         self._modes: tuple[str, str] | None = None
         if isinstance(self.clock, LockstepClock):
@@ -124,9 +132,12 @@ class Gateway:
 
     def _poll(self, timeout_s: float = 0.0) -> None:
         t_s = self.clock.bench_time_s
+        # under manual control the operator alone steers the internal controllers
+        receive = self.controller == "external" or not self.operators.manual
         for endpoint in self.endpoints:
             for update in endpoint.poll(timeout_s):
-                self.commands.receive(update.values, t_s)
+                if receive:
+                    self.commands.receive(update.values, t_s)
             timeout_s = 0.0
 
     def _idle(self, timeout_s: float) -> None:
@@ -186,7 +197,7 @@ class Gateway:
         calls = self._calls
         while calls:
             calls.popleft()()
-        if self.controller == "external":
+        if self.controller == "external" or self.operators.manual:
             self.commands.apply(t_s)
         if self.program is not None:
             self.program.update(t_s)
@@ -224,7 +235,9 @@ class Gateway:
             self.emit("mode", f"governor {modes[0]}, dynamometer {modes[1]}", t_s)
 
     def status(self) -> GatewayStatus:
-        plant = self.bench.plant
+        bench = self.bench
+        plant = bench.plant
+        program, step, steps, step_name, done = program_status(self)
         return GatewayStatus(
             cycle=self.clock.cycle,
             bench_time_s=self.clock.bench_time_s,
@@ -242,6 +255,15 @@ class Gateway:
             n_t_rpm=plant.n_t_rpm,
             torque_knm=plant.load_torque_nm / 1000.0,
             power_kw=plant.shaft_power_w / 1000.0,
+            governor_mode=bench.governor.mode,
+            dyno_mode=bench.dyno.mode,
+            manual_operator=self.operators.manual,
+            program=program,
+            program_step=step,
+            program_steps=steps,
+            program_step_name=step_name,
+            program_done=done,
+            wall_time_s=time.time(),
         )
 
     def health_snapshot(self) -> HealthSnapshot:

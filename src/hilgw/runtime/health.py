@@ -41,12 +41,28 @@ class GatewayStatus:
     n_t_rpm: float
     torque_knm: float
     power_kw: float
+    #: the internal controllers' modes (``off``, ``angle``, ``n_t``, ``power``; ``off``,
+    #: ``speed``, ``torque``, ``power``, ``cubic``)
+    governor_mode: str = ""
+    dyno_mode: str = ""
+    #: the operator who holds manual control ("" if none)
+    manual_operator: str = ""
+    #: the scenario program ("" if none), its step (1-based, 0 before the first) of
+    #: ``program_steps``, that step's name, and whether it is over (done, stopped)
+    program: str = ""
+    program_step: int = 0
+    program_steps: int = 0
+    program_step_name: str = ""
+    program_done: bool = False
+    #: time.time() when the record was made: bench time to wall-clock time on one host
+    wall_time_s: float = 0.0
 
     def line(self) -> str:
         wait = " waiting for controller heartbeat" if self.waiting_for_controller else ""
         trip = " WATCHDOG" if self.watchdog_fired else ""
         trip += f" TRIP {self.trip_cause}" if self.protection_tripped else ""
         trip += f" faults={','.join(self.active_faults)}" if self.active_faults else ""
+        trip += f" MANUAL {self.manual_operator}" if self.manual_operator else ""
         return (
             f"t={self.bench_time_s:8.1f}s {self.time_mode} n_FR={self.n_fr_rpm:7.1f} "
             f"n_T={self.n_t_rpm:7.1f} rpm M={self.torque_knm:6.2f} kN*m "

@@ -119,6 +119,7 @@ def build_gateway(
                 status_record=lambda: asdict(gateway.status()),
                 health=gateway.health_snapshot,
                 profile_json=profile.model_dump_json(),
+                operator=gateway.operators,
             )
         )
     gateway.endpoints.extend(endpoints)

@@ -6,6 +6,11 @@ internal controllers (with an external controller, setpoints are the controller'
 business and only faults, waits, marks and assertions act), arms and clears faults,
 waits, and checks assertions while the step runs. The same driver runs offline (a fast
 clock, no endpoints) and live (real time, against an external controller).
+
+Each verdict is logged as it is made (event kind ``assertion``: ``PASS <name>: <detail>``
+or ``FAIL <name>: <detail>``, once per assertion), so a live operator station sees them
+during the run, not only in the report. An operator may stop the program without ending
+the run (:meth:`ScenarioDriver.stop` with ``end_run=False``).
 """
 
 from __future__ import annotations
@@ -218,24 +223,26 @@ class ScenarioDriver:
         elapsed = t_s - self.step_start_s
         if step.until is not None and self._until is not None:
             if self._until.holds(t_s):
-                self.results.append(
+                self._judged(
                     fixed(
                         f"{step.name}: until {step.until.describe()}",
                         step.name,
                         True,
                         f"reached after {elapsed:.3f} s (timeout {step.until.timeout_s:g} s)",
                         reached_after_s=elapsed,
-                    )
+                    ),
+                    t_s,
                 )
                 return True
             if elapsed + 1e-9 >= step.until.timeout_s:
-                self.results.append(
+                self._judged(
                     fixed(
                         f"{step.name}: until {step.until.describe()}",
                         step.name,
                         False,
                         f"not reached within {step.until.timeout_s:g} s",
-                    )
+                    ),
+                    t_s,
                 )
                 if step.until.on_timeout == "abort":
                     self.aborted = (
@@ -279,25 +286,27 @@ class ScenarioDriver:
     def _end_step(self, t_s: float) -> None:
         step = self.scenario.steps[self.index]
         for assertion in self._open:
-            self.results.append(assertion.result(end_s=t_s))
+            self._judged(assertion.result(end_s=t_s), t_s)
         self._open = []
         self._ramps = []
         self.record.windows.append(self._window(step, self.step_start_s, t_s))
         if self.aborted or self.index + 1 >= len(self.scenario.steps):
             self._finish(t_s)
 
-    def _finish(self, t_s: float) -> None:
+    def _finish(self, t_s: float, *, end_run: bool = True) -> None:
         self.injector.finish(t_s)
         self._log_events()
         self.done = True
         self.record.wall_s = time.perf_counter() - self.started_wall
         self.record.solver_steps = self.gateway.bench.steps
-        if self.stop_when_done:
+        if self.stop_when_done and end_run:
             self.gateway.stop_event.set()
 
-    def stop(self, t_s: float, why: str | None = None) -> None:
-        """End the run early (Ctrl-C, a duration limit): open assertions are judged on what
-        they saw, and the rest of the program is reported as not run."""
+    def stop(self, t_s: float, why: str | None = None, *, end_run: bool = True) -> None:
+        """End the program early (Ctrl-C, a duration limit, an operator): open assertions
+        are judged on what they saw, and the rest of the program is reported as not run.
+        ``end_run`` False leaves the run going (an operator stopped the program; the
+        internal controllers hold their last setpoints)."""
         if self.done:
             return
         if why is None:
@@ -310,14 +319,20 @@ class ScenarioDriver:
             why = f"run ended at {t_s:.1f} s {where}; the rest of the scenario did not run"
         if self.index >= 0:
             for assertion in self._open:
-                self.results.append(assertion.result(end_s=t_s))
+                self._judged(assertion.result(end_s=t_s), t_s)
             self._open = []
         self.aborted = why
         self.timeline.append(TimelineEntry(t_s, "abort", why))
         self._save_row(t_s)
-        self._finish(t_s)
+        self._finish(t_s, end_run=end_run)
 
     # -- pieces --
+
+    def _judged(self, result: AssertionResult, t_s: float) -> None:
+        """Keep a verdict and log it (kind ``assertion``) as it is made."""
+        self.results.append(result)
+        verdict = "PASS" if result.passed else "FAIL"
+        self.gateway.emit("assertion", f"{verdict} {result.name}: {result.message}", t_s)
 
     def _assertions(self, step: Step, t_s: float) -> list[BandAssertion]:
         out: list[BandAssertion] = []
@@ -394,13 +409,14 @@ class ScenarioDriver:
         mode = SETPOINTS[ramp.setpoint]
         current = bench.governor.mode if controller == "governor" else bench.dyno.mode
         if current != mode:
-            self.results.append(
+            self._judged(
                 fixed(
                     f"{step.name}: ramp {ramp.setpoint}",
                     step.name,
                     False,
                     f"the {controller} is in mode '{current}', not '{mode}'",
-                )
+                ),
+                t_s,
             )
             return None
         scale = {"rpm": self.conversion.speed, "kw": self.conversion.power}
@@ -437,7 +453,7 @@ class ScenarioDriver:
     def _log_events(self) -> None:
         events, self._events_seen = self.gateway.events.since(self._events_seen)
         for event in events:
-            if event.kind not in ("step", "mark"):
+            if event.kind not in ("step", "mark", "assertion"):  # the report has those
                 self.timeline.append(TimelineEntry(event.t_s, event.kind, event.text))
 
     def _save_row(self, t_s: float) -> None:

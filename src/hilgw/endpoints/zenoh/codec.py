@@ -25,6 +25,12 @@ Status (``.../status``), events (``.../events``) and the queryables answer JSON.
 Commands (``.../cmd/<command>``) are the value as UTF-8 decimal text (``6500``); a JSON
 object on ``.../cmd`` (``{"loading_mode": 1, "speed_setpoint_rpm": 6500}``) sets several
 commands at one cycle boundary.
+
+Operator requests (the ``.../op`` queryable, the query's payload) are a JSON object
+``{"operator": "alice", "action": "command", "values": {"loading_mode": 1}}``; ``action``
+is ``command`` (``values``: command names and numbers, at least one), ``trip_reset`` or
+``scenario_stop`` (``values`` absent or ``{}``). The reply is JSON:
+``{"accepted": true, "text": ...}`` or ``{"accepted": false, "reason": ...}``.
 """
 
 from __future__ import annotations
@@ -38,9 +44,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from hilgw.endpoints.base import OPERATOR_ACTIONS, OperatorAction
 from hilgw.errors import CommandRejectedError
 
 VERSION = 1
+#: an operator's name: what the event log shows of who asked
+MAX_OPERATOR_CHARS = 64
+OPERATOR_FIELDS = ("operator", "action", "values")
 JSON_NUMBER = re.compile(r"^-?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?$")
 SCP_FORMAT = struct.Struct("<BBddiH")
 SNAPSHOT_HEADER = struct.Struct("<BBdI")
@@ -100,6 +110,15 @@ class PayloadError(CommandRejectedError):
     """A payload that is not one of the formats above."""
 
 
+class OperatorPayloadError(PayloadError):
+    """An operator request that is refused; ``operator`` is its name once that was read
+    ("" before), so the refusal is logged against who asked."""
+
+    def __init__(self, reason: str, detail: str, operator: str = "") -> None:
+        super().__init__(reason, detail)
+        self.operator = operator
+
+
 def decode(payload: bytes) -> ScpSample | Snapshot | RcpBlock:
     """Any binary publication of the gateway, by its magic byte."""
     if len(payload) < 2:
@@ -150,6 +169,10 @@ def decode_command_object(payload: bytes) -> dict[str, float]:
         raise PayloadError("malformed", f"payload {payload[:32]!r} is not a JSON object") from None
     if not isinstance(data, dict) or not data:
         raise PayloadError("malformed", "expected a non-empty JSON object of command values")
+    return _numbers(data)
+
+
+def _numbers(data: dict[object, object]) -> dict[str, float]:
     values: dict[str, float] = {}
     for name, value in data.items():
         if isinstance(value, bool) or not isinstance(value, int | float):
@@ -159,3 +182,67 @@ def decode_command_object(payload: bytes) -> dict[str, float]:
         except OverflowError:  # a JSON integer beyond any float
             raise PayloadError("out_of_range", f"{name}: integer too large") from None
     return values
+
+
+def decode_operator_request(payload: bytes) -> tuple[str, OperatorAction, dict[str, float]]:
+    """An operator request's (operator, action, values), the values not yet checked
+    against the bench's commands; :class:`OperatorPayloadError` says what is wrong (its
+    reason: ``malformed``, ``operator``, ``action``, ``values`` or ``out_of_range``)."""
+    if not payload:
+        raise OperatorPayloadError(
+            "malformed", "empty request: expected a JSON object {operator, action, values}"
+        )
+    try:
+        data = json.loads(payload.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError):  # RecursionError: deep nesting
+        raise OperatorPayloadError(
+            "malformed", f"request {payload[:32]!r} is not JSON (expected an object)"
+        ) from None
+    if not isinstance(data, dict):
+        raise OperatorPayloadError("malformed", "the request is not a JSON object")
+    operator = data.get("operator")
+    if operator is None:
+        raise OperatorPayloadError(
+            "operator", "operator: missing (the name of who asks is required)"
+        )
+    if (
+        not isinstance(operator, str)
+        or not 1 <= len(operator) <= MAX_OPERATOR_CHARS
+        or not operator.isprintable()
+        or not operator.strip()
+    ):
+        raise OperatorPayloadError(
+            "operator",
+            f"operator: {str(operator)[:MAX_OPERATOR_CHARS]!r} is not a name of 1 to "
+            f"{MAX_OPERATOR_CHARS} printable characters",
+        )
+    try:
+        action, values = _operator_action(data)
+    except PayloadError as exc:
+        raise OperatorPayloadError(exc.reason, exc.detail, operator) from None
+    return operator, action, values
+
+
+def _operator_action(data: dict[str, object]) -> tuple[OperatorAction, dict[str, float]]:
+    unknown = sorted(str(key) for key in data if key not in OPERATOR_FIELDS)
+    if unknown:
+        raise PayloadError(
+            "malformed",
+            f"unknown field(s) {', '.join(unknown)[:80]} (a request has operator, action, values)",
+        )
+    action = data.get("action")
+    if action is None:
+        raise PayloadError("action", f"action: missing (one of {', '.join(OPERATOR_ACTIONS)})")
+    checked = next((known for known in OPERATOR_ACTIONS if known == action), None)
+    if checked is None:
+        raise PayloadError(
+            "action", f"action: {str(action)[:32]!r} is not one of {', '.join(OPERATOR_ACTIONS)}"
+        )
+    raw = data.get("values", {})
+    if not isinstance(raw, dict):
+        raise PayloadError("values", "values: expected a JSON object of command names and numbers")
+    if checked == "command" and not raw:
+        raise PayloadError("values", "values: action command needs at least one command value")
+    if checked != "command" and raw:
+        raise PayloadError("values", f"values: action {checked} takes no values")
+    return checked, _numbers(raw)

@@ -4,7 +4,8 @@ Every cycle ``publish`` puts the SCP channels sampled in that cycle on their own
 the all-SCP snapshot, the blocks of RCP channels that completed (a few channels per
 cycle, so a block never lands in one cycle), the status record at its period and any new
 events. ``poll`` takes commands (validated like on every endpoint) and answers the
-queryables (channel metadata, the profile, health, latest values). Subscribers and
+queryables (operator requests, channel metadata, the profile, health, latest values).
+Subscribers and
 queryables use FIFO handlers read from the cycle thread: no Python callbacks run on
 Zenoh's threads, so they never take the GIL from the 1 kHz loop. Payloads: :mod:`codec`.
 
@@ -19,6 +20,15 @@ than HEALTH_MAX_AGE_S is reused, so a flood of health queries formats at most 1/
 records per second. ``latest/**`` likewise copies the newest readings and leaves the
 selector matching and encoding to the worker. A query the full worker cannot take is
 answered with an error (``queries_busy``).
+
+Operator requests (``op``, answered first within the query budget) are checked here, on
+the cycle thread, by the rule of every command (:func:`check_command`); a checked one goes
+to the gateway's :class:`OperatorDesk` as an :class:`OperatorRequest`, which acts on it at
+once and says what happens. Either way the query gets one JSON reply
+(:class:`OperatorReply`) and ``op_accepted`` or ``op_rejected`` (and
+``op_rejected_<reason>``) counts it. The payload is capped at MAX_COMMAND_BYTES like a
+command. ``heartbeat`` (the external controller's alive counter) and ``trip_reset`` (a
+pulse: the action ``trip_reset``) are no command values an operator may hold.
 
 Bus faults (``drop``, ``delay``) act on the publications of their target channels (SCP
 samples, RCP blocks); a fault without targets acts on every publication but the events
@@ -48,12 +58,20 @@ from numpy.typing import NDArray
 from hilgw.channels.acquisition import Acquisition
 from hilgw.channels.command_check import check_command
 from hilgw.channels.registry import ChannelSpec
-from hilgw.endpoints.base import CommandUpdate, Endpoint
+from hilgw.endpoints.base import (
+    CommandUpdate,
+    Endpoint,
+    OperatorDesk,
+    OperatorReply,
+    OperatorRequest,
+)
 from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.endpoints.offload import Offload
 from hilgw.endpoints.zenoh.codec import (
+    OperatorPayloadError,
     decode_command_object,
     decode_command_value,
+    decode_operator_request,
     encode_rcp,
     encode_scp,
     encode_snapshot,
@@ -79,6 +97,13 @@ HEALTH_MAX_AGE_S = 0.5
 #: publications a delay fault may hold at once; beyond, they are dropped and counted
 MAX_DELAYED_PUTS = 100_000
 DUE_TOLERANCE_S = 1e-9
+#: the queryables, in the order a poll answers them (operator requests first)
+QUERYABLES = ("op", "meta/channels", "meta/profile", "meta/health", "latest/**")
+#: command channels an operator request may not set, and why
+NOT_FOR_OPERATORS = {
+    "heartbeat": "heartbeat is the external controller's alive counter, not an operator command",
+    "trip_reset": 'trip_reset is a pulse: send the action "trip_reset", not a held value',
+}
 
 Faults = tuple[BusFault, ...]
 
@@ -115,7 +140,9 @@ class ZenohEndpoint(Endpoint):
         status_record: Callable[[], dict[str, Any]],
         health: Callable[[], JsonSnapshot],
         profile_json: str,
+        operator: OperatorDesk | None = None,
     ) -> None:
+        """``operator`` acts on operator requests (None: every request is refused)."""
         super().__init__()
         self.params = params
         self.root = root
@@ -123,6 +150,7 @@ class ZenohEndpoint(Endpoint):
         self.status_record = status_record
         self.health = health
         self.profile_json = profile_json
+        self.operator = operator
         scp = acquisition.scp
         self.scp_keys: list[str | None] = [None] * len(scp.specs)
         position = {spec.name: k for k, spec in enumerate(scp.specs)}
@@ -139,6 +167,8 @@ class ZenohEndpoint(Endpoint):
                 self.rcp_keys[rcp_position[spec.name]] = entry.key
             elif spec.group == "command":
                 self.commands[entry.key.rsplit("/", 1)[-1]] = spec
+        #: the commands an operator request may name, by channel name
+        self.operator_commands = {spec.name: spec for spec in self.commands.values()}
         self.metadata = json.dumps(self._metadata(keys)).encode()
         self.session: Any = None
         self._publishers: list[Any] = []
@@ -229,7 +259,7 @@ class ZenohEndpoint(Endpoint):
         self._commands_sub = session.declare_subscriber(
             f"{self.root}/cmd/**", zenoh.handlers.FifoChannel(QUEUE)
         )
-        for name in ("meta/channels", "meta/profile", "meta/health", "latest/**"):
+        for name in QUERYABLES:
             queryable = session.declare_queryable(
                 f"{self.root}/{name}", zenoh.handlers.FifoChannel(256)
             )
@@ -399,7 +429,9 @@ class ZenohEndpoint(Endpoint):
         """Answer one query: the metadata at once (pre-encoded), health and latest values
         through the worker (see the module docstring)."""
         key = f"{self.root}/{name}"
-        if name == "meta/channels":
+        if name == "op":
+            self._answer_operator(key, query)
+        elif name == "meta/channels":
             query.reply(key, self.metadata)
             query.drop()
         elif name == "meta/profile":
@@ -416,6 +448,65 @@ class ZenohEndpoint(Endpoint):
                 list(scp.status),
             )
             self._offload(query, lambda: self._reply_latest(query, readings))
+
+    def _answer_operator(self, key: str, query: Any) -> None:
+        """Check an operator request, hand it to the gateway, reply (never raises)."""
+        reply = self._operator_reply(query.payload)
+        try:
+            query.reply(key, reply.to_json())
+        finally:
+            query.drop()
+
+    def _operator_reply(self, payload: Any) -> OperatorReply:
+        operator = ""
+        try:
+            request = self._operator_request(payload)
+            operator = request.operator
+            if self.operator is None:
+                raise CommandRejectedError("unavailable", "this gateway takes no operator requests")
+            try:
+                reply = self.operator.request(request)
+            except Exception as exc:  # a bug acting on it must not stop the cycle
+                log.exception("operator request %s failed", request)
+                raise CommandRejectedError(
+                    "error", f"the gateway failed to act on it: {exc}"
+                ) from exc
+            if not reply.accepted:
+                self.counters["op_rejected_refused"] += 1
+        except CommandRejectedError as refused:
+            if isinstance(refused, OperatorPayloadError):
+                operator = refused.operator
+            reply = OperatorReply(False, refused.detail)
+            self.counters[f"op_rejected_{refused.reason}"] += 1
+            if self.operator is not None:
+                self.operator.refused(operator, refused.detail)
+        self.counters["op_accepted" if reply.accepted else "op_rejected"] += 1
+        return reply
+
+    def _operator_request(self, payload: Any) -> OperatorRequest:
+        """The checked request in ``payload`` (a ZBytes or None), or CommandRejectedError."""
+        size = 0 if payload is None else len(payload)
+        if size > MAX_COMMAND_BYTES:
+            raise CommandRejectedError(
+                "payload_too_large",
+                f"request of {size} bytes, more than {MAX_COMMAND_BYTES} (not parsed)",
+            )
+        raw = b"" if payload is None else payload.to_bytes()
+        operator, action, values = decode_operator_request(raw)
+        checked: dict[str, float] = {}
+        for name, value in values.items():
+            spec = self.operator_commands.get(name)
+            try:
+                if spec is None:
+                    raise CommandRejectedError(
+                        "unknown_command", f"'{name[:64]}' is not a command of this bench"
+                    )
+                if name in NOT_FOR_OPERATORS:
+                    raise CommandRejectedError("not_for_operators", NOT_FOR_OPERATORS[name])
+                checked[name] = check_command(spec, value, slack=1e-9 * max(abs(spec.high), 1.0))
+            except CommandRejectedError as exc:
+                raise OperatorPayloadError(exc.reason, exc.detail, operator) from None
+        return OperatorRequest(operator, action, checked)
 
     def _answer_health(self, key: str, query: Any) -> None:
         cache = self._health_cache

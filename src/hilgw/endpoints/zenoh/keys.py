@@ -2,7 +2,8 @@
 
 ``<prefix>/<bench>/scp/<channel>`` for SCP analog and discrete channels,
 ``<prefix>/<bench>/rcp/<channel>`` for RCP blocks, ``<prefix>/<bench>/cmd/<command>`` for
-commands, plus ``status``, ``events`` and the ``meta/...`` queryables. A channel may give
+commands, plus ``status``, ``events``, the ``op`` queryable (operator requests) and the
+``meta/...`` queryables. A channel may give
 its own key; every key is checked against Zenoh's key-expression rules.
 """
 
@@ -16,7 +17,15 @@ from hilgw.endpoints.zenoh.params import ZenohParams
 
 GROUP_SEGMENT = {"scp": "scp", "discrete": "scp", "rcp": "rcp", "command": "cmd"}
 CHUNK = re.compile(r"^[^*$?#/]+$")
-FIXED_KEYS = ("status", "events", "meta/channels", "meta/profile", "meta/health", "latest/**")
+FIXED_KEYS = (
+    "status",
+    "events",
+    "op",
+    "meta/channels",
+    "meta/profile",
+    "meta/health",
+    "latest/**",
+)
 
 
 def key_problem(key: str) -> str | None:
