@@ -1,0 +1,1 @@
+"""The upper level: a web operator station over Zenoh."""
