@@ -119,7 +119,9 @@ def test_actuators_carry_their_position_channels() -> None:
     (fill,) = (el for el in root.iter() if el.get("data-fill") == "brake_fill")
     analog_fill = [spec.name for spec in registry.group("scp") if spec.quantity == "brake_fill"]
     assert fill.get("data-channel") == (analog_fill[0] if analog_fill else None)
-    assert float(fill.get("data-full-height", "0")) > 0
+    full, top = float(fill.get("data-full-height", "0")), float(fill.get("data-base-y", "-1"))
+    assert full > 0 and top >= 0  # full: y = data-base-y, height = data-full-height
+    assert float(fill.get("y", "0")) == top + full and fill.get("height") == "0"  # empty
 
 
 def test_value_elements_carry_unit_range_and_description() -> None:

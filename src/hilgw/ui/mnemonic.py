@@ -14,8 +14,9 @@ Conventions the front end relies on (kept in step with the operator station's sc
   an em dash) then ``<tspan class="unit">``; CSS classes ``limit-low``, ``limit-high``,
   ``fault`` on the text colour it.
 * ``<g data-actuator= data-channel=>`` for valves, excitation and resistor sections
-  (``open``/``closed`` classes); ``<rect data-fill="brake_fill" data-bottom=
-  data-full-height=>`` is the brake's water level, initially empty.
+  (``open``/``closed`` classes); ``<rect data-fill="brake_fill" data-base-y=
+  data-full-height=>`` is the brake's water level (full: ``y`` = data-base-y, ``height`` =
+  data-full-height), initially empty.
 * ``<g id="trip-banner" class="hidden">`` with ``<text id="trip-banner-text">``.
 """
 
@@ -157,7 +158,7 @@ def value_text(spec: ChannelSpec, x: float, y: float, anchor: str = "start") -> 
     attrs: dict[str, AttrValue] = {"x": x, "y": y, "class": "value"}
     attrs.update({"data-channel": spec.name, "data-unit": spec.unit, "data-group": spec.group})
     attrs.update({"data-low": num(spec.low), "data-high": num(spec.high)})
-    attrs.update({"text-anchor": anchor, "font-size": 10.5, "font-family": "monospace"})
+    attrs.update({"text-anchor": anchor, "font-size": 10, "font-family": "monospace"})
     attrs["fill"] = "#003366"
     content = tag("title", {}, escape(title))
     content += tag("tspan", {"class": "reading"}, "\u2014")
@@ -239,8 +240,8 @@ class Panel:
             for k, spec in enumerate(specs):
                 cx = left + k * step
                 if kind == "members":
-                    parts.append(label(cx, y + 11, f"{spec.instance + 1}", "index", 8))
-                    parts.append(value_text(spec, cx + 15, y + 11))
+                    parts.append(label(cx, y + 11, f"{spec.instance + 1}", "index", 7.5))
+                    parts.append(value_text(spec, cx + 12, y + 11))
                 else:
                     name = _short(
                         re.sub(r"_(c|kpa|rpm|deg|kg_s|kn|knm|kw|m3|g)$", "", spec.name),

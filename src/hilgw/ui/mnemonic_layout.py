@@ -60,7 +60,9 @@ def label(
 def polygon(points: list[tuple[float, float]], css: str, fill: str, **extra: str) -> str:
     """A closed outline (compressor, turbines, valve halves)."""
     coords = " ".join(f"{num(x)},{num(y)}" for x, y in points)
-    attrs: dict[str, AttrValue] = {"points": coords, "class": css, "fill": fill}
+    attrs: dict[str, AttrValue] = {"points": coords, "class": css}
+    if fill:  # none: inherited, so a class on the group (open/closed) colours it
+        attrs["fill"] = fill
     attrs.update({"stroke": STROKE, "stroke-width": 1.5})
     attrs.update({key.replace("_", "-"): value for key, value in extra.items()})
     return tag("polygon", attrs)
@@ -108,8 +110,9 @@ def position_channel(registry: ChannelRegistry, quantity: str, analog_only: bool
 
 
 def actuator(name: str, channel: str, content: str) -> str:
-    """A group the front end finds by ``data-actuator`` (and its position channel)."""
-    attrs: dict[str, AttrValue] = {"class": "actuator", "data-actuator": name}
+    """A group the front end finds by ``data-actuator`` (and its position channel); its
+    default fill is a presentation attribute, so the ``open``/``closed`` CSS classes win."""
+    attrs: dict[str, AttrValue] = {"class": "actuator", "data-actuator": name, "fill": "#ffffff"}
     if channel:
         attrs["data-channel"] = channel
     return tag("g", attrs, content)
@@ -124,7 +127,7 @@ def valve(x: float, y: float, vertical: bool = False, size: float = 10.0) -> str
     else:
         a = [(x - s, y - s), (x - s, y + s), (x, y)]
         b = [(x + s, y - s), (x + s, y + s), (x, y)]
-    return polygon(a, "valve-body", "#ffffff") + polygon(b, "valve-body", "#ffffff")
+    return polygon(a, "valve-body", "") + polygon(b, "valve-body", "")
 
 
 def draw_engine(registry: ChannelRegistry) -> Drawing:
@@ -206,7 +209,7 @@ def draw_hydraulic_brake(profile: Profile, registry: ChannelRegistry) -> Drawing
     p.append(box(x0, 90, 130, 120, "component", METAL, id="hydraulic-brake"))
     fill_attrs: dict[str, AttrValue] = {"x": x0 + 8, "y": 202, "width": 114, "height": 0}
     fill_attrs.update({"class": "fill", "data-fill": "brake_fill", "fill": WATER})
-    fill_attrs.update({"data-bottom": 202, "data-full-height": 104})
+    fill_attrs.update({"data-base-y": 98, "data-full-height": 104})  # full: y 98, height 104
     fill_channel = position_channel(registry, "brake_fill", analog_only=True)
     if fill_channel:
         fill_attrs["data-channel"] = fill_channel
