@@ -224,3 +224,25 @@ def test_text_is_escaped() -> None:
     root = _parse(svg)
     title = root.find("svg:title", NS)
     assert title is not None and title.text == 'Bench <&> "quoted" \u00b0 (gpu12-hb)'
+
+
+def test_resistor_sections_carry_the_connected_count() -> None:
+    profile = load_profile("gpu12-syncgen")
+    acquisition = AcquisitionParams.model_validate(
+        {
+            "scp": [
+                {"name": "sections_on", "quantity": "sections_connected", "unit": "",
+                 "range": [0, 12]},
+                {"name": "i_phase_a", "quantity": "phase_current_a", "unit": "A",
+                 "range": [0, 2000]},
+            ]
+        }
+    )  # fmt: skip
+    registry = ChannelRegistry.build(acquisition, plant_quantities(profile))
+    root = _parse(mnemonic_svg(profile, registry))
+    _check_every_channel_once(root, registry)
+    actuators = _actuators(root)
+    assert actuators["resistor_sections"].get("data-channel") == "sections_on"
+    assert len([name for name in actuators if name.startswith("resistor_section_")]) == 12
+    assert channel_location(registry["i_phase_a"]) == "generator"
+    assert channel_location(registry["sections_on"]) == "resistor"
