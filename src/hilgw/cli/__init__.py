@@ -19,11 +19,24 @@ from hilgw.cli import (
     run,
     simulate,
     steady,
+    ui,
     watch,
 )
 from hilgw.errors import HilgwError
 
-SUBCOMMANDS = (simulate, steady, run, controller, router, profile, watch, compare, replay, identify)
+SUBCOMMANDS = (
+    simulate,
+    steady,
+    run,
+    controller,
+    router,
+    profile,
+    watch,
+    ui,
+    compare,
+    replay,
+    identify,
+)
 
 
 class Parser(argparse.ArgumentParser):

@@ -1,0 +1,541 @@
+// The operator station's page: hall, mnemonic, trends, channels, commands, events,
+// protocols. One WebSocket brings what changed; pages are drawn from the state below.
+"use strict";
+
+const STATUS_BITS = [[1, "NE43 low"], [2, "NE43 high"], [4, "saturated"], [8, "stale"]];
+const SPANS_S = [10, 30, 60, 300, 600];
+const MAX_TRENDS = 12;
+
+const state = {
+  config: { read_only: true, modes: {} },
+  hall: [],
+  bench: null,      // {id, name, channels, ...} of the page's bench
+  live: null,       // newest values of that bench
+  events: [],
+  route: { page: "hall", bench: null, params: {} },
+  charts: [],
+  spectrum: null,
+  ws: null,
+  wsUp: false,
+};
+// what the page measured, for bench/ui.py: frames drawn, sample-to-screen latencies
+window.hilgwStats = { frames: 0, latencies_ms: [], draws: 0 };
+
+const $ = (sel, root = document) => root.querySelector(sel);
+const el = (tag, attrs = {}, ...children) => {
+  const node = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (k === "class") node.className = v;
+    else if (k.startsWith("on")) node.addEventListener(k.slice(2), v);
+    else node.setAttribute(k, v);
+  }
+  for (const child of children) node.append(child instanceof Node ? child : String(child));
+  return node;
+};
+
+function fmt(v, unit = "") {
+  return (v === null || v === undefined ? "—" : formatNumber(v)) + (unit ? " " + unit : "");
+}
+
+function bitsText(bits) {
+  return STATUS_BITS.filter(([b]) => bits & b).map(([, n]) => n).join(", ") || "ok";
+}
+
+function operatorName() { return $("#operator").value.trim(); }
+
+// -- routing --
+
+function parseRoute() {
+  const [path, query] = location.hash.replace(/^#\/?/, "").split("?");
+  const parts = path.split("/").filter(Boolean);
+  const params = Object.fromEntries(new URLSearchParams(query || ""));
+  if (parts[0] === "bench" && parts[1]) return { page: parts[2] || "mnemonic", bench: parts[1], params };
+  if (parts[0] === "protocol" && parts[1]) return { page: "protocol", bench: null, run: parts[1], params };
+  return { page: parts[0] || "hall", bench: null, params };
+}
+
+async function route() {
+  state.route = parseRoute();
+  const r = state.route;
+  state.charts = [];
+  state.spectrum = null;
+  document.querySelectorAll("#nav a").forEach((a) => a.classList.toggle("active", a.dataset.page === r.page));
+  $("#bench-nav").classList.toggle("hidden", !r.bench);
+  if (r.bench) {
+    document.querySelectorAll("#bench-nav a").forEach((a) => { a.href = `#/bench/${r.bench}/${a.dataset.page}`; });
+    $("#nav-commands").classList.toggle("hidden", state.config.read_only);
+    if (!state.bench || state.bench.id !== r.bench) await loadBench(r.bench);
+  }
+  const main = $("#main");
+  main.replaceChildren();
+  main.dataset.page = r.page;
+  const page = PAGES[r.page] || PAGES.hall;
+  await page(main, r);
+  sendWatch();
+}
+
+async function loadBench(id) {
+  const response = await fetch(`/api/benches/${encodeURIComponent(id)}`);
+  if (!response.ok) { state.bench = { id, name: id, channels: [] }; return; }
+  state.bench = await response.json();
+  state.events = state.bench.events || [];
+  $("#bench-title").textContent = state.bench.name;
+}
+
+function sendWatch() {
+  if (!state.ws || state.ws.readyState !== 1) return;
+  const trend = [];
+  for (const chart of state.charts) for (const c of chart.channels) if (!trend.includes(c.name)) trend.push(c.name);
+  state.ws.send(JSON.stringify({
+    type: "watch", bench: state.route.bench, trend,
+    spectrum: state.spectrum ? state.spectrum.channel : null,
+  }));
+}
+
+// -- the WebSocket --
+
+function connect() {
+  const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`);
+  state.ws = ws;
+  ws.onopen = () => { state.wsUp = true; showLink(); sendWatch(); };
+  ws.onclose = () => { state.wsUp = false; showLink(); setTimeout(connect, 1000); };
+  ws.onmessage = (m) => onTick(JSON.parse(m.data));
+}
+
+function showLink() {
+  const link = $("#link");
+  link.textContent = state.wsUp ? "connected" : "offline";
+  link.className = "link " + (state.wsUp ? "up" : "down");
+}
+
+function onTick(msg) {
+  if (msg.hall) { state.hall = msg.hall; onHall(); }
+  if (msg.bench && state.route.bench === msg.bench.id) { state.live = msg.bench; onValues(); }
+  if (msg.trend && state.route.bench === msg.trend.id) onTrend(msg.trend);
+  if (msg.events) { onEvents(msg.events); }
+  if (msg.spectrum && state.spectrum) state.spectrum.chart.set(msg.spectrum);
+}
+
+function benchRow(id) { return state.hall.find((b) => b.id === id); }
+
+function onHall() {
+  if (state.route.page === "hall") renderHallTable();
+  const row = state.route.bench ? benchRow(state.route.bench) : null;
+  const tripped = state.hall.filter((b) => b.state === "tripped");
+  const banner = $("#banner");
+  const shown = row ? (row.state === "tripped" ? [row] : []) : tripped;
+  banner.classList.toggle("hidden", shown.length === 0);
+  banner.replaceChildren();
+  for (const b of shown) {
+    const s = b.status || {};
+    const cause = s.trip_cause || (s.watchdog_fired ? "controller watchdog" : "trip");
+    banner.append(el("span", { class: "trip" }, `TRIP ${b.name}: ${cause}`));
+    if (!state.config.read_only) {
+      banner.append(el("button", { id: "trip-reset-banner", onclick: () => confirmAndSend(b.id, "trip_reset", {}) }, "Reset trip"));
+    }
+  }
+  if (row && state.route.bench) $("#bench-title").textContent = `${row.name} · ${row.state}`;
+  if (row && row.state === "lost") { const m = $("#mnemonic"); if (m) m.classList.add("lost"); }
+}
+
+// -- hall --
+
+function stateLabel(b) {
+  return { waiting: "waiting for controller", running: "running", tripped: "tripped", lost: "lost" }[b.state] || b.state;
+}
+
+function renderHallTable() {
+  const body = $("#hall-body");
+  if (!body) return;
+  body.replaceChildren();
+  for (const b of state.hall) {
+    const s = b.status || {};
+    body.append(el("tr", { class: `bench state-${b.state}`, "data-bench": b.id, onclick: () => { location.hash = `#/bench/${b.id}/mnemonic`; } },
+      el("td", {}, b.id), el("td", {}, b.name),
+      el("td", { class: "state" }, stateLabel(b)),
+      el("td", {}, `${s.governor_mode ?? "?"} / ${s.dyno_mode ?? "?"}`),
+      el("td", { class: "num" }, fmt(s.n_fr_rpm, "rpm")), el("td", { class: "num" }, fmt(s.n_t_rpm, "rpm")),
+      el("td", { class: "num" }, fmt(s.torque_knm, "kN·m")), el("td", { class: "num" }, fmt(s.power_kw, "kW")),
+      el("td", { class: s.overruns ? "warn" : "" }, `${s.overruns ?? "—"} misses`),
+      el("td", {}, s.controller === "external" ? (s.waiting_for_controller ? "not seen" : "seen") : "internal"),
+      el("td", { class: b.alarms ? "warn" : "" }, String(b.alarms))));
+  }
+}
+
+const PAGES = {
+  hall(main) {
+    main.append(el("h1", {}, "Test hall"),
+      el("table", { class: "grid", id: "hall" },
+        el("thead", {}, el("tr", {}, ...["id", "bench", "state", "governor / loading", "n_FR", "n_T", "torque", "power", "timing", "controller", "alarms"].map((h) => el("th", {}, h)))),
+        el("tbody", { id: "hall-body" })));
+    renderHallTable();
+  },
+
+  async mnemonic(main, r) {
+    const holder = el("div", { id: "mnemonic", class: "mnemonic" }, "loading the diagram…");
+    main.append(holder);
+    for (let attempt = 0; attempt < 20; attempt++) {
+      const response = await fetch(`/api/benches/${encodeURIComponent(r.bench)}/mnemonic.svg`);
+      if (response.ok) { holder.innerHTML = await response.text(); onValues(); return; }
+      await new Promise((done) => setTimeout(done, 500));
+    }
+    holder.textContent = "the bench's profile did not arrive";
+  },
+
+  async trends(main, r) {
+    const channels = (state.bench.channels || []).filter((c) => c.index !== null);
+    const spanS = Number(r.params.span) || 60;
+    const groups = (r.params.c || "").split(";").filter(Boolean).map((g) => g.split(","));
+    const bar = el("div", { class: "toolbar" });
+    const search = el("input", { id: "channel-search", placeholder: "search name, group or unit" });
+    const list = el("div", { id: "channel-pick", class: "pick" });
+    const span = el("select", { id: "span" }, ...SPANS_S.map((s) => el("option", { value: s }, s < 60 ? `${s} s` : `${s / 60} min`)));
+    span.value = String(spanS);
+    span.onchange = () => setTrendParams(groups, Number(span.value));
+    const pause = el("button", { id: "pause", onclick: () => { for (const c of state.charts) { c.paused = !c.paused; c.zoom = c.paused ? c.zoom : null; c.dirty = true; } pause.textContent = state.charts[0] && state.charts[0].paused ? "Resume" : "Pause"; } }, "Pause");
+    bar.append(search, span, pause, el("button", { onclick: () => setTrendParams([...groups, []], spanS) }, "New chart"));
+    const fill = () => {
+      const q = search.value.toLowerCase();
+      list.replaceChildren(...channels.filter((c) => !q || `${c.name} ${c.group} ${c.unit} ${c.description}`.toLowerCase().includes(q)).slice(0, 60)
+        .map((c) => el("button", { class: "chip", "data-channel": c.name, onclick: () => {
+          const g = groups.length ? groups : [[]];
+          if (g.flat().length < MAX_TRENDS * 2 && !g[g.length - 1].includes(c.name)) g[g.length - 1].push(c.name);
+          setTrendParams(g, spanS);
+        } }, `${c.name} [${c.unit}]`)));
+    };
+    search.oninput = fill;
+    fill();
+    main.append(bar, list);
+    const charts = el("div", { class: "charts" });
+    main.append(charts);
+    const byName = Object.fromEntries(channels.map((c) => [c.name, c]));
+    for (const g of groups.slice(0, MAX_TRENDS)) {
+      const members = g.map((n) => byName[n]).filter(Boolean);
+      if (!members.length) continue;
+      const canvas = el("canvas", { class: "trend", "data-channels": members.map((c) => c.name).join(",") });
+      const box = el("div", { class: "chart" }, el("div", { class: "legend" }, ...members.map((c, k) => el("span", { style: `color:${COLOURS[k % COLOURS.length]}` }, `${c.name} [${c.unit}] `))), canvas);
+      charts.append(box);
+      const chart = new TrendChart(canvas, members, spanS);
+      chart.onDraw = noteLatency;
+      state.charts.push(chart);
+      const q = new URLSearchParams({ channels: members.map((c) => c.name).join(","), span_s: spanS, points: 1500 });
+      fetch(`/api/benches/${encodeURIComponent(r.bench)}/history?${q}`).then((x) => x.json()).then((h) => chart.load(h.t, h.v));
+    }
+    const rcp = (state.bench.channels || []).filter((c) => c.group === "rcp");
+    if (rcp.length) {
+      const pick = el("select", { id: "spectrum-channel" }, el("option", { value: "" }, "spectrum: off"), ...rcp.map((c) => el("option", { value: c.name }, `${c.name} [${c.unit}]`)));
+      const canvas = el("canvas", { class: "spectrum", id: "spectrum" });
+      pick.onchange = () => {
+        state.spectrum = pick.value ? { channel: pick.value, chart: new SpectrumChart(canvas) } : null;
+        sendWatch();
+      };
+      main.append(el("h2", {}, "Spectrum (RCP)"), pick, canvas);
+    }
+  },
+
+  channels(main) {
+    const filter = el("input", { id: "channel-filter", placeholder: "filter" });
+    const table = el("table", { class: "grid", id: "channels" });
+    const head = ["name", "group", "value", "unit", "low", "high", "status", "rate Hz", "description"];
+    let sortKey = "name";
+    const render = () => {
+      const q = filter.value.toLowerCase();
+      const rows = (state.bench.channels || []).filter((c) => !q || `${c.name} ${c.group} ${c.unit} ${c.description}`.toLowerCase().includes(q));
+      rows.sort((a, b) => String(a[sortKey] ?? "").localeCompare(String(b[sortKey] ?? ""), undefined, { numeric: true }));
+      table.replaceChildren(el("thead", {}, el("tr", {}, ...head.map((h) => el("th", { onclick: () => { sortKey = h === "rate Hz" ? "rate_hz" : h; render(); } }, h)))),
+        el("tbody", {}, ...rows.map((c) => el("tr", { "data-channel": c.name },
+          el("td", {}, c.name), el("td", {}, c.group), el("td", { class: "num value", "data-index": c.index ?? "" }, c.group === "rcp" ? "stream" : "—"),
+          el("td", {}, c.unit), el("td", { class: "num" }, fmt(c.low)), el("td", { class: "num" }, fmt(c.high)),
+          el("td", { class: "bits", "data-index": c.index ?? "" }, ""), el("td", { class: "num" }, fmt(c.rate_hz)), el("td", {}, c.description)))));
+      onValues();
+    };
+    filter.oninput = render;
+    main.append(el("h1", {}, "Channels"), filter, table);
+    render();
+  },
+
+  commands(main, r) {
+    if (state.config.read_only) { main.append(el("p", {}, "This station is read-only.")); return; }
+    const commands = Object.fromEntries((state.bench.channels || []).filter((c) => c.group === "command").map((c) => [c.name, c]));
+    const modes = state.config.modes;
+    const form = el("div", { class: "commands" });
+    const result = el("div", { id: "command-result", class: "result" });
+    const section = (title, modeName, setpoints) => {
+      if (!commands[modeName]) return;
+      const select = el("select", { id: modeName }, ...(modes[modeName] || []).map((m, k) => el("option", { value: k }, m)));
+      const inputs = setpoints.filter((n) => commands[n]).map((n) => {
+        const c = commands[n];
+        return el("label", {}, `${n} [${c.unit}] (${fmt(c.low)} … ${fmt(c.high)}) `, el("input", { id: n, type: "number", step: "any" }));
+      });
+      const send = el("button", { id: `send-${modeName}`, onclick: () => {
+        const values = { [modeName]: Number(select.value) };
+        for (const input of inputs.map((l) => l.querySelector("input"))) if (input.value !== "") values[input.id] = Number(input.value);
+        confirmAndSend(r.bench, "command", values);
+      } }, "Send");
+      form.append(el("fieldset", {}, el("legend", {}, title), select, ...inputs, send));
+    };
+    section("Governor", "governor_mode", ["a_diz_deg", "n_t_setpoint_rpm", "power_setpoint_kw"]);
+    section("Loading system", "loading_mode", ["speed_setpoint_rpm", "torque_setpoint_knm", "load_power_setpoint_kw"]);
+    const valves = ["brake_inlet_valve_cmd", "brake_outlet_valve_cmd"].filter((n) => commands[n]);
+    if (valves.length) {
+      const inputs = valves.map((n) => el("label", {}, `${n} [${commands[n].unit}] `, el("input", { id: n, type: "number", step: "any" })));
+      form.append(el("fieldset", {}, el("legend", {}, "Brake valves (loading mode 'valves')"), ...inputs,
+        el("button", { id: "send-valves", onclick: () => {
+          const values = {};
+          for (const input of inputs.map((l) => l.querySelector("input"))) if (input.value !== "") values[input.id] = Number(input.value);
+          confirmAndSend(r.bench, "command", values);
+        } }, "Send")));
+    }
+    const sequence = el("fieldset", {}, el("legend", {}, "Engine and program"));
+    if (commands.start) sequence.append(el("button", { id: "engine-start", onclick: () => confirmAndSend(r.bench, "command", { start: 1 }, { start: 0 }) }, "Start engine"));
+    if (commands.stop) sequence.append(el("button", { id: "engine-stop", onclick: () => confirmAndSend(r.bench, "command", { stop: 1 }, { stop: 0 }) }, "Stop engine"));
+    sequence.append(el("button", { id: "trip-reset", onclick: () => confirmAndSend(r.bench, "trip_reset", {}) }, "Trip reset"),
+      el("button", { id: "scenario-stop", onclick: () => confirmAndSend(r.bench, "scenario_stop", {}) }, "Stop scenario"));
+    form.append(sequence);
+    main.append(el("h1", {}, "Commands"), form, result);
+  },
+
+  events(main) {
+    const kind = el("select", { id: "event-kind" }, el("option", { value: "" }, "all kinds"));
+    const text = el("input", { id: "event-text", placeholder: "filter text" });
+    const alarms = el("input", { id: "alarms-only", type: "checkbox" });
+    const timeline = el("div", { id: "timeline", class: "timeline" });
+    const table = el("table", { class: "grid", id: "events" });
+    for (const control of [kind, text, alarms]) control.oninput = renderEvents;
+    main.append(el("h1", {}, "Events and alarms"), timeline,
+      el("div", { class: "toolbar" }, kind, text, el("label", {}, alarms, " alarms only")), table);
+    renderEvents();
+    renderTimeline();
+  },
+
+  async protocols(main) {
+    const runs = await (await fetch("/api/protocols")).json();
+    main.append(el("h1", {}, "Protocols"));
+    if (!runs.length) { main.append(el("p", {}, "No finished runs: start the station with --results DIR (the folders that --out wrote).")); return; }
+    main.append(el("table", { class: "grid", id: "protocol-list" },
+      el("thead", {}, el("tr", {}, ...["run", "scenario", "verdict", "ambient", "simulated"].map((h) => el("th", {}, h)))),
+      el("tbody", {}, ...runs.map((run) => el("tr", {},
+        el("td", {}, el("a", { href: `#/protocol/${encodeURIComponent(run.id)}` }, run.id)), el("td", {}, run.scenario),
+        el("td", { class: run.passed ? "pass" : "fail" }, run.passed ? "PASSED" : "FAILED"),
+        el("td", {}, fmt(run.ambient_c, "°C")), el("td", {}, fmt(run.simulated_s, "s")))))));
+  },
+
+  async protocol(main, r) {
+    const run = await (await fetch(`/api/protocols/${encodeURIComponent(r.run)}`)).json();
+    const report = run.report || {}, summary = run.summary || {};
+    const doc = el("article", { class: "protocol", id: "protocol" });
+    doc.append(el("h1", {}, `${report.scenario || run.id}: ${report.passed ? "PASSED" : "FAILED"}`),
+      el("p", {}, report.description || ""),
+      el("p", {}, `Ambient ${fmt(report.ambient_c, "°C")}; ${fmt(report.simulated_s, "s")} of bench time.`));
+    if (report.aborted) doc.append(el("p", { class: "fail" }, `Not finished: ${report.aborted}`));
+    doc.append(el("h2", {}, "Verdicts"), table(["step", "assertion", "verdict", "detail"],
+      (report.assertions || []).map((a) => [a.step, a.name, a.passed ? "pass" : "FAIL", a.message])));
+    const modes = (summary.modes || []).filter((m) => m.checked);
+    if (modes.length) {
+      doc.append(el("h2", {}, "Table 2 summary"), table(["mode", "quantity", "mean", "min", "max", "band", "inside"],
+        modes.flatMap((m) => Object.entries(m.quantities || {}).map(([q, s]) => [m.name, q, fmt(s.mean), fmt(s.min), fmt(s.max), s.band ? s.band.join(" … ") : "", s.inside === undefined ? "" : (s.inside ? "yes" : "NO")]))));
+    }
+    if (run.plot) doc.append(el("h2", {}, "Graphs"), el("img", { src: `/api/protocols/${encodeURIComponent(r.run)}/plot.png`, alt: "run plot", class: "plot" }));
+    if (run.compare) {
+      doc.append(el("h2", {}, "Adequacy (Theil)"), table(["channel", "unit", "Theil U %", "deviation U %"],
+        (run.compare.channels || []).map((c) => [c.channel, c.unit, fmt(c.theil_u_pct), fmt(c.deviation_theil_u_pct)])));
+    }
+    main.append(el("button", { class: "noprint", onclick: () => window.print() }, "Print"), doc);
+  },
+};
+
+function table(head, rows) {
+  return el("table", { class: "grid" }, el("thead", {}, el("tr", {}, ...head.map((h) => el("th", {}, h)))),
+    el("tbody", {}, ...rows.map((row) => el("tr", {}, ...row.map((cell) => el("td", { class: cell === "FAIL" || cell === "NO" ? "fail" : "" }, cell ?? ""))))));
+}
+
+function setTrendParams(groups, spanS) {
+  const c = groups.map((g) => g.join(",")).join(";");
+  location.hash = `#/bench/${state.route.bench}/trends?c=${c}&span=${spanS}`;
+}
+
+// -- live values into the page --
+
+function onValues() {
+  const live = state.live;
+  if (!live || !state.bench) return;
+  const values = live.values || [], bits = live.bits || [];
+  const page = state.route.page;
+  if (page === "mnemonic") {
+    const svg = $("#mnemonic svg");
+    if (!svg) return;
+    const byName = Object.fromEntries(state.bench.channels.map((c) => [c.name, c]));
+    svg.querySelectorAll("[data-channel]").forEach((node) => {
+      const c = byName[node.dataset.channel];
+      if (!c || c.index === null) return;
+      const v = values[c.index], b = bits[c.index] || 0;
+      if (node.dataset.fill !== undefined) {  // a level: the rect grows up from its bottom
+        if (node.dataset.bottom === undefined) node.dataset.bottom = Number(node.getAttribute("y")) + Number(node.getAttribute("height"));
+        if (node.dataset.fullHeight === undefined) node.dataset.fullHeight = node.getAttribute("height");
+        const full = Number(node.dataset.fullHeight), bottom = Number(node.dataset.bottom);
+        const lo = c.low ?? 0, share = Math.min(1, Math.max(0, (v - lo) / (((c.high ?? 1) - lo) || 1)));
+        node.setAttribute("height", (full * share).toFixed(1));
+        node.setAttribute("y", (bottom - full * share).toFixed(1));
+        return;
+      }
+      if (node.dataset.actuator !== undefined) {
+        const lo = c.low ?? 0, open = v > lo + 0.05 * ((c.high ?? 1) - lo);
+        node.classList.toggle("open", open);
+        node.classList.toggle("closed", !open);
+        return;
+      }
+      node.textContent = fmt(v, c.unit);
+      node.classList.toggle("fault", (b & 3) !== 0);
+      node.classList.toggle("limit-high", c.high !== null && v > c.high);
+      node.classList.toggle("limit-low", c.low !== null && v < c.low);
+    });
+    const banner = svg.querySelector("#trip-banner");
+    if (banner) banner.classList.toggle("hidden", live.state !== "tripped");
+    $("#mnemonic").classList.toggle("lost", live.state === "lost");
+  } else if (page === "channels") {
+    document.querySelectorAll("#channels td.value").forEach((td) => {
+      if (td.dataset.index === "") return;
+      const k = Number(td.dataset.index);
+      td.textContent = fmt(values[k]);
+      const bitCell = td.parentElement.querySelector("td.bits");
+      bitCell.textContent = bitsText(bits[k] || 0);
+      bitCell.classList.toggle("warn", (bits[k] || 0) !== 0);
+    });
+  } else if (page === "events") {
+    renderTimeline();
+  }
+}
+
+function onTrend(trend) {
+  if (!state.charts.length) return;
+  const names = trend.channels;
+  for (const chart of state.charts) {
+    const cols = chart.channels.map((c) => names.indexOf(c.name));
+    chart.append(trend.t, trend.v.map((row) => cols.map((k) => row[k])));
+  }
+}
+
+function noteLatency(newestT) {
+  const live = state.live;
+  if (newestT === null || !live || !live.status || live.status.wall_time_s === undefined) return;
+  const offset = live.status.wall_time_s - live.status.bench_time_s;
+  const stats = window.hilgwStats;
+  stats.latencies_ms.push(Date.now() - (newestT + offset) * 1000);
+  if (stats.latencies_ms.length > 20000) stats.latencies_ms.splice(0, 10000);
+}
+
+function frame() {
+  let drew = false;
+  for (const chart of state.charts) drew = chart.draw() || drew;
+  if (state.spectrum) drew = state.spectrum.chart.draw() || drew;
+  window.hilgwStats.frames++;
+  if (drew) window.hilgwStats.draws++;
+  requestAnimationFrame(frame);
+}
+
+// -- events --
+
+function onEvents(events) {
+  const known = new Set(state.events.map((e) => e.seq));
+  for (const e of events) if (!known.has(e.seq)) state.events.push(e);
+  if (state.events.length > 2000) state.events.splice(0, state.events.length - 2000);
+  if (state.route.page === "events") { renderEvents(); renderTimeline(); }
+}
+
+function renderEvents() {
+  const table = $("#events");
+  if (!table) return;
+  const kindSelect = $("#event-kind");
+  const kinds = [...new Set(state.events.map((e) => e.kind))].sort();
+  if (kindSelect.options.length !== kinds.length + 1) {
+    const chosen = kindSelect.value;
+    kindSelect.replaceChildren(el("option", { value: "" }, "all kinds"), ...kinds.map((k) => el("option", { value: k }, k)));
+    kindSelect.value = chosen;
+  }
+  const kind = kindSelect.value, q = $("#event-text").value.toLowerCase(), alarmsOnly = $("#alarms-only").checked;
+  const rows = state.events.filter((e) => (!kind || e.kind === kind) && (!q || e.text.toLowerCase().includes(q)) && (!alarmsOnly || e.alarm)).slice(-500).reverse();
+  table.replaceChildren(el("thead", {}, el("tr", {}, ...["time s", "kind", "event", "ack"].map((h) => el("th", {}, h)))),
+    el("tbody", {}, ...rows.map((e) => el("tr", { class: e.alarm ? (e.ack ? "alarm acked" : "alarm") : "", "data-kind": e.kind },
+      el("td", { class: "num" }, e.time_s.toFixed(3)), el("td", {}, e.kind), el("td", {}, e.text),
+      el("td", {}, e.alarm ? (e.ack ? `by ${e.ack}` : el("button", { class: "ack", onclick: () => acknowledge(e) }, "Acknowledge")) : "")))));
+}
+
+async function acknowledge(event) {
+  const operator = operatorName();
+  if (!operator) { alertOperator(); return; }
+  const response = await fetch(`/api/benches/${encodeURIComponent(state.route.bench)}/ack`, {
+    method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ seq: event.seq, operator }),
+  });
+  if (response.ok && (await response.json()).ok) { event.ack = operator; renderEvents(); }
+}
+
+function renderTimeline() {
+  const box = $("#timeline");
+  if (!box || !state.live) return;
+  const s = state.live.status || {};
+  const verdicts = state.events.filter((e) => e.kind === "assertion");
+  const steps = s.program_steps || 0, step = s.program_step || 0;
+  box.replaceChildren(
+    el("div", {}, s.program ? `Program ${s.program}: step ${step} of ${steps} — ${s.program_step_name || ""}${s.program_done ? " (done)" : ""}` : "No test program running",
+      s.manual_operator ? ` · manual control by ${s.manual_operator}` : ""),
+    el("progress", { max: Math.max(steps, 1), value: step }),
+    el("ul", { class: "verdicts" }, ...verdicts.map((e) => el("li", { class: e.text.startsWith("PASS") ? "pass" : "fail" }, `${e.time_s.toFixed(1)} s ${e.text}`))));
+}
+
+// -- commands --
+
+function alertOperator() {
+  const input = $("#operator");
+  input.classList.add("missing");
+  input.focus();
+  const result = $("#command-result");
+  if (result) { result.textContent = "Enter your operator name first."; result.className = "result refused"; }
+}
+
+function confirmAndSend(benchId, action, values, after = null) {
+  const operator = operatorName();
+  if (!operator) { alertOperator(); return; }
+  const text = action === "command" ? Object.entries(values).map(([k, v]) => `${k} = ${v}`).join(", ") : action.replace("_", " ");
+  const panel = el("div", { class: "confirm", id: "confirm" },
+    el("p", {}, `Send to ${benchId} as ${operator}: ${text}?`),
+    el("button", { id: "confirm-yes", onclick: async () => { panel.remove(); await send(benchId, action, values, operator, after); } }, "Confirm"),
+    el("button", { id: "confirm-no", onclick: () => panel.remove() }, "Cancel"));
+  const old = $("#confirm"); if (old) old.remove();
+  document.body.append(panel);
+}
+
+async function send(benchId, action, values, operator, after) {
+  const result = $("#command-result") || $("#banner");
+  const post = (v) => fetch(`/api/benches/${encodeURIComponent(benchId)}/op`, {
+    method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ operator, action, values: v }),
+  });
+  let reply;
+  try {
+    const response = await post(values);
+    reply = response.ok ? await response.json() : { accepted: false, reason: (await response.text()).trim() };
+    if (reply.accepted && after) { await new Promise((done) => setTimeout(done, 300)); await post(after); }
+  } catch (error) {
+    reply = { accepted: false, reason: String(error) };
+  }
+  if (result) {
+    result.textContent = reply.accepted ? `accepted: ${reply.text || ""}` : `refused: ${reply.reason}`;
+    result.className = "result " + (reply.accepted ? "accepted" : "refused");
+    result.classList.remove("hidden");
+  }
+}
+
+// -- start --
+
+async function start() {
+  const op = $("#operator");
+  op.value = localStorage.getItem("hilgw.operator") || "";
+  op.oninput = () => { localStorage.setItem("hilgw.operator", op.value.trim()); op.classList.remove("missing"); };
+  state.config = await (await fetch("/api/config")).json();
+  document.body.classList.toggle("read-only", state.config.read_only);
+  window.addEventListener("hashchange", route);
+  connect();
+  await route();
+  requestAnimationFrame(frame);
+}
+
+start();

@@ -1,0 +1,269 @@
+"""The operator station's server without a browser: its security rules over real HTTP,
+its bounded history and spectrum, and its protocol pages from a real ``simulate --out``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import subprocess
+import sys
+import threading
+import urllib.error
+import urllib.request
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from hilgw.endpoints.zenoh.codec import RcpBlock
+from hilgw.endpoints.zenoh.session import monitor_session
+from hilgw.errors import ConfigError
+from hilgw.runtime.launch import build_gateway
+from hilgw.ui.hall import History
+from hilgw.ui.protocols import ProtocolStore
+from hilgw.ui.security import authorised, check_listen, is_loopback, origin_allowed
+from hilgw.ui.server import UiSettings
+from hilgw.ui.spectrum import MAX_BINS, spectrum_view
+from livegateway import Running, free_port, wait_for
+
+TOKEN = "s3cret-token-for-the-hall"
+
+
+# -- pure rules --
+
+
+@pytest.mark.parametrize(
+    ("host", "token", "ok"),
+    [
+        ("127.0.0.1", None, True),
+        ("::1", None, True),
+        ("localhost", None, True),
+        ("0.0.0.0", None, False),
+        ("192.168.1.20", None, False),
+        ("0.0.0.0", TOKEN, True),
+        ("127.0.0.1", "short", False),
+    ],
+)
+def test_listening_beyond_loopback_needs_a_token(host: str, token: str | None, ok: bool) -> None:
+    if ok:
+        check_listen(host, token)
+    else:
+        with pytest.raises(ConfigError, match="token"):
+            check_listen(host, token)
+    assert is_loopback(host) == (host in ("127.0.0.1", "::1", "localhost"))
+
+
+@pytest.mark.parametrize(
+    ("origin", "allowed"),
+    [
+        (None, True),
+        ("http://127.0.0.1:8050", True),
+        ("http://evil.example", False),
+        ("http://127.0.0.1:8051", False),
+        ("https://127.0.0.1:8050", False),
+    ],
+)
+def test_origin_must_be_the_station_itself(origin: str | None, allowed: bool) -> None:
+    assert origin_allowed(origin, "http", "127.0.0.1:8050") == allowed
+
+
+def test_token_by_cookie_or_bearer() -> None:
+    assert authorised(None, {}, {})
+    assert authorised(TOKEN, {"hilgw_token": TOKEN}, {})
+    assert authorised(TOKEN, {}, {"Authorization": f"Bearer {TOKEN}"})
+    assert not authorised(TOKEN, {"hilgw_token": "wrong"}, {})
+    assert not authorised(TOKEN, {}, {})
+
+
+def test_history_is_a_bounded_ring_and_keeps_spikes_when_reduced() -> None:
+    history = History(2, rows=1000)
+    for k in range(5000):
+        spike = 100.0 if k == 4500 else 0.0
+        history.add(k * 0.02, np.array([float(k), spike]))
+    assert history.written == 5000
+    written, times, values = history.since(0, [0])
+    assert written == 5000 and len(times) == 1000 and times[0] == pytest.approx(4000 * 0.02)
+    times, values = history.window(10.0, [0, 1], points=50)
+    assert len(times) <= 50
+    assert times[-1] == pytest.approx(4999 * 0.02)
+    assert values[:, 1].max() == 100.0  # the one-row spike survives a 10x reduction
+
+
+def test_spectrum_finds_a_shaft_order_with_its_amplitude() -> None:
+    rate_hz, n = 102_400.0, 10_240
+    t = np.arange(n) / rate_hz
+    n_fr_rpm = 6000.0  # 100 Hz
+    samples = 3.0 * np.sin(2 * np.pi * 100.0 * t) + 0.5 * np.sin(2 * np.pi * 200.0 * t)
+    view = spectrum_view(
+        RcpBlock(0, 1.0, 1 / rate_hz, "g", samples.astype(np.float32)), n_fr_rpm, 9000
+    )
+    assert len(view.frequencies_hz) <= MAX_BINS
+    peak = int(np.argmax(view.amplitudes))
+    assert view.frequencies_hz[peak] == pytest.approx(100.0, abs=2 * 50.0)
+    assert max(view.amplitudes) == pytest.approx(3.0, rel=0.1)
+    assert view.orders_hz["1x n_FR"] == pytest.approx(100.0)
+    assert view.orders_hz["2x n_T"] == pytest.approx(300.0)
+
+
+def test_protocols_from_a_real_simulate_run(tmp_path: Path) -> None:
+    scenario = tmp_path / "short.yaml"
+    scenario.write_text(
+        "name: short\ndescription: two modes\nreference: physical\n"
+        "start: {speed_rpm: 5000, power_kw: 6000}\nsteps:\n"
+        "  - name: hold\n    duration_s: 3\n    governor: {mode: power, power_kw: 6000}\n"
+        "    dynamometer: {mode: speed, speed_rpm: 5000}\n"
+        "    expect: [{value: plant.n_fr_rpm, within: [4900, 5100]}]\n"
+    )
+    out = tmp_path / "runs" / "short-run"
+    command = ["simulate", "--scenario", str(scenario), "--out", str(out), "--quiet"]
+    done = subprocess.run(
+        [sys.executable, "-m", "hilgw.cli", *command],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    (out / "compare.json").write_text(json.dumps({"channels": [{"channel": "n_fr_rpm"}]}))
+    store = ProtocolStore([tmp_path / "runs"])
+    runs = store.runs()
+    assert [r["id"] for r in runs] == ["short-run"] and runs[0]["passed"] is True
+    run = store.get("short-run")
+    assert run is not None and run["report"]["assertions"][0]["passed"] is True
+    assert run["plot"] and (store.plot("short-run") or b"").startswith(b"\x89PNG")
+    assert run["compare"]["channels"][0]["channel"] == "n_fr_rpm"
+    assert store.get("../etc") is None
+
+
+# -- over real HTTP, with a real bench behind Zenoh --
+
+
+@contextmanager
+def station(settings: UiSettings, zenoh_port: int) -> Iterator[tuple[str, Any]]:
+    from hilgw.ui.hall import Hall
+    from hilgw.ui.server import serve
+
+    session = monitor_session([f"tcp/127.0.0.1:{zenoh_port}"])
+    hall = Hall(session)
+    hall.start()
+    loop = asyncio.new_event_loop()
+    stop = asyncio.Event()
+    thread = threading.Thread(
+        target=loop.run_until_complete, args=(serve(hall, settings, stop),), daemon=True
+    )
+    thread.start()
+    url = f"http://127.0.0.1:{settings.port}"
+    assert wait_for(lambda: _status(f"{url}/api/config", token=settings.token) == 200, 10)
+    try:
+        yield url, hall
+    finally:
+        loop.call_soon_threadsafe(stop.set)
+        thread.join(10)
+        hall.close()
+        session.close()
+
+
+def _status(url: str, *, token: str | None = None, **kwargs: Any) -> int:
+    try:
+        return _request(url, token=token, **kwargs)[0]
+    except OSError:
+        return 0
+
+
+def _request(
+    url: str,
+    *,
+    token: str | None = None,
+    body: dict[str, Any] | None = None,
+    origin: str | None = None,
+) -> tuple[int, str]:
+    headers = {"Content-Type": "application/json"}
+    if token:
+        headers["Authorization"] = f"Bearer {token}"
+    if origin:
+        headers["Origin"] = origin
+    data = json.dumps(body).encode() if body is not None else None
+    request = urllib.request.Request(url, data=data, headers=headers)
+    try:
+        with urllib.request.urlopen(request, timeout=5) as response:
+            return response.status, response.read().decode()
+    except urllib.error.HTTPError as error:
+        return error.code, error.read().decode()
+
+
+@pytest.fixture(scope="module")
+def bench() -> Iterator[int]:
+    zenoh_port = free_port()
+    gateway = build_gateway(
+        None,
+        time_mode="realtime",
+        socketcand_port=0,
+        modbus_port=-1,
+        zenoh_listen=f"tcp/127.0.0.1:{zenoh_port}",
+        start_speed_rpm=5000,
+        start_power_kw=6000,
+    )
+    with Running(gateway):
+        yield zenoh_port
+
+
+def test_station_api_lists_the_bench_and_serves_bounded_history(bench: int) -> None:
+    with station(UiSettings(port=free_port()), bench) as (url, hall):
+        assert wait_for(lambda: "gpu12-hb" in _request(f"{url}/api/hall")[1], 10)
+        assert wait_for(lambda: len(hall.benches["gpu12-hb"].channels) > 100, 10)
+        status, text = _request(f"{url}/api/benches/gpu12-hb")
+        detail = json.loads(text)
+        assert status == 200 and detail["state"] == "running"
+        assert wait_for(lambda: (hall.benches["gpu12-hb"].history or History(1, 1)).written > 50, 5)
+        query = "channels=n_fr_pickup_1_rpm,torque_knm&span_s=600&points=40"
+        history = json.loads(_request(f"{url}/api/benches/gpu12-hb/history?{query}")[1])
+        assert 0 < len(history["t"]) <= 40 and len(history["v"][0]) == 2
+        assert 4800 < history["v"][-1][0] < 5200
+        assert _request(f"{url}/api/benches/gpu12-hb/history?channels=nope")[0] == 400
+        svg = _request(f"{url}/api/benches/gpu12-hb/mnemonic.svg")
+        assert svg[0] == 200 and 'data-channel="n_fr_pickup_1_rpm"' in svg[1]
+        assert _request(f"{url}/static/../server.py")[0] == 404
+
+
+def test_station_commands_origin_read_only_and_refusals(bench: int) -> None:
+    with station(UiSettings(port=free_port()), bench) as (url, hall):
+        op = f"{url}/api/benches/gpu12-hb/op"
+        assert wait_for(lambda: "gpu12-hb" in hall.benches, 10)
+        foreign = _request(op, body={"operator": "eve", "values": {}}, origin="http://evil.example")
+        assert foreign[0] == 403
+        refused = json.loads(
+            _request(op, body={"operator": "carol", "values": {"speed_setpoint_rpm": 99999}})[1]
+        )
+        assert refused["accepted"] is False and "speed_setpoint_rpm" in refused["reason"]
+        nameless = json.loads(_request(op, body={"values": {"loading_mode": 1}})[1])
+        assert nameless["accepted"] is False and "operator" in nameless["reason"]
+    with station(UiSettings(port=free_port(), read_only=True), bench) as (url, _):
+        status, _ = _request(f"{url}/api/benches/gpu12-hb/op", body={"operator": "carol"})
+        assert status == 403
+
+
+def test_station_with_a_token_refuses_requests_without_it(bench: int) -> None:
+    with station(UiSettings(port=free_port(), token=TOKEN), bench) as (url, _):
+        assert _request(f"{url}/api/hall")[0] == 401
+        assert _request(f"{url}/api/hall", token="wrong-token-wrong-token")[0] == 401
+        assert _request(f"{url}/api/hall", token=TOKEN)[0] == 200
+        opener = urllib.request.build_opener(urllib.request.HTTPCookieProcessor())
+        with opener.open(f"{url}/?token={TOKEN}", timeout=5) as response:  # sets the cookie
+            assert response.status == 200
+        with opener.open(f"{url}/api/hall", timeout=5) as response:
+            assert response.status == 200
+
+
+def test_ui_refuses_a_shared_address_without_a_token() -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "hilgw.cli", "ui", "--listen", "0.0.0.0:0"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={"PATH": "/usr/bin:/bin"},
+    )
+    assert done.returncode == 2
+    assert "needs an access token" in done.stderr
