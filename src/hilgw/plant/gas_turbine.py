@@ -277,6 +277,18 @@ class GasGenerator:
         self._g_ss_kg_s = math.nan  # G_ss of the last evaluate while lit (NaN: none)
         self._egt_rise = self.large.egt_rise_c.build("egt_rise_c", "rpm", "K")
         self._c2 = self.large.drag_decel_rpm_s / self.large.drag_reference_rpm**2
+        # what evaluate() and update_flame() read on every solver step, folded into plain
+        # attributes (the parameters are frozen; a pydantic field costs a few plain reads)
+        self._t_di_s = params.t_di_s
+        self._t_gf_s = params.t_gf_s
+        self._t_nt_s = params.t_nt_s
+        ls = self.large
+        self._friction_decel_rpm_s = ls.friction_decel_rpm_s
+        self._idle_rpm = ls.idle_rpm
+        self._min_steady_fuel_kg_s = ls.min_steady_fuel_kg_s
+        self._combustion_full_ratio = ls.combustion_full_ratio
+        self._flame_min_rpm = ls.flame_min_rpm
+        self._lean_blowout_ratio = ls.lean_blowout_ratio
         self.set_ambient(ambient)
 
     def set_ambient(self, ambient: Ambient) -> None:
@@ -286,6 +298,7 @@ class GasGenerator:
         self._flow_factor = ambient.flow_factor
         self._delta = ambient.delta
         self._theta = ambient.theta
+        self._drag_coef = self._delta * self._c2  # D = drag_coef*n_c^2 + friction
 
     @property
     def speed_factor(self) -> float:
@@ -313,8 +326,8 @@ class GasGenerator:
     def steady_fuel_kg_s(self, n_t_rpm: float) -> float:
         """G_ss: the physical fuel flow that holds ``n_t_rpm`` steadily (f2 inverted,
         floored near standstill where f2 says nothing), the reference of the fuel ratio."""
-        g_corr = self._f2_inverse(n_t_rpm / self._speed_factor)
-        floor = self.large.min_steady_fuel_kg_s
+        g_corr = self._f2_inverse.value(n_t_rpm / self._speed_factor)
+        floor = self._min_steady_fuel_kg_s
         return (g_corr if g_corr > floor else floor) * self._flow_factor
 
     def drag_decel_rpm_s(self, n_t_rpm: float) -> float:
@@ -322,7 +335,7 @@ class GasGenerator:
         if n_t_rpm <= 0.0:
             return 0.0
         n_c = n_t_rpm / self._speed_factor
-        return self._delta * self._c2 * n_c * n_c + self.large.friction_decel_rpm_s
+        return self._drag_coef * n_c * n_c + self.large.friction_decel_rpm_s
 
     def efficiency_weight(self, n_t_rpm: float) -> float:
         """eta: 0 at ``efficiency_zero_rpm``, 1 from ``idle_rpm`` up (corrected speeds)."""
@@ -362,50 +375,55 @@ class GasGenerator:
         the ambient plus theta times the fuel ratio times the steady rise and the start-up
         loss (T4/theta depends on the corrected speed only, see the module docstring)."""
         t_amb = self.ambient.temperature_c
-        if not self.burning:
+        if not self.flame_on or self.faults.flame_out:  # not burning
             return t_amb
         ls = self.large
         rho = g_f_kg_s / self.steady_fuel_kg_s(n_t_rpm)
         rho = rho if rho < ls.egt_ratio_max else ls.egt_ratio_max
         n_c = n_t_rpm / self._speed_factor
-        rise = self._egt_rise(n_c) + ls.egt_start_rise_c * (1.0 - self.efficiency_weight(n_t_rpm))
+        eta = 1.0 if n_c >= self._idle_rpm else self.efficiency_weight(n_t_rpm)
+        rise = self._egt_rise.value(n_c) + ls.egt_start_rise_c * (1.0 - eta)
         return t_amb + self._theta * rho * rise
 
     def evaluate(self, x: list[float], i: int, a_diz_deg: float, dx: list[float]) -> float:
-        """Write the three state rates into ``dx[i:i+3]`` and return N_E in W."""
-        p = self.params
-        ls = self.large
+        """Write the three state rates into ``dx[i:i+3]`` and return N_E in W.
+
+        On every solver step: the parameters it reads are folded into attributes once,
+        and the large-signal terms are computed only where they act (below idle, lean,
+        with the starter engaged).
+        """
         a_di = x[i]
         g_f = x[i + 1]
         n_t = x[i + 2]
         sf = self._speed_factor
         ff = self._flow_factor
         faults = self.faults
-        dx[i] = 0.0 if faults.fuel_valve_stuck else (a_diz_deg - a_di) / p.t_di_s
+        dx[i] = 0.0 if faults.fuel_valve_stuck else (a_diz_deg - a_di) / self._t_di_s
         if self.fuel_shutoff_open:
-            g_fs = self.f1(a_di)
+            g_fs = self.f1.value(a_di)
             if faults.fuel_metering_excess:
                 g_fs *= 1.0 + faults.fuel_metering_excess
         else:
             g_fs = 0.0
-        dx[i + 1] = (g_fs - g_f) / p.t_gf_s
+        dx[i + 1] = (g_fs - g_f) / self._t_gf_s
         n_c = n_t / sf
-        drag = self._delta * self._c2 * n_c * n_c + ls.friction_decel_rpm_s if n_t > 0.0 else 0.0
+        drag = self._drag_coef * n_c * n_c + self._friction_decel_rpm_s if n_t > 0.0 else 0.0
         n_e_w = 0.0
         if self.flame_on and not faults.flame_out:
-            n_ts = self.f2(g_f / ff) * sf
-            n_e_w = 1000.0 * self.f3(n_c) * ff
+            n_ts = self.f2.value(g_f / ff) * sf
+            n_e_w = 1000.0 * self.f3.value(n_c) * ff
             if faults.fouling_power_loss or faults.fouling_speed_loss:
                 n_ts *= 1.0 - faults.fouling_speed_loss
                 n_e_w *= 1.0 - faults.fouling_power_loss
-            rate = (n_ts - n_t) / p.t_nt_s  # eq. 7
-            if n_c < ls.idle_rpm:  # off-design start-up range
+            rate = (n_ts - n_t) / self._t_nt_s  # eq. 7
+            if n_c < self._idle_rpm:  # off-design start-up range
                 eta = self.efficiency_weight(n_t)
                 rate = eta * rate - (1.0 - eta) * drag
-            g_ss = self._f2_inverse(n_c)
-            g_ss = (g_ss if g_ss > ls.min_steady_fuel_kg_s else ls.min_steady_fuel_kg_s) * ff
+            g_ss = self._f2_inverse.value(n_c)
+            floor = self._min_steady_fuel_kg_s
+            g_ss = (g_ss if g_ss > floor else floor) * ff
             self._g_ss_kg_s = g_ss  # the blow-out check after the step reuses it
-            if g_f < ls.combustion_full_ratio * g_ss:  # lean: the power follows the fuel
+            if g_f < self._combustion_full_ratio * g_ss:  # lean: the power follows the fuel
                 phi = self.combustion_factor(g_f, n_t)
                 rate = phi * rate - (1.0 - phi) * drag
                 n_e_w *= phi
@@ -413,7 +431,8 @@ class GasGenerator:
                 rate = -drag
         else:
             rate = -drag
-        if self.starter_on and n_t < ls.starter_max_rpm:
+        if self.starter_on and n_t < self.large.starter_max_rpm:
+            ls = self.large
             rate += (
                 ls.starter_accel_rpm_s
                 * (1.0 - n_t / ls.starter_max_rpm)
@@ -426,7 +445,6 @@ class GasGenerator:
         """The flame's discrete state after a step: it goes out without air (below the
         minimum flame speed), below the lean blow-out fuel ratio or on a flame-out fault,
         and is lit only by the igniter, inside the light-off window, with enough fuel."""
-        ls = self.large
         g_f = x[i + 1]
         n_t = x[i + 2]
         n_c = n_t / self._speed_factor
@@ -438,9 +456,15 @@ class GasGenerator:
             if g_ss != g_ss:
                 g_ss = self.steady_fuel_kg_s(n_t)
             self._g_ss_kg_s = math.nan
-            if faults.flame_out or n_c < ls.flame_min_rpm or g_f < ls.lean_blowout_ratio * g_ss:
+            if (
+                faults.flame_out
+                or n_c < self._flame_min_rpm
+                or g_f < self._lean_blowout_ratio * g_ss
+            ):
                 self.flame_on = False
-        elif (
+            return
+        ls = self.large
+        if (
             self.igniter_on
             and not faults.no_light_off
             and not faults.flame_out
@@ -497,22 +521,30 @@ class BenchFreeTurbine:
         self.params = params
         self.inertia_kg_m2 = params.inertia_kg_m2 + device_inertia_kg_m2
         self.t_nfr = self.inertia_kg_m2 * RPM_TO_RAD_S**2
+        # what evaluate() reads on every solver step (the parameters are frozen)
+        self._n_floor_rpm = params.n_floor_rpm
+        self._power_knee_rpm = params.power_knee_rpm
+        self._runaway_rpm = params.runaway_rpm
+        self._fall_off_rpm = params.runaway_rpm - params.power_knee_rpm
+        self._t_n_s = params.t_n_s
+        self._k_n = params.k_n
 
     def evaluate(
         self, x: list[float], i: int, n_e_w: float, load_torque_nm: float, dx: list[float]
     ) -> None:
         """Write dn_FR/dt and dz/dt into ``dx[i:i+2]``."""
-        p = self.params
         n_fr = x[i]
-        n_eff = n_fr if n_fr > p.n_floor_rpm else p.n_floor_rpm
-        if n_fr > p.power_knee_rpm:
-            share = (p.runaway_rpm - n_fr) / (p.runaway_rpm - p.power_knee_rpm)
+        n_floor = self._n_floor_rpm
+        n_eff = n_fr if n_fr > n_floor else n_floor
+        if n_fr > self._power_knee_rpm:
+            share = (self._runaway_rpm - n_fr) / self._fall_off_rpm
             n_e_w *= share if share > 0.0 else 0.0
         imbalance_w = n_e_w - load_torque_nm * n_fr * RPM_TO_RAD_S
         lag_error = imbalance_w - x[i + 1]
-        dx[i + 1] = lag_error / p.t_n_s
+        t_n_s = self._t_n_s
+        dx[i + 1] = lag_error / t_n_s
         rate = (n_e_w / n_eff - load_torque_nm * RPM_TO_RAD_S) / self.t_nfr
-        rate += p.k_n * lag_error / (p.t_n_s * n_eff)
+        rate += self._k_n * lag_error / (t_n_s * n_eff)
         dx[i] = 0.0 if (n_fr <= 0.0 and rate < 0.0) else rate
 
 

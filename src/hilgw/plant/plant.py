@@ -86,6 +86,7 @@ class Plant:
         self.evaluated_state = self.state
         self._rates = [0.0] * len(self.state_names)
         self._device_clamp = device.clamp if device is not None and self.uses_device else None
+        self._a_di_max_deg = engine.gas_generator.a_di_max_deg
         # algebraic outputs of the last evaluate(), for controllers and snapshots
         self.n_e_w = 0.0
         self.load_torque_nm = 0.0
@@ -173,15 +174,17 @@ class Plant:
 
     def evaluate(self, x: list[float], dx: list[float]) -> None:
         """All state rates at ``x`` with the commands held; caches N_E and the load torque."""
-        a_max = self.engine_params.gas_generator.a_di_max_deg
+        a_max = self._a_di_max_deg
         a_diz = self.a_diz_deg
         a_diz = 0.0 if a_diz < 0.0 else (a_max if a_diz > a_max else a_diz)
         n_e_w = self.gas_generator.evaluate(x, GG, a_diz, dx)
         n_fr = x[FT]
         torque = 0.0
-        if self.bench_turbine is not None and self.device is not None:
-            torque = self.device.evaluate(x, self.device_offset, n_fr, dx)
-            self.bench_turbine.evaluate(x, FT, n_e_w, torque, dx)
+        bench_turbine = self.bench_turbine
+        device = self.device
+        if bench_turbine is not None and device is not None:
+            torque = device.evaluate(x, self.device_offset, n_fr, dx)
+            bench_turbine.evaluate(x, FT, n_e_w, torque, dx)
         elif self.field_turbine is not None:
             self.field_turbine.evaluate(x, FT, n_e_w, dx)
             load_w = self.field_turbine.implied_load_w(n_e_w, n_fr, dx[FT])
