@@ -60,7 +60,6 @@ from hilgw.plant.loads.base import (
     RPM_TO_RAD_S,
     LoadingDevice,
     coulomb_friction_nm,
-    first_order,
 )
 from hilgw.plant.params import Fraction, NonNegativeFloat, PositiveFloat, StrictModel
 
@@ -68,6 +67,7 @@ ATMOSPHERE_KPA = 101.325
 WATER_DENSITY_KG_M3 = 998.0
 WATER_CP_J_KG_K = 4186.0
 LINEAR_FILL_BELOW = 0.01
+SQRT_LINEAR_FILL_BELOW = math.sqrt(LINEAR_FILL_BELOW)
 MIN_THROUGHFLOW_M3_S = 1e-3
 BOILING_C = 100.0  # steam formation is not modelled: the outlet water never exceeds this
 
@@ -151,7 +151,7 @@ class BrakeCommands:
 def sqrt_fill(fill: float) -> float:
     if fill >= LINEAR_FILL_BELOW:
         return math.sqrt(fill)
-    return fill / math.sqrt(LINEAR_FILL_BELOW) if fill > 0.0 else 0.0
+    return fill / SQRT_LINEAR_FILL_BELOW if fill > 0.0 else 0.0
 
 
 class HydraulicBrake(LoadingDevice):
@@ -188,6 +188,21 @@ class HydraulicBrake(LoadingDevice):
         self._cav_per_kpa = 1.0 / (params.cavitation_onset_kpa - params.cavitation_collapse_kpa)
         self._k = params.torque_coefficient_nm_per_rpm2
         self._empty_share = params.empty_torque_share
+        self._fill_share = 1.0 - params.empty_torque_share
+        # evaluate() and clamp() run on every solver step: the parameters they read,
+        # folded into attributes (the parameters are frozen)
+        self._valve_time_constant_s = params.valve_time_constant_s
+        self._valve_rate_per_s = params.valve_rate_per_s
+        self._working_volume_m3 = params.working_volume_m3
+        self._thermal_time_constant_s = params.thermal_time_constant_s
+        self._inlet_water_c = params.inlet_water_temperature_c
+        self._friction_nm = params.friction_nm
+        self._friction_smoothing_rpm = params.friction_smoothing_rpm
+        self._level_gain = acc.level_gain_m3_s_per_m3
+        self._air_volume_set_m3 = acc.air_volume_set_m3
+        self._supply_flow_max_m3_s = acc.supply_flow_max_m3_s
+        self._air_rate_divisor = self._p_set_abs * acc.air_regulator_time_constant_s
+        self._min_air_volume_m3 = 0.01 * acc.volume_m3
 
     @property
     def inertia_kg_m2(self) -> float:
@@ -258,48 +273,84 @@ class HydraulicBrake(LoadingDevice):
     # -- LoadingDevice --
 
     def evaluate(self, x: list[float], i: int, n_fr_rpm: float, dx: list[float]) -> float:
-        p = self.params
-        acc = p.accumulator
+        """The rates and the absorbed torque.
+
+        :meth:`_algebra`, :func:`~hilgw.plant.loads.base.first_order`,
+        :meth:`_outlet_target_c`, :func:`sqrt_fill` and :func:`coulomb_friction_nm` are
+        written out here, the same arithmetic in the same order: this runs on every solver
+        step, where each call costs about as much as the arithmetic it wraps.
+        """
         cmd = self.commands
         faults = self.faults
+        # the algebra (_algebra)
+        v_air = x[i + 4]
+        cushion = x[i + 5] * self._air_coef / v_air - ATMOSPHERE_KPA
+        p_in = cushion
+        if self._acc_volume_m3 - v_air < self._float_travel_m3:  # the float valve throttles
+            p_in = self.line_pressure_kpa(cushion, v_air)
+        q_in = self._inlet_coef * x[i] * math.sqrt(p_in) if p_in > 0.0 else 0.0
         fill = x[i + 2]
-        _, q_in, q_out, _, water_torque, _, cushion = self._algebra(x, i, n_fr_rpm)
+        n = n_fr_rpm
+        if fill >= LINEAR_FILL_BELOW:  # sqrt_fill
+            root_fill = math.sqrt(fill)
+        else:
+            root_fill = fill / SQRT_LINEAR_FILL_BELOW if fill > 0.0 else 0.0
+        q_out = self._outlet_coef * x[i + 1] * root_fill * n
+        share = (p_in - faults.cavitation_kpa - self._cav_zero_kpa) * self._cav_per_kpa
+        cavitation = 1.0 if share >= 1.0 else (share if share > 0.0 else 0.0)
+        unclipped = self._k * n * n * (self._empty_share + self._fill_share * fill * cavitation)
+        torque = unclipped if unclipped < self._max_torque_nm else self._max_torque_nm
+        if torque * n * RPM_TO_RAD_S > self._max_power_w:
+            torque = self._max_power_w / (n * RPM_TO_RAD_S)
 
-        t_valve = p.valve_time_constant_s
-        r_valve = p.valve_rate_per_s
+        # valves: first-order lags with a rate limit (first_order)
+        t_valve = self._valve_time_constant_s
+        r_valve = self._valve_rate_per_s
         if faults.inlet_valve_stuck:
             dx[i] = 0.0
         else:
-            dx[i] = first_order(cmd.inlet_valve, x[i], t_valve, r_valve)
+            rate = (cmd.inlet_valve - x[i]) / t_valve
+            dx[i] = r_valve if rate > r_valve else (-r_valve if rate < -r_valve else rate)
         if faults.outlet_valve_stuck:
             dx[i + 1] = 0.0
         else:
-            dx[i + 1] = first_order(cmd.outlet_valve, x[i + 1], t_valve, r_valve)
-        dfill = (q_in - q_out) / p.working_volume_m3
+            rate = (cmd.outlet_valve - x[i + 1]) / t_valve
+            dx[i + 1] = r_valve if rate > r_valve else (-r_valve if rate < -r_valve else rate)
+        dfill = (q_in - q_out) / self._working_volume_m3
         if (fill >= 1.0 and dfill > 0.0) or (fill <= 0.0 and dfill < 0.0):
             dfill = 0.0
         dx[i + 2] = dfill
 
-        water_power_w = water_torque * n_fr_rpm * RPM_TO_RAD_S
-        dx[i + 3] = (
-            self._outlet_target_c(water_power_w, q_out) - x[i + 3]
-        ) / p.thermal_time_constant_s
+        # outlet water temperature (_outlet_target_c)
+        water_power_w = torque * n * RPM_TO_RAD_S
+        q = q_out if q_out > MIN_THROUGHFLOW_M3_S else MIN_THROUGHFLOW_M3_S
+        target_c = self._inlet_water_c + water_power_w * self._heat_coef / q
+        if target_c > BOILING_C:
+            target_c = BOILING_C
+        dx[i + 3] = (target_c - x[i + 3]) / self._thermal_time_constant_s
 
+        # hydroaccumulator: make-up pump on the cushion volume, air regulator on the mass
         supply = 0.0
         if cmd.water_supply_on and not faults.water_supply_lost:
-            supply = acc.level_gain_m3_s_per_m3 * (x[i + 4] - acc.air_volume_set_m3)
-            supply = min(max(supply, 0.0), acc.supply_flow_max_m3_s)
+            supply = self._level_gain * (v_air - self._air_volume_set_m3)
+            if supply < 0.0:
+                supply = 0.0
+            if self._supply_flow_max_m3_s < supply:
+                supply = self._supply_flow_max_m3_s
         # the brake draws on the tank (dry: on the supply head; clamp() holds V_air there)
         dx[i + 4] = q_in - supply
-        air_rate = (self._p_set_abs - cushion - ATMOSPHERE_KPA) / (
-            self._p_set_abs * acc.air_regulator_time_constant_s
-        )
+        air_rate = (self._p_set_abs - cushion - ATMOSPHERE_KPA) / self._air_rate_divisor
         limit = self._air_supply_max_per_s  # the compressed-air supply's capacity
-        dx[i + 5] = air_rate if air_rate < limit else limit
+        air_rate = air_rate if air_rate < limit else limit
         if faults.air_leak_per_s:
-            dx[i + 5] -= faults.air_leak_per_s * x[i + 5]
+            air_rate -= faults.air_leak_per_s * x[i + 5]
+        dx[i + 5] = air_rate
 
-        return water_torque + coulomb_friction_nm(p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm)
+        # bearing and seal friction (coulomb_friction_nm)
+        smoothing = self._friction_smoothing_rpm
+        if n >= smoothing:
+            return torque + self._friction_nm
+        return torque + (self._friction_nm * n / smoothing if n > 0.0 else 0.0)
 
     def clamp(self, x: list[float], i: int) -> None:
         for k in (i, i + 1, i + 2):
@@ -308,12 +359,11 @@ class HydraulicBrake(LoadingDevice):
                 x[k] = 0.0
             elif v > 1.0:
                 x[k] = 1.0
-        volume = self.params.accumulator.volume_m3
         v = x[i + 4]
-        if v < 0.01 * volume:
-            x[i + 4] = 0.01 * volume
-        elif v > volume:
-            x[i + 4] = volume
+        if v < self._min_air_volume_m3:
+            x[i + 4] = self._min_air_volume_m3
+        elif v > self._acc_volume_m3:
+            x[i + 4] = self._acc_volume_m3
         if x[i + 5] < 1e-6:
             x[i + 5] = 1e-6
 
