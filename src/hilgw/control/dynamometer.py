@@ -67,6 +67,10 @@ class DynamometerController:
         self.power_w = 0.0
         self.cubic_ref_speed_rpm = 1.0
         max_nm = params.max_torque_knm * 1000.0
+        # what update() reads on every step (the parameters are frozen)
+        self._max_torque_nm = max_nm
+        self._min_speed_for_power_rpm = params.min_speed_for_power_rpm
+        self._load_law_exponent = params.load_law_exponent
         self.speed_pi = PiController(params.speed_kp_nm_per_rpm, params.speed_ti_s, 0.0, max_nm)
         self.speed_ref = RateLimiter(params.speed_rate_rpm_s)
         self.demand = RateLimiter(params.torque_rate_knm_s * 1000.0)
@@ -96,29 +100,29 @@ class DynamometerController:
 
     def update(self, dt_s: float, n_fr_rpm: float) -> float:
         """One controller step from the measured free-turbine speed."""
-        p = self.params
-        max_nm = p.max_torque_knm * 1000.0
-        if self.mode == "speed":
+        mode = self.mode
+        if mode == "speed":
             ramp = self.speed_ref
             old_ref = ramp.value
             n_ref = ramp.update(self.speed_rpm, dt_s)
-            floor = p.min_speed_for_power_rpm
-            if n_ref != old_ref and old_ref > floor and n_ref > floor and p.load_law_exponent:
+            floor = self._min_speed_for_power_rpm
+            exponent = self._load_law_exponent
+            if n_ref != old_ref and old_ref > floor and n_ref > floor and exponent:
                 # the torque the new speed needs along the load law (module docstring)
-                self.speed_pi.integral *= (n_ref / old_ref) ** p.load_law_exponent
+                self.speed_pi.integral *= (n_ref / old_ref) ** exponent
             demand = self.speed_pi.update(n_fr_rpm - n_ref, dt_s)
             self.demand.value = demand  # the speed loop is not ramp limited itself
             return demand
         self.speed_ref.value = n_fr_rpm
-        if self.mode == "torque":
+        if mode == "torque":
             target = self.torque_nm
-        elif self.mode == "power":
-            omega = max(n_fr_rpm, p.min_speed_for_power_rpm) * RPM_TO_RAD_S
+        elif mode == "power":
+            omega = max(n_fr_rpm, self._min_speed_for_power_rpm) * RPM_TO_RAD_S
             target = self.power_w / omega
-        elif self.mode == "cubic":
+        elif mode == "cubic":
             ratio = max(n_fr_rpm, 0.0) / self.cubic_ref_speed_rpm
             omega_ref = self.cubic_ref_speed_rpm * RPM_TO_RAD_S
             target = self.power_w / omega_ref * ratio * ratio
         else:
             target = 0.0
-        return self.demand.update(min(max(target, 0.0), max_nm), dt_s)
+        return self.demand.update(min(max(target, 0.0), self._max_torque_nm), dt_s)

@@ -108,7 +108,7 @@ class Governor:
     """The fuel governor; ``update`` returns the A_DIZ command in degrees."""
 
     def __init__(self, params: GovernorParams, engine_model: GasGenerator) -> None:
-        self.params = params
+        self.params = params  # also folds the limits update() reads (the params setter)
         self.engine = engine_model
         self.mode: GovernorMode = "off"
         self.setpoint = 0.0
@@ -131,6 +131,22 @@ class Governor:
         self._fuel_limits_at = -1.0e9
         self._a_low = 0.0
         self._a_high = 0.0
+
+    @property
+    def params(self) -> GovernorParams:
+        """The tuning and limits; replacing them re-folds what :meth:`update` reads."""
+        return self._params
+
+    @params.setter
+    def params(self, params: GovernorParams) -> None:
+        self._params = params
+        # read on every step: plain attributes (a pydantic field costs a few plain reads)
+        self._egt_max_c = params.egt_max_c
+        self._egt_kp_rpm_per_k = params.egt_kp_rpm_per_k
+        self._egt_ki_rpm_per_k_s = params.egt_ki_rpm_per_k_s
+        self._egt_headroom_rpm = params.egt_headroom_rpm
+        self._decel_fuel_ratio = params.decel_fuel_ratio
+        self._accel_fuel_ratio = params.accel_fuel_ratio
 
     def _schedule(self, n_t_ref_rpm: float) -> None:
         """Feedforward angle and scheduled gain at a reference (cached: costly inverses)."""
@@ -197,47 +213,62 @@ class Governor:
 
     def update(self, dt_s: float, n_t_rpm: float, egt_c: float | None = None) -> float:
         """One governor step from the measured gas-generator speed and exhaust-gas
-        temperature (``None``: no T4 measurement, the T4 limiter stays out)."""
+        temperature (``None``: no T4 measurement, the T4 limiter stays out).
+
+        It runs on every solver step while the engine runs: the reference's rate limit
+        (:class:`~hilgw.control.pi.RateLimiter`) is written out here, the same arithmetic.
+        """
         engine = self.engine
-        p = self.params
         sf = engine.speed_factor
-        self.n_t_ref.rate_per_s = self.n_t_rate_rpm_s * sf
-        if self.mode == "off" or self.mode == "angle":
-            self.n_t_ref.value = n_t_rpm
+        ramp = self.n_t_ref
+        rate_rpm_s = ramp.rate_per_s = self.n_t_rate_rpm_s * sf
+        mode = self.mode
+        if mode == "off" or mode == "angle":
+            ramp.value = n_t_rpm
             self.n_t_reference_rpm = n_t_rpm
-            self._egt_integral_rpm = n_t_rpm + p.egt_headroom_rpm
+            self._egt_integral_rpm = n_t_rpm + self._egt_headroom_rpm
             self.pi.integral = 0.0
             self.limiter = "none"
-            if self.mode == "off":
+            if mode == "off":
                 self.a_diz_deg = 0.0
             else:
                 self.a_diz_deg = min(max(self.setpoint, 0.0), engine.params.a_di_max_deg)
             return self.a_diz_deg
         target = self._target_n_t_rpm
-        previous = self.n_t_ref.value
-        n_ref = self.n_t_ref.update(target, dt_s)
+        # the rate-limited reference (RateLimiter.update)
+        previous = ramp.value
+        step = rate_rpm_s * dt_s
+        delta = target - previous
+        if delta > step:
+            n_ref = previous + step
+        elif delta < -step:
+            n_ref = previous - step
+        else:
+            n_ref = target
+        ramp.value = n_ref
         if n_ref == target:
             limiter: Limiter = self._target_limiter
         else:
             limiter = "acceleration" if n_ref > previous else "deceleration"
         # T4 loop: an n_T demand, min-selected with the speed/power demand
         if egt_c is not None:
-            error_k = p.egt_max_c - egt_c
+            error_k = self._egt_max_c - egt_c
+            headroom = self._egt_headroom_rpm
             # the proportional part is capped at the headroom, so however fast a cool
             # engine's large margin shrinks, the demand reaches the reference only as
             # T4 reaches the limit (no selection while below it)
-            proportional = p.egt_kp_rpm_per_k * error_k
-            if proportional > p.egt_headroom_rpm:
-                proportional = p.egt_headroom_rpm
-            integral = self._egt_integral_rpm + p.egt_ki_rpm_per_k_s * error_k * dt_s
-            ceiling = n_ref + p.egt_headroom_rpm - proportional
+            proportional = self._egt_kp_rpm_per_k * error_k
+            if proportional > headroom:
+                proportional = headroom
+            integral = self._egt_integral_rpm + self._egt_ki_rpm_per_k_s * error_k * dt_s
+            ceiling = n_ref + headroom - proportional
             if integral > ceiling:
                 integral = ceiling
             self._egt_integral_rpm = integral
             egt_demand = integral + proportional
             if egt_demand < n_ref:
                 n_ref = egt_demand if egt_demand > 0.0 else 0.0
-                self.n_t_ref.value = n_ref  # the schedule restarts from the selected value
+                ramp.value = n_ref  # the schedule restarts from the selected value
                 limiter = "egt"
         if limiter == "egt":
             if abs(n_ref - self._scheduled_at) > RESCHEDULE_RPM:
@@ -245,14 +276,17 @@ class Governor:
         elif n_ref != self._scheduled_at:
             self._schedule(n_ref)
         self.n_t_reference_rpm = n_ref
-        a_cmd = self.pi.update(n_ref - n_t_rpm, dt_s, self._a_ff)
+        pi = self.pi
+        a_ff = self._a_ff
+        a_cmd = pi.update(n_ref - n_t_rpm, dt_s, a_ff)
         # acceleration / deceleration fuel schedules: min/max select on the fuel, as the
         # angles f1^-1(ratio * G_ss(n_T)) (cached while the speed moves less than
         # SCHEDULE_RPM: the steady fuel changes by well under 0.1 % over it)
-        if abs(n_t_rpm - self._fuel_limits_at) > SCHEDULE_RPM:
+        moved = n_t_rpm - self._fuel_limits_at
+        if moved > SCHEDULE_RPM or moved < -SCHEDULE_RPM:
             g_ss = engine.steady_fuel_kg_s(n_t_rpm)
-            self._a_low = self._f1_inverse(p.decel_fuel_ratio * g_ss)
-            self._a_high = self._f1_inverse(p.accel_fuel_ratio * g_ss)
+            self._a_low = self._f1_inverse.value(self._decel_fuel_ratio * g_ss)
+            self._a_high = self._f1_inverse.value(self._accel_fuel_ratio * g_ss)
             self._fuel_limits_at = n_t_rpm
         if a_cmd < self._a_low:
             a_sel = self._a_low
@@ -265,7 +299,7 @@ class Governor:
         if a_sel != a_cmd:
             a_max = engine.params.a_di_max_deg
             a_sel = 0.0 if a_sel < 0.0 else (a_max if a_sel > a_max else a_sel)
-            self.pi.integral = a_sel - self._a_ff - self.pi.kp * (n_ref - n_t_rpm)
+            pi.integral = a_sel - a_ff - pi.kp * (n_ref - n_t_rpm)
         self.limiter = limiter
         self.a_diz_deg = a_sel
         return a_sel

@@ -129,9 +129,9 @@ class BrakeTorqueLoop(TorqueLoop):
         self.pi.out_min = cooling if cooling < 1.0 else 1.0
         feedforward = self.outlet_feedforward(demand_nm, inlet, n_fr_rpm)
         # too much torque -> open the outlet valve
-        cmd.outlet_valve = self.pi.update(
-            -self.relative_error(demand_nm, torque_nm), dt_s, feedforward
-        )
+        floor = self._floor_nm  # relative_error(), written out (every solver step)
+        relative_error = (demand_nm - torque_nm) / (floor if floor > demand_nm else demand_nm)
+        cmd.outlet_valve = self.pi.update(-relative_error, dt_s, feedforward)
 
     def preset(self) -> None:
         """At a steady state the static inverse is exact: the trim starts at zero."""

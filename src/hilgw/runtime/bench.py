@@ -83,24 +83,25 @@ class Bench:
         dt = self.dt_s
         plant = self.plant
         sequence = self.sequence
-        if sequence.owns_fuel:
+        state = plant.state
+        if sequence.state != "running":  # sequence.owns_fuel, without the property call
             plant.a_diz_deg = sequence.update(dt, self.time_s)
             plant.governor_limiter = 0.0
         else:
-            state = plant.state
             gg = plant.gas_generator
             governor = self.governor
             if self.steps % self._egt_every == 0:  # T4 sampled at the governor's rate
                 self._egt_c = gg.egt_c(state[GG + 1], state[GG + 2])
             plant.a_diz_deg = governor.update(dt, state[GG + 2], self._egt_c)
             plant.governor_limiter = LIMITER_CODES[governor.limiter]
-            if not plant.gas_generator.flame_on:
+            if not gg.flame_on:
                 sequence.watch(self.time_s)
-        if self.torque_loop is not None:
-            n_fr = plant.state[FT]
+        torque_loop = self.torque_loop
+        if torque_loop is not None:
+            n_fr = state[FT]
             demand = self.dyno.update(dt, n_fr)
             self.torque_demand_nm = demand
-            self.torque_loop.update(dt, demand, plant.load_torque_nm, n_fr)
+            torque_loop.update(dt, demand, plant.load_torque_nm, n_fr)
 
     def step(self) -> None:
         """Advance controllers and plant by one solver step."""
