@@ -16,7 +16,12 @@ its ``src``, e.g. the paper's small-signal model before the large-signal physics
 subprocess, interleaved with ours, and prints both walls and their ratio: the richer
 model's cost against the old one in the same run, on the same loaded machine.
 
-Run: ``python bench/plant.py [--segment-s 300] [--baseline-src DIR]``.
+Timings on a shared machine are noisy (other processes take the cores in bursts), so
+every comparison is made of ``--rounds`` interleaved rounds (ours, then the other, in
+each round) and reports medians: a burst then slows one round of both rather than all
+of one side.
+
+Run: ``python bench/plant.py [--segment-s 300] [--rounds 3] [--baseline-src DIR]``.
 """
 
 from __future__ import annotations
@@ -80,14 +85,14 @@ def one_wall_s(src: str | None) -> float:
     return wall
 
 
-def compare_walls(baseline_src: str, rounds: int = 3) -> tuple[float, float]:
-    """(ours, baseline): best wall of ``rounds`` interleaved runs each."""
+def compare_walls(baseline_src: str, rounds: int = 3) -> tuple[list[float], list[float]]:
+    """(ours, baseline): the walls of ``rounds`` interleaved runs each."""
     ours: list[float] = []
     base: list[float] = []
     for _ in range(rounds):
         ours.append(one_wall_s(None))
         base.append(one_wall_s(baseline_src))
-    return min(ours), min(base)
+    return ours, base
 
 
 def program_wall_s(timeline: Scenario) -> tuple[float, float]:
@@ -153,12 +158,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--segment-s", type=float, default=300.0)
     parser.add_argument("--baseline-src", help="another tree's src to time the program on")
+    parser.add_argument(
+        "--rounds", type=int, default=3, help="interleaved rounds of each comparison (medians)"
+    )
     args = parser.parse_args()
     timeline = load_scenario("table2-acceptance")
     cost = step_cost_us()
     wall, rtf = program_wall_s(timeline)
-    ours_n, ours_m, ours_seg_s = segment_traces(timeline, args.segment_s, use_solve_ivp=False)
-    ref_n, ref_m, ref_seg_s = segment_traces(timeline, args.segment_s, use_solve_ivp=True)
+    ours_seg: list[float] = []
+    ref_seg: list[float] = []
+    for _ in range(max(1, args.rounds)):  # interleaved: a load burst hits both sides
+        ours_n, ours_m, seconds = segment_traces(timeline, args.segment_s, use_solve_ivp=False)
+        ours_seg.append(seconds)
+        ref_n, ref_m, seconds = segment_traces(timeline, args.segment_s, use_solve_ivp=True)
+        ref_seg.append(seconds)
+    ours_seg_s = statistics.median(ours_seg)
+    ref_seg_s = statistics.median(ref_seg)
     steps = round(args.segment_s / 0.01)
     dn = max(abs(a - b) for a, b in zip(ours_n, ref_n, strict=True))
     dm = max(abs(a - b) for a, b in zip(ours_m, ref_m, strict=True)) / 1000.0
@@ -178,7 +193,12 @@ def main() -> None:
             "",
         ),
         ("real-time factor", f"{rtf:.0f}x", f"{ivp_rtf:.0f}x", f"{rtf / ivp_rtf:.0f}x"),
-        (f"first {args.segment_s:.0f} s: wall s", f"{ours_seg_s:.2f}", f"{ref_seg_s:.2f}", ""),
+        (
+            f"first {args.segment_s:.0f} s: wall s (median of {len(ref_seg)})",
+            f"{ours_seg_s:.2f}",
+            f"{ref_seg_s:.2f}",
+            "",
+        ),
         (f"first {args.segment_s:.0f} s: max |dn_FR| vs solve_ivp, rpm", f"{dn:.2f}", "0", ""),
         (f"first {args.segment_s:.0f} s: max |dM| vs solve_ivp, kN*m", f"{dm:.3f}", "0", ""),
     ]
@@ -192,12 +212,19 @@ def main() -> None:
     verdict = "met" if speedup >= 15.0 else "NOT met"
     print(f"vs solve_ivp: {speedup:.0f}x faster ({verdict}: >= 15x)")
     if args.baseline_src:
-        ours_s, base_s = compare_walls(args.baseline_src)
+        ours, base = compare_walls(args.baseline_src, max(1, args.rounds))
+        ours_s = statistics.median(ours)
+        base_s = statistics.median(base)
         ratio = ours_s / base_s
         print(
-            f"Table-2 program wall, best of 3 interleaved: this tree {ours_s:.2f} s, "
-            f"baseline {base_s:.2f} s ({args.baseline_src}): {ratio:.2f}x "
+            f"Table-2 program wall, median of {len(ours)} interleaved rounds: this tree "
+            f"{ours_s:.2f} s, baseline {base_s:.2f} s ({args.baseline_src}): {ratio:.2f}x "
             f"({'met' if ratio <= 1.3 else 'NOT met'}: <= 1.3x)"
+        )
+        print(
+            f"  rounds: this tree {' '.join(f'{w:.2f}' for w in ours)} s; "
+            f"baseline {' '.join(f'{w:.2f}' for w in base)} s; "
+            f"best of each {min(ours) / min(base):.2f}x"
         )
 
 
