@@ -223,6 +223,8 @@ acquisition:
        sensor: {kind: voltage}, noise: 0.001}
     - {name: accumulator_air_m3, quantity: accumulator_air_m3, unit: m3, range: [0, 10], rate_hz: 10,
        sensor: {kind: current_loop}, noise: 0.005, description: air-cushion volume from the level sensor}
+    - {name: brake_fill, quantity: brake_fill, unit: "1", range: [0, 1], rate_hz: 10, sensor: {kind: voltage},
+       noise: 0.002, description: working-chamber fill (0 empty to 1 full) from the brake's level transmitter}
     # overall vibration and pulsation levels: RMS of the RCP blocks
     - {name: "acc_gg_{i}_rms_g", count: 6, quantity: "acc_gg_{i}_g_rms", unit: g, range: [0, 20], rate_hz: 10}
     - {name: "acc_ft_{i}_rms_g", count: 6, quantity: "acc_ft_{i}_g_rms", unit: g, range: [0, 20], rate_hz: 10}

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from hilgw.endpoints.zenoh.codec import RcpBlock
-from hilgw.endpoints.zenoh.session import monitor_session
+from hilgw.endpoints.zenoh.session import client_session
 from hilgw.errors import ConfigError
 from hilgw.runtime.launch import build_gateway
 from hilgw.ui.hall import History
@@ -146,8 +146,7 @@ def station(settings: UiSettings, zenoh_port: int) -> Iterator[tuple[str, Any]]:
     from hilgw.ui.hall import Hall
     from hilgw.ui.server import serve
 
-    session = monitor_session([f"tcp/127.0.0.1:{zenoh_port}"])
-    hall = Hall(session)
+    hall = Hall(lambda: client_session([f"tcp/127.0.0.1:{zenoh_port}"]))
     hall.start()
     loop = asyncio.new_event_loop()
     stop = asyncio.Event()
@@ -163,7 +162,6 @@ def station(settings: UiSettings, zenoh_port: int) -> Iterator[tuple[str, Any]]:
         loop.call_soon_threadsafe(stop.set)
         thread.join(10)
         hall.close()
-        session.close()
 
 
 def _status(url: str, *, token: str | None = None, **kwargs: Any) -> int:
@@ -267,3 +265,18 @@ def test_ui_refuses_a_shared_address_without_a_token() -> None:
     )
     assert done.returncode == 2
     assert "needs an access token" in done.stderr
+
+
+def test_run_with_ui_starts_the_station_beside_the_gateway(tmp_path: Path) -> None:
+    from uiprocs import bench_args, processes
+
+    zenoh, ui = free_port(), free_port()
+    with processes(tmp_path) as start:
+        args = bench_args(zenoh, "--start-speed-rpm", "5000", "--start-power-kw", "6000")
+        bench = start("bench", [*args, "--ui", "--ui-listen", f"127.0.0.1:{ui}"])
+        assert bench.wait_for_output(f"operator station: http://127.0.0.1:{ui}/", 20)
+        url = f"http://127.0.0.1:{ui}"
+        assert wait_for(lambda: _status(f"{url}/api/hall") == 200, 20, step_s=0.2)
+        assert wait_for(lambda: "gpu12-hb" in _request(f"{url}/api/hall")[1], 20, step_s=0.2)
+        bench.stop()
+        assert wait_for(lambda: _status(f"{url}/api/config") == 0, 10)  # stopped with it

@@ -88,6 +88,13 @@ def add_parser(subparsers: Any) -> None:
         help="Zenoh listen endpoint (default: the profile's, tcp/127.0.0.1:7447; off: no Zenoh)",
     )
     parser.add_argument(
+        "--zenoh-connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to connect to, repeatable (a test hall's router: hilgw router)",
+    )
+    parser.add_argument(
         "--bench-id",
         type=bench_id,
         default=None,
@@ -119,6 +126,17 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument("--start-power-kw", type=positive(MAX_POWER_KW), default=None)
     add_record_arguments(parser)
     add_ambient_argument(parser)
+    parser.add_argument(
+        "--ui",
+        action="store_true",
+        help="start the web operator station (hilgw ui) beside the gateway and print its URL",
+    )
+    parser.add_argument(
+        "--ui-listen",
+        default="127.0.0.1:8050",
+        metavar="HOST:PORT",
+        help="the operator station's address with --ui (default 127.0.0.1:8050)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no live status line")
     parser.add_argument(
         "--status-json",
@@ -155,6 +173,7 @@ def run(args: argparse.Namespace) -> int:
         realtime_priority=args.rt_priority,
         cycle_cpu=args.cycle_cpu,
         zenoh_listen=args.zenoh_listen,
+        zenoh_connect=args.zenoh_connect,
         bench_id=args.bench_id,
         scenario=scenario,
         scenario_parameters=parameters,
@@ -177,7 +196,13 @@ def run(args: argparse.Namespace) -> int:
             sys.stderr.flush()
 
         gateway.on_status = show
-    final = gateway.run(args.duration, handle_signals=True)
+    station = _start_station(gateway, args.ui_listen) if args.ui else None
+    try:
+        final = gateway.run(args.duration, handle_signals=True)
+    finally:
+        if station is not None:
+            station.terminate()
+            station.wait(10)
     if interactive and not args.quiet:
         sys.stderr.write("\n")
     health = gateway.health()
@@ -213,6 +238,23 @@ def run(args: argparse.Namespace) -> int:
         }
         args.status_json.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
     return code
+
+
+def _start_station(gateway: Any, listen: str) -> Any:
+    """``hilgw ui`` in its own process, a Zenoh peer of this gateway (never on its cycle)."""
+    import subprocess
+
+    from hilgw.errors import ConfigError
+
+    zenoh = next((e for e in gateway.endpoints if e.kind == "zenoh"), None)
+    if zenoh is None or not zenoh.params.listen:
+        raise ConfigError("--ui needs the Zenoh endpoint listening (not --zenoh-listen off)")
+    command = [sys.executable, "-m", "hilgw.cli", "ui", "--listen", listen]
+    for endpoint in zenoh.params.listen:
+        command += ["--connect", endpoint]
+    station = subprocess.Popen(command, start_new_session=True)
+    print(f"operator station: http://{listen}/ (hilgw ui, pid {station.pid})", flush=True)
+    return station
 
 
 #: the newest rows a live run keeps for --out: one hour at the 0.1 s save step

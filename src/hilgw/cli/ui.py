@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     import logging
     import ssl
 
-    from hilgw.endpoints.zenoh.session import monitor_session
+    from hilgw.endpoints.zenoh.session import client_session
     from hilgw.errors import ConfigError
     from hilgw.ui.hall import Hall
     from hilgw.ui.security import check_listen
@@ -104,8 +104,8 @@ def run(args: argparse.Namespace) -> int:
         results=tuple(args.results),
         scheme="https" if context else "http",
     )
-    session = monitor_session(args.connect or [DEFAULT_CONNECT])
-    hall = Hall(session, prefix=args.prefix)
+    connect = args.connect or [DEFAULT_CONNECT]
+    hall = Hall(lambda: client_session(connect), prefix=args.prefix)
     hall.start()
 
     async def main() -> None:
@@ -128,5 +128,4 @@ def run(args: argparse.Namespace) -> int:
         return 2
     finally:
         hall.close()
-        session.close()
     return 0

@@ -32,6 +32,7 @@ def build_gateway(
     realtime_priority: int | None = None,
     cycle_cpu: int | None = None,
     zenoh_listen: str | None = None,
+    zenoh_connect: list[str] | None = None,
     bench_id: str | None = None,
     record_dir: str | Path | None = None,
     record_rotate_s: float | None = None,
@@ -44,7 +45,8 @@ def build_gateway(
     Modbus endpoint), as ``socketcand_port`` does for the socketcand server (0: off);
     ``realtime_priority`` the profile's SCHED_FIFO priority of the cycle thread,
     ``cycle_cpu`` the CPU it runs on alone,
-    ``zenoh_listen`` the Zenoh listen endpoint (``off``: no Zenoh endpoint) and
+    ``zenoh_listen`` the Zenoh listen endpoint (``off``: no Zenoh endpoint),
+    ``zenoh_connect`` endpoints it connects to (a test hall's router) and
     ``bench_id`` the bench's id in fieldbus names (two benches on one Zenoh network).
     ``max_rows`` bounds the scenario's saved rows (None: all, for runs with an end).
     ``record_dir`` records the run there (:mod:`hilgw.recording`), rotating to a new
@@ -110,6 +112,8 @@ def build_gateway(
 
         if zenoh_listen is not None:
             zenoh_params = zenoh_params.model_copy(update={"listen": [zenoh_listen]})
+        if zenoh_connect:
+            zenoh_params = zenoh_params.model_copy(update={"connect": list(zenoh_connect)})
         endpoints.append(
             ZenohEndpoint(
                 zenoh_params,

@@ -41,6 +41,7 @@ HISTORY_PERIOD_S = 0.02
 HISTORY_ROWS = 30_000  # 10 minutes
 EVENTS_KEPT = 2_000
 META_TIMEOUT_S = 3.0
+CONNECT_RETRY_S = 1.0
 #: a spectrum subscription no view asked about for this long is dropped
 SPECTRUM_IDLE_S = 10.0
 ALARM_KINDS = frozenset({"watchdog", "protection", "fault", "assertion", "sequence"})
@@ -234,13 +235,18 @@ class BenchView:
 class Hall:
     """Every bench seen under ``<prefix>/*`` over one Zenoh client session.
 
-    ``session`` is an open Zenoh session (``hilgw.endpoints.zenoh.session.client_session``)
-    or None for tests of the bookkeeping alone. All state is guarded by one lock: Zenoh's
+    ``connect`` opens the session (``hilgw.endpoints.zenoh.session.client_session``). A
+    client (not a peer) because behind a router only clients see peers they have no
+    direct link to; a client session cannot open while its router or gateway is down, so
+    ``start`` returns at once and a thread retries every CONNECT_RETRY_S until it opens
+    (once open, Zenoh itself reconnects after the far end restarts). The station serves
+    its pages meanwhile, with an empty hall. All state is guarded by one lock: Zenoh's
     threads write, the web server's loop reads.
     """
 
-    def __init__(self, session: Any, prefix: str = "hilgw") -> None:
-        self.session = session
+    def __init__(self, connect: Callable[[], Any] | None, prefix: str = "hilgw") -> None:
+        self.connect = connect
+        self.session: Any = None
         self.prefix = prefix
         self.lock = threading.Lock()
         self.benches: dict[str, BenchView] = {}
@@ -251,27 +257,44 @@ class Hall:
         self._meta_wake = threading.Event()
         self._closed = threading.Event()
         self._meta_thread: threading.Thread | None = None
+        self._connect_failed = False
         #: called (from Zenoh's threads) with (bench_id, event) for every new event
         self.on_event: Callable[[str, Event], None] | None = None
 
     # -- lifecycle --
 
     def start(self) -> None:
-        session = self.session
-        if session is None:
+        if self.connect is None:
             return
+        self._meta_thread = threading.Thread(target=self._meta_loop, name="ui-meta", daemon=True)
+        self._meta_thread.start()
+
+    def _open(self) -> bool:
+        """Open the session and subscribe (on the station's thread); False: not yet."""
+        if self.connect is None:
+            return False
+        try:
+            session = self.connect()
+        except Exception as exc:  # zenoh.ZError: nothing listens there yet
+            if not self._connect_failed:
+                log.info("Zenoh: %s; retrying every %.0f s", exc, CONNECT_RETRY_S)
+            self._connect_failed = True
+            return False
         p = self.prefix
         self._subscribers = [
             session.declare_subscriber(f"{p}/*/status", self._on_status),
             session.declare_subscriber(f"{p}/*/events", self._on_event),
             session.declare_subscriber(f"{p}/*/scp/snapshot", self._on_snapshot),
         ]
-        self._meta_thread = threading.Thread(target=self._meta_loop, name="ui-meta", daemon=True)
-        self._meta_thread.start()
+        self.session = session
+        log.info("Zenoh: connected")
+        return True
 
     def close(self) -> None:
         self._closed.set()
         self._meta_wake.set()
+        if self._meta_thread is not None:
+            self._meta_thread.join(timeout=META_TIMEOUT_S + 2.0)
         for subscriber in self._subscribers:
             subscriber.undeclare()
         with self.lock:
@@ -279,8 +302,8 @@ class Hall:
                 for spectrum in bench.spectra.values():
                     spectrum.subscriber.undeclare()
                 bench.spectra.clear()
-        if self._meta_thread is not None:
-            self._meta_thread.join(timeout=META_TIMEOUT_S + 1.0)
+        if self.session is not None:
+            self.session.close()
 
     # -- from Zenoh's threads --
 
@@ -372,6 +395,9 @@ class Hall:
     # -- metadata, on the station's own thread (a query blocks) --
 
     def _meta_loop(self) -> None:
+        while self.session is None and not self._closed.is_set():
+            if not self._open():
+                self._closed.wait(CONNECT_RETRY_S)
         while not self._closed.is_set():
             self._meta_wake.wait(1.0)
             self._meta_wake.clear()
@@ -410,6 +436,8 @@ class Hall:
 
     def query(self, selector: str, payload: str, timeout_s: float = 3.0) -> str | None:
         """One request to a bench (an operator request): the first reply's text."""
+        if self.session is None:
+            return None
         for reply in self.session.get(selector, payload=payload, timeout=timeout_s):
             if reply.ok is not None:
                 return str(reply.ok.payload.to_string())

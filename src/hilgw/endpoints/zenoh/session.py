@@ -42,18 +42,3 @@ def open_session(params: ZenohParams) -> Any:
 def client_session(connect: list[str]) -> Any:
     """A client session to ``connect`` with scouting off and no listener (tools, tests)."""
     return open_session(ZenohParams(mode="client", listen=[], connect=connect))
-
-
-def monitor_session(connect: list[str]) -> Any:
-    """A session for a long-lived monitor (the operator station) that must start before
-    its benches and outlive their restarts: a peer with no listener, scouting off, that
-    keeps trying ``connect`` in the background (a client session fails to open without
-    its router, and Zenoh's default gives up on a peer's endpoints after the first try)."""
-    return open_session(
-        ZenohParams(
-            mode="peer",
-            listen=[],
-            connect=connect,
-            config={"connect/exit_on_failure": False, "connect/timeout_ms": 500},
-        )
-    )

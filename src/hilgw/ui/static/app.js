@@ -505,7 +505,8 @@ function confirmAndSend(benchId, action, values, after = null) {
 }
 
 async function send(benchId, action, values, operator, after) {
-  const result = $("#command-result") || $("#banner");
+  const result = $("#command-result");
+  if (result) { result.textContent = "sending…"; result.className = "result"; }
   const post = (v) => fetch(`/api/benches/${encodeURIComponent(benchId)}/op`, {
     method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ operator, action, values: v }),
   });
