@@ -13,6 +13,7 @@ import yaml
 
 from livegateway import free_port
 from uiprocs import (
+    SHOTS,
     bench_args,
     browser_page,
     get_json,
@@ -107,7 +108,7 @@ def test_hall_mnemonic_trends_and_channels_follow_the_program(tmp_path: Path) ->
             assert chips.count() >= 2
             assert all("brake_inlet" in (chips.nth(k).text_content() or "") for k in range(2))
             page.select_option("#spectrum-channel", "acc_ft_1_g")
-            page.wait_for_function("document.querySelector('#spectrum').width > 0")
+            assert wait_for(lambda: page.evaluate("window.hilgwStats.spectra") > 2, 10)
             screenshot(page, "trends")
 
             page.goto(f"{url}/#/bench/{BENCH}/channels")
@@ -282,4 +283,35 @@ def test_two_benches_behind_a_router_on_one_hall_page(tmp_path: Path) -> None:
                     timeout=30_000
                 )
             screenshot(page, "hall-two-benches")
+            local_only(requests, url)
+
+
+def test_protocol_pages_of_a_finished_run_print_well(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    out = tmp_path / "runs" / "table2"
+    done = subprocess.run(
+        [sys.executable, "-m", "hilgw.cli", "simulate", "--out", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    with processes(tmp_path) as start:
+        _, url = start_ui(start, [free_port()], "--results", str(tmp_path / "runs"))
+        with browser_page("protocol", url) as (page, requests):
+            page.goto(f"{url}/#/protocols")
+            page.locator("#protocol-list a", has_text="table2").click()
+            page.wait_for_selector("#protocol img.plot")
+            text = page.text_content("#protocol") or ""
+            assert "PASSED" in text and "Table 2 summary" in text
+            rows = page.locator("#protocol table").nth(1).locator("tbody tr")
+            assert rows.count() >= 3 * 9  # speed, torque and power of every checked mode
+            assert page.evaluate("document.querySelector('#protocol img.plot').naturalWidth") > 0
+            screenshot(page, "protocol")
+            page.emulate_media(media="print")
+            assert page.locator("header.top").is_hidden()
+            page.pdf(path=str(SHOTS / "protocol.pdf"), format="A4")
+            assert (SHOTS / "protocol.pdf").read_bytes().startswith(b"%PDF")
             local_only(requests, url)

@@ -280,3 +280,22 @@ def test_run_with_ui_starts_the_station_beside_the_gateway(tmp_path: Path) -> No
         assert wait_for(lambda: "gpu12-hb" in _request(f"{url}/api/hall")[1], 20, step_s=0.2)
         bench.stop()
         assert wait_for(lambda: _status(f"{url}/api/config") == 0, 10)  # stopped with it
+
+
+def test_spectrum_joins_consecutive_blocks_and_restarts_after_a_gap() -> None:
+    from hilgw.ui.hall import SPECTRUM_SAMPLES, Spectrum
+
+    spectrum = Spectrum(subscriber=None)
+
+    def block(sequence: int) -> RcpBlock:
+        start = sequence * 256 / 25_600
+        return RcpBlock(sequence, start, 1 / 25_600, "g", np.full(256, sequence, np.float32))
+
+    for sequence in range(200):
+        spectrum.add(block(sequence))
+    record = spectrum.record()
+    assert record is not None and len(record.samples) == SPECTRUM_SAMPLES
+    assert record.samples[-1] == 199 and record.sequence == 200 - SPECTRUM_SAMPLES // 256
+    spectrum.add(block(205))  # blocks 200..204 were lost
+    record = spectrum.record()
+    assert record is not None and len(record.samples) == 256 and record.sequence == 205

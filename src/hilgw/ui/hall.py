@@ -44,6 +44,8 @@ META_TIMEOUT_S = 3.0
 CONNECT_RETRY_S = 1.0
 #: a spectrum subscription no view asked about for this long is dropped
 SPECTRUM_IDLE_S = 10.0
+#: samples a spectrum is taken over (1.28 s at 25.6 kS/s, 0.32 s at 102.4 kS/s)
+SPECTRUM_SAMPLES = 32_768
 ALARM_KINDS = frozenset({"watchdog", "protection", "fault", "assertion", "sequence"})
 
 
@@ -184,11 +186,34 @@ class History:
 
 @dataclass(slots=True)
 class Spectrum:
-    """The newest RCP block of one channel, while a view asks for it."""
+    """The newest contiguous RCP blocks of one channel (at most SPECTRUM_SAMPLES samples),
+    while a view asks for them: one 10 ms block resolves only 100 Hz, the shafts' orders
+    need ~1 Hz, so the spectrum is taken over about a second of consecutive blocks."""
 
     subscriber: Any
-    block: RcpBlock | None = None
+    blocks: deque[RcpBlock] = field(default_factory=deque)
+    samples: int = 0
     asked_s: float = 0.0
+
+    def add(self, block: RcpBlock) -> None:
+        last = self.blocks[-1] if self.blocks else None
+        if last is not None and block.sequence != last.sequence + 1:
+            self.blocks.clear()  # a lost block: the record is not contiguous any more
+            self.samples = 0
+        self.blocks.append(block)
+        self.samples += len(block.samples)
+        while self.samples - len(self.blocks[0].samples) >= SPECTRUM_SAMPLES:
+            self.samples -= len(self.blocks.popleft().samples)
+
+    def record(self) -> RcpBlock | None:
+        """The blocks held, as one block."""
+        if not self.blocks:
+            return None
+        first = self.blocks[0]
+        samples = np.concatenate([b.samples for b in self.blocks])
+        return RcpBlock(
+            first.sequence, first.start_time_s, first.sample_period_s, first.unit, samples
+        )
 
 
 @dataclass(slots=True)
@@ -469,7 +494,7 @@ class Hall:
                         with self.lock:
                             held = bench.spectra.get(name)
                             if held is not None:
-                                held.block = block
+                                held.add(block)
 
                 spectrum = Spectrum(self.session.declare_subscriber(info.key, on_block))
                 bench.spectra[channel] = spectrum
@@ -480,7 +505,7 @@ class Hall:
                 if now - other.asked_s > SPECTRUM_IDLE_S:
                     other.subscriber.undeclare()
                     del bench.spectra[name]
-            return spectrum.block
+            return spectrum.record()
 
     # -- acknowledgement --
 

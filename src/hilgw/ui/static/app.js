@@ -19,7 +19,7 @@ const state = {
   wsUp: false,
 };
 // what the page measured, for bench/ui.py: frames drawn, sample-to-screen latencies
-window.hilgwStats = { frames: 0, latencies_ms: [], draws: 0 };
+window.hilgwStats = { frames: 0, latencies_ms: [], draws: 0, spectra: 0 };
 
 const $ = (sel, root = document) => root.querySelector(sel);
 const el = (tag, attrs = {}, ...children) => {
@@ -172,14 +172,7 @@ const PAGES = {
   },
 
   async mnemonic(main, r) {
-    const holder = el("div", { id: "mnemonic", class: "mnemonic" }, "loading the diagram…");
-    main.append(holder);
-    for (let attempt = 0; attempt < 20; attempt++) {
-      const response = await fetch(`/api/benches/${encodeURIComponent(r.bench)}/mnemonic.svg`);
-      if (response.ok) { holder.innerHTML = await response.text(); onValues(); return; }
-      await new Promise((done) => setTimeout(done, 500));
-    }
-    holder.textContent = "the bench's profile did not arrive";
+    await showMnemonic(main, r.bench);
   },
 
   async trends(main, r) {
@@ -206,6 +199,7 @@ const PAGES = {
     search.oninput = fill;
     fill();
     main.append(bar, list);
+    if (r.params.m) await showMnemonic(main, r.bench);  // an overview: the diagram above the trends
     const charts = el("div", { class: "charts" });
     main.append(charts);
     const byName = Object.fromEntries(channels.map((c) => [c.name, c]));
@@ -333,7 +327,8 @@ const PAGES = {
     const modes = (summary.modes || []).filter((m) => m.checked);
     if (modes.length) {
       doc.append(el("h2", {}, "Table 2 summary"), table(["mode", "quantity", "mean", "min", "max", "band", "inside"],
-        modes.flatMap((m) => Object.entries(m.quantities || {}).map(([q, s]) => [m.name, q, fmt(s.mean), fmt(s.min), fmt(s.max), s.band ? s.band.join(" … ") : "", s.inside === undefined ? "" : (s.inside ? "yes" : "NO")]))));
+        modes.flatMap((m) => Object.entries(m).filter(([, s]) => s && typeof s === "object" && "mean" in s)
+          .map(([q, s]) => [m.name, q, fmt(s.mean), fmt(s.min), fmt(s.max), s.band ? s.band.join(" … ") : "", s.inside === undefined ? "" : (s.inside ? "yes" : "NO")]))));
     }
     if (run.plot) doc.append(el("h2", {}, "Graphs"), el("img", { src: `/api/protocols/${encodeURIComponent(r.run)}/plot.png`, alt: "run plot", class: "plot" }));
     if (run.compare) {
@@ -343,6 +338,18 @@ const PAGES = {
     main.append(el("button", { class: "noprint", onclick: () => window.print() }, "Print"), doc);
   },
 };
+
+// the bench's diagram (an SVG from the station's own server) into ``parent``
+async function showMnemonic(parent, benchId) {
+  const holder = el("div", { id: "mnemonic", class: "mnemonic" }, "loading the diagram…");
+  parent.append(holder);
+  for (let attempt = 0; attempt < 20; attempt++) {
+    const response = await fetch(`/api/benches/${encodeURIComponent(benchId)}/mnemonic.svg`);
+    if (response.ok) { holder.innerHTML = await response.text(); onValues(); return; }
+    await new Promise((done) => setTimeout(done, 500));
+  }
+  holder.textContent = "the bench's profile did not arrive";
+}
 
 function table(head, rows) {
   return el("table", { class: "grid" }, el("thead", {}, el("tr", {}, ...head.map((h) => el("th", {}, h)))),
@@ -361,9 +368,8 @@ function onValues() {
   if (!live || !state.bench) return;
   const values = live.values || [], bits = live.bits || [];
   const page = state.route.page;
-  if (page === "mnemonic") {
-    const svg = $("#mnemonic svg");
-    if (!svg) return;
+  const svg = $("#mnemonic svg");
+  if (svg) {
     const byName = Object.fromEntries(state.bench.channels.map((c) => [c.name, c]));
     svg.querySelectorAll("[data-channel]").forEach((node) => {
       const c = byName[node.dataset.channel];
@@ -392,7 +398,8 @@ function onValues() {
     const banner = svg.querySelector("#trip-banner");
     if (banner) banner.classList.toggle("hidden", live.state !== "tripped");
     $("#mnemonic").classList.toggle("lost", live.state === "lost");
-  } else if (page === "channels") {
+  }
+  if (page === "channels") {
     document.querySelectorAll("#channels td.value").forEach((td) => {
       if (td.dataset.index === "") return;
       const k = Number(td.dataset.index);
@@ -427,7 +434,7 @@ function noteLatency(newestT) {
 function frame() {
   let drew = false;
   for (const chart of state.charts) drew = chart.draw() || drew;
-  if (state.spectrum) drew = state.spectrum.chart.draw() || drew;
+  if (state.spectrum && state.spectrum.chart.draw()) { drew = true; window.hilgwStats.spectra++; }
   window.hilgwStats.frames++;
   if (drew) window.hilgwStats.draws++;
   requestAnimationFrame(frame);

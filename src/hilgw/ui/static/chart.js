@@ -105,7 +105,7 @@ class TrendChart {
     ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     ctx.clearRect(0, 0, w, h);
     const axes = this.axes();
-    const left = 8 + 58 * axes.length, right = w - 8, top = 8, bottom = h - 22;
+    const left = 8 + 58 * axes.length, right = w - 8, top = 18, bottom = h - 22;
     const [t0, t1] = this.range();
     const x = (t) => left + (t - t0) / (t1 - t0 || 1) * (right - left);
     ctx.strokeStyle = "#ccc"; ctx.lineWidth = 1;
@@ -124,7 +124,7 @@ class TrendChart {
         const yy = bottom - (bottom - top) * i / 4;
         ctx.fillText(formatNumber(val), ax - 56, yy + 4);
       }
-      ctx.fillText(axis.unit, ax - 56, top + 10);
+      ctx.fillText(axis.unit, ax - 56, 11);
       for (const k of axis.members) {
         const series = this.v[k];
         ctx.strokeStyle = COLOURS[k % COLOURS.length];
