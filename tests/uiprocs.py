@@ -17,6 +17,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from livegateway import free_port
 
 CHROMIUM = "/usr/bin/chromium"
@@ -143,6 +145,8 @@ def browser_page(name: str, base_url: str) -> Iterator[tuple[Any, list[str]]]:
     nothing left the station's own address)."""
     from playwright.sync_api import sync_playwright
 
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} is missing (Debian package chromium): the browser tests need it")
     SHOTS.mkdir(parents=True, exist_ok=True)
     requests: list[str] = []
     with sync_playwright() as playwright:
