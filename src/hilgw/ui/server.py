@@ -182,11 +182,14 @@ class Station:
         return web.Response(body=file.read_bytes(), content_type=STATIC_TYPES[suffix])
 
     async def config(self, request: web.Request) -> web.Response:
+        from hilgw.profile.loader import bundled_dir
         from hilgw.runtime.commands import DYNO_MODES, GOVERNOR_MODES
 
         return web.json_response(
             {
                 "read_only": self.settings.read_only,
+                # what a bench can start by name (its own bundled scenarios: the same package)
+                "scenarios": sorted(p.stem for p in bundled_dir("scenarios").glob("*.yaml")),
                 "modes": {
                     "governor_mode": list(GOVERNOR_MODES),
                     "loading_mode": [*DYNO_MODES, "valves"],
@@ -267,13 +270,13 @@ class Station:
             return web.json_response(
                 {"accepted": False, "reason": "an operator name (1-64 letters) is required"}
             )
-        request_json = json.dumps(
-            {
-                "operator": operator,
-                "action": body.get("action", "command"),
-                "values": body.get("values", {}),
-            }
-        )
+        action = body.get("action", "command")
+        forwarded: dict[str, Any] = {"operator": operator, "action": action}
+        if action == "scenario_start":
+            forwarded["scenario"] = body.get("scenario", "")
+        else:
+            forwarded["values"] = body.get("values", {})
+        request_json = json.dumps(forwarded)
         self.counters["commands"] += 1
         reply = await asyncio.get_running_loop().run_in_executor(
             None, self.hall.query, f"{bench.root}/op", request_json

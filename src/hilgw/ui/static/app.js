@@ -283,7 +283,10 @@ const PAGES = {
     const sequence = el("fieldset", {}, el("legend", {}, "Engine and program"));
     if (commands.start) sequence.append(el("button", { id: "engine-start", onclick: () => confirmAndSend(r.bench, "command", { start: 1 }, { start: 0 }) }, "Start engine"));
     if (commands.stop) sequence.append(el("button", { id: "engine-stop", onclick: () => confirmAndSend(r.bench, "command", { stop: 1 }, { stop: 0 }) }, "Stop engine"));
+    const scenario = el("select", { id: "scenario" }, ...(state.config.scenarios || []).map((n) => el("option", { value: n }, n)));
     sequence.append(el("button", { id: "trip-reset", onclick: () => confirmAndSend(r.bench, "trip_reset", {}) }, "Trip reset"),
+      scenario,
+      el("button", { id: "scenario-start", onclick: () => confirmAndSend(r.bench, "scenario_start", {}, null, scenario.value) }, "Start scenario"),
       el("button", { id: "scenario-stop", onclick: () => confirmAndSend(r.bench, "scenario_stop", {}) }, "Stop scenario"));
     form.append(sequence);
     main.append(el("h1", {}, "Commands"), form, result);
@@ -499,23 +502,25 @@ function alertOperator() {
   if (result) { result.textContent = "Enter your operator name first."; result.className = "result refused"; }
 }
 
-function confirmAndSend(benchId, action, values, after = null) {
+function confirmAndSend(benchId, action, values, after = null, scenario = null) {
   const operator = operatorName();
   if (!operator) { alertOperator(); return; }
-  const text = action === "command" ? Object.entries(values).map(([k, v]) => `${k} = ${v}`).join(", ") : action.replace("_", " ");
+  let text = action === "command" ? Object.entries(values).map(([k, v]) => `${k} = ${v}`).join(", ") : action.replace("_", " ");
+  if (scenario) text += ` '${scenario}'`;
   const panel = el("div", { class: "confirm", id: "confirm" },
     el("p", {}, `Send to ${benchId} as ${operator}: ${text}?`),
-    el("button", { id: "confirm-yes", onclick: async () => { panel.remove(); await send(benchId, action, values, operator, after); } }, "Confirm"),
+    el("button", { id: "confirm-yes", onclick: async () => { panel.remove(); await send(benchId, action, values, operator, after, scenario); } }, "Confirm"),
     el("button", { id: "confirm-no", onclick: () => panel.remove() }, "Cancel"));
   const old = $("#confirm"); if (old) old.remove();
   document.body.append(panel);
 }
 
-async function send(benchId, action, values, operator, after) {
+async function send(benchId, action, values, operator, after, scenario = null) {
   const result = $("#command-result");
   if (result) { result.textContent = "sending…"; result.className = "result"; }
   const post = (v) => fetch(`/api/benches/${encodeURIComponent(benchId)}/op`, {
-    method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ operator, action, values: v }),
+    method: "POST", headers: { "Content-Type": "application/json" },
+    body: JSON.stringify(scenario ? { operator, action, scenario } : { operator, action, values: v }),
   });
   let reply;
   try {
