@@ -1,0 +1,551 @@
+"""Operator-station benchmark: ``hilgw ui`` and headless Chromium on the gateway's streams,
+beside the same gateway without them, measured in the same run.
+
+Two benches, one after the other: (a) the default profile and (b) the same profile with
+``acquisition.rcp_sample_rate_hz: 102400`` (24 RCP channels at 102.4 kS/s, written to a
+temporary YAML file as bench/zenoh.py does). Each: ``hilgw run`` holding 6,500 rpm /
+12,000 kW (internal controllers, Zenoh on 127.0.0.1 only, no Modbus, no socketcand),
+``hilgw ui`` connected to it (a Zenoh client, scouting off) and Debian's Chromium driven
+headless by Playwright, two browser contexts (two "browsers") on the overview screen:
+the mnemonic above 12 live trends, one channel each, of the fastest SCP channels (the
+default profile has only three at 100 Hz: the trends are filled from the three at 100 Hz,
+the four at 1 kHz and the fastest at 50 Hz; the station draws every trend from its own
+50 Hz history of the 1 kHz snapshot, so a channel's own rate changes neither the station's
+work nor the latency measured).
+
+Measured for each bench:
+1. sample-to-screen latency p50/p99 of page A (``window.hilgwStats.latencies_ms``: at each
+   chart redraw, now - the newest sample's bench time mapped to wall time by the status
+   record, same host clock), emptied after the warm-up and drained every few seconds;
+   the floor is the station's push: history rows every 20 ms, pushes every 25 ms;
+2. rAF frames/s and chart redraws/s of page A over the window; the push brings ~40
+   messages/s, so redraws/s cannot exceed ~40 whatever the browser does;
+3. the ``hilgw ui`` process's CPU (``/proc/<pid>/stat`` utime+stime, % of one core) with
+   both pages attached over the window, beside the same process before any browser
+   attached (what decoding the 1 kHz snapshots costs alone); the gateway's CPU too;
+4. page B's JS heap (CDP ``Performance.getMetrics`` ``JSHeapUsedSize`` after
+   ``HeapProfiler.collectGarbage``) every ``--heap-every`` s for ``--minutes``: first,
+   last, max and the least-squares slope after the first minute in MB per 10 min. The
+   forced GCs run on page B only, so they do not pause page A's measurements;
+5. the gateway's cycle lateness p99 with the station attached vs without, interleaved
+   as bench/loop.py does: ``--rounds`` rounds, each one run of ``hilgw run --status-json F
+   --duration --round-seconds`` without and one with ``hilgw ui`` and one browser page on
+   the overview (order alternating per round; the station and the browser start before
+   the gateway and the page goes to the overview once the bench is seen, so neither's
+   start-up falls into the run), each run's lateness p99 read from its JSON; pooled
+   medians and their ratio.
+
+This machine has 2 cores: the browser and the station compete for them with the gateway
+(whose cycle spins up to 0.5 ms of every 1 ms), so (5) is a worst case; on a real
+deployment the station and the browsers run on another machine and the gateway only
+pays for one more Zenoh subscriber.
+
+Run: ``python bench/ui.py [--minutes 10] [--heap-every 30] [--rounds 6] [--round-seconds 60]
+[--modes default,rcp] [--quick]``. Default runtime ~55 min: per bench 20 s start, 20 s
+station idle, 60 s warm-up, ``--minutes`` (10) of window, then rounds x 2 x
+(``--round-seconds`` + ~10 s) = 14 min. ``--quick``: a ~3 min smoke run of everything.
+Every process binds to 127.0.0.1, runs in its own process group and is stopped
+(SIGTERM, then SIGKILL) on exit and on Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from pathlib import Path
+from typing import Any
+
+BENCH = "gpu12-hb"
+TRENDS = 12
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-features=MediaRouter,OptimizationHints",
+]
+HOLD = ["--start-speed-rpm", "6500", "--start-power-kw", "12000"]
+TICK_S = os.sysconf("SC_CLK_TCK")
+DRAIN_S = 5.0  # page A's latencies are fetched and emptied this often (its array is bounded)
+
+
+def _unshadow() -> None:
+    """``python bench/ui.py`` puts bench/ first on sys.path, where bench/zenoh.py would
+    shadow the zenoh package that hilgw imports (lazily): take it off before anything does."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != here]
+
+
+# -- processes --
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+class Proc:
+    """A hilgw subcommand in its own process group, output to a log file."""
+
+    def __init__(self, args: list[str], log: Path) -> None:
+        self.log_path = log
+        self._log = log.open("w")
+        self.popen = subprocess.Popen(
+            [sys.executable, "-m", "hilgw.cli", *args],
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+        self.pid = self.popen.pid
+
+    def output(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text()
+
+    def wait_for_output(self, text: str, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if text in self.output():
+                return True
+            if self.popen.poll() is not None:
+                return text in self.output()
+            time.sleep(0.05)
+        return False
+
+    def cpu_s(self) -> float:
+        """utime + stime of the process (all its threads) so far, s."""
+        try:
+            fields = Path(f"/proc/{self.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            return math.nan
+        return (int(fields[11]) + int(fields[12])) / TICK_S
+
+    def stop(self) -> None:
+        if self.popen.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.pid, signal.SIGTERM)
+            try:
+                self.popen.wait(15)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(self.pid, signal.SIGKILL)
+                self.popen.wait(5)
+        self._log.close()
+
+
+class Procs:
+    """Every process this run started; all stopped at the end, newest first."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.started: list[Proc] = []
+        self.count = 0
+
+    def start(self, name: str, args: list[str]) -> Proc:
+        self.count += 1
+        proc = Proc(args, self.folder / f"{self.count:03d}-{name}.log")
+        self.started.append(proc)
+        return proc
+
+    def stop(self, proc: Proc) -> None:
+        proc.stop()
+        if proc in self.started:
+            self.started.remove(proc)
+
+    def stop_all(self) -> None:
+        for proc in reversed(self.started):
+            proc.stop()
+        self.started.clear()
+
+
+def gateway_args(zenoh_port: int, profile: str | None, *extra: str) -> list[str]:
+    args = ["run", *([profile] if profile else []), "--quiet", "--modbus-port", "-1"]
+    return [
+        *args,
+        "--socketcand-port",
+        "0",
+        "--zenoh-listen",
+        f"tcp/127.0.0.1:{zenoh_port}",
+        *HOLD,
+        *extra,
+    ]
+
+
+def start_ui(procs: Procs, zenoh_port: int) -> tuple[Proc, str]:
+    port = free_port()
+    ui = procs.start(
+        "ui", ["ui", "--listen", f"127.0.0.1:{port}", "--connect", f"tcp/127.0.0.1:{zenoh_port}"]
+    )
+    if not ui.wait_for_output("serving http", 30.0):
+        raise RuntimeError(f"hilgw ui did not start:\n{ui.output()}")
+    return ui, f"http://127.0.0.1:{port}"
+
+
+def get_json(url: str) -> Any:
+    with urllib.request.urlopen(url, timeout=3.0) as response:
+        return json.loads(response.read())
+
+
+def wait_for_bench(base_url: str, gateway: Proc, timeout_s: float) -> dict[str, Any]:
+    """The bench record once the station has its channels, profile and status."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if gateway.popen.poll() is not None:
+            raise RuntimeError(f"hilgw run stopped:\n{gateway.output()[-2000:]}")
+        try:
+            record = get_json(f"{base_url}/api/benches/{BENCH}")
+            if record.get("status") and record.get("channels"):
+                with urllib.request.urlopen(
+                    f"{base_url}/api/benches/{BENCH}/mnemonic.svg", timeout=10.0
+                ):
+                    return dict(record)
+        except OSError:
+            pass
+        time.sleep(0.2)
+    raise RuntimeError("the station did not see the bench")
+
+
+def trend_channels(record: dict[str, Any]) -> list[str]:
+    """The TRENDS fastest SCP channels in the snapshot: 100 Hz first, then faster, then slower."""
+    scp = [c for c in record["channels"] if c["group"] == "scp" and c["index"] is not None]
+
+    def rank(c: dict[str, Any]) -> tuple[int, float, int]:
+        rate = c["rate_hz"] or 0.0
+        return (0 if rate == 100 else 1 if rate > 100 else 2, -rate, c["index"])
+
+    return [c["name"] for c in sorted(scp, key=rank)[:TRENDS]]
+
+
+def overview_url(base_url: str, channels: list[str]) -> str:
+    return f"{base_url}/#/bench/{BENCH}/trends?c={';'.join(channels)}&span=60&m=1"
+
+
+def rcp_profile(folder: Path) -> str:
+    import yaml
+
+    from hilgw.profile.loader import DEFAULT_PROFILE, read_yaml, resolve
+
+    data = read_yaml(resolve(None, "device_profiles", DEFAULT_PROFILE))
+    data["acquisition"]["rcp_sample_rate_hz"] = 102400
+    path = folder / "ui-bench-rcp.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return str(path)
+
+
+# -- the browser --
+
+
+def new_page(browser: Any, url: str) -> Any:
+    """A page in a context of its own (a browser of its own, to the station)."""
+    context = browser.new_context(viewport={"width": 1400, "height": 900})
+    page = context.new_page()
+    page.set_default_timeout(30_000)
+    page.goto(url)
+    return page
+
+
+def wait_for_charts(page: Any) -> None:
+    page.wait_for_selector("#mnemonic svg")
+    page.wait_for_function(f"document.querySelectorAll('canvas.trend').length === {TRENDS}")
+    page.wait_for_function("window.hilgwStats.latencies_ms.length > 0")
+
+
+def reset_stats(page: Any) -> tuple[int, int, float]:
+    """Empty the latencies; (frames, draws) and the time of the reset."""
+    frames, draws = page.evaluate(
+        "() => { const s = window.hilgwStats; s.latencies_ms = []; return [s.frames, s.draws]; }"
+    )
+    return int(frames), int(draws), time.monotonic()
+
+
+def drain(page: Any) -> list[float]:
+    return list(
+        page.evaluate(
+            "() => { const s = window.hilgwStats; const l = s.latencies_ms; "
+            "s.latencies_ms = []; return l; }"
+        )
+    )
+
+
+def heap_mb(cdp: Any) -> float:
+    cdp.send("HeapProfiler.collectGarbage")
+    metrics = cdp.send("Performance.getMetrics")["metrics"]
+    return next(m["value"] for m in metrics if m["name"] == "JSHeapUsedSize") / 1e6
+
+
+def percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(q / 100 * len(ordered)))] if ordered else math.nan
+
+
+def slope_mb_per_10min(samples: list[tuple[float, float]], skip_s: float) -> float:
+    """Least-squares slope of (s, MB) after ``skip_s``, MB per 10 min."""
+    points = [(t, v) for t, v in samples if t >= skip_s]
+    if len(points) < 2:
+        return math.nan
+    mt = statistics.fmean(t for t, _ in points)
+    mv = statistics.fmean(v for _, v in points)
+    den = sum((t - mt) ** 2 for t, _ in points)
+    return 600 * sum((t - mt) * (v - mv) for t, v in points) / den if den else math.nan
+
+
+# -- one bench: the station with two browsers (measures 1-4) --
+
+
+def station_window(
+    playwright: Any, procs: Procs, profile: str | None, args: argparse.Namespace
+) -> dict[str, Any]:
+    zenoh = free_port()
+    gateway = procs.start("gateway", gateway_args(zenoh, profile))
+    ui, base = start_ui(procs, zenoh)
+    record = wait_for_bench(base, gateway, 60.0)
+    channels = trend_channels(record)
+    result: dict[str, Any] = {
+        "channels": [(c["name"], c["rate_hz"]) for c in record["channels"] if c["name"] in channels]
+    }
+    time.sleep(2.0)
+    cpu0, g0, w0 = ui.cpu_s(), gateway.cpu_s(), time.monotonic()
+    time.sleep(args.idle_seconds)  # the station alone: Zenoh decoding, no browser
+    w1 = time.monotonic()
+    result["ui_cpu_idle"] = 100 * (ui.cpu_s() - cpu0) / (w1 - w0)
+    result["gw_cpu_idle"] = 100 * (gateway.cpu_s() - g0) / (w1 - w0)
+    browser = playwright.chromium.launch(
+        executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS
+    )
+    try:
+        url = overview_url(base, channels)
+        page_a, page_b = new_page(browser, url), new_page(browser, url)
+        for page in (page_a, page_b):
+            wait_for_charts(page)
+        cdp = page_b.context.new_cdp_session(page_b)
+        cdp.send("Performance.enable")
+        time.sleep(args.warmup_seconds)
+        frames0, draws0, t0 = reset_stats(page_a)
+        cpu0, g0 = ui.cpu_s(), gateway.cpu_s()
+        latencies: list[float] = []
+        heap: list[tuple[float, float]] = [(0.0, heap_mb(cdp))]
+        window_s = 60 * args.minutes
+        next_heap, next_drain = t0 + args.heap_every, t0 + DRAIN_S
+        while (now := time.monotonic()) < t0 + window_s:
+            if gateway.popen.poll() is not None or ui.popen.poll() is not None:
+                raise RuntimeError("the gateway or the station stopped during the window")
+            if now >= next_drain:
+                latencies += drain(page_a)
+                next_drain += DRAIN_S
+            if now >= next_heap:
+                heap.append((now - t0, heap_mb(cdp)))
+                next_heap += args.heap_every
+            time.sleep(max(0.0, min(next_heap, next_drain, t0 + window_s) - time.monotonic()))
+        t1 = time.monotonic()
+        cpu1, g1 = ui.cpu_s(), gateway.cpu_s()
+        frames1, draws1 = page_a.evaluate("[window.hilgwStats.frames, window.hilgwStats.draws]")
+        latencies += drain(page_a)
+        heap.append((t1 - t0, heap_mb(cdp)))
+    finally:
+        browser.close()
+        procs.stop(ui)
+        procs.stop(gateway)
+    span = t1 - t0
+    result.update(
+        window_s=span,
+        latencies=latencies,
+        fps=(frames1 - frames0) / span,
+        dps=(draws1 - draws0) / span,
+        ui_cpu=100 * (cpu1 - cpu0) / span,
+        gw_cpu=100 * (g1 - g0) / span,
+        heap=heap,
+    )
+    return result
+
+
+# -- one bench: interleaved rounds with and without the station (measure 5) --
+
+
+def one_run(
+    playwright: Any, procs: Procs, profile: str | None, seconds: float, with_ui: bool
+) -> tuple[dict[str, Any], float]:
+    """(timing of the run's --status-json, gateway CPU % over the run)."""
+    zenoh = free_port()
+    status = procs.folder / f"status-{zenoh}.json"
+    ui = browser = None
+    try:
+        if with_ui:
+            ui, base = start_ui(procs, zenoh)  # a client: it retries until the gateway is up
+            browser = playwright.chromium.launch(
+                executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS
+            )
+            page = new_page(browser, f"{base}/#/hall")
+        args = gateway_args(zenoh, profile, "--duration", str(seconds))
+        gateway = procs.start("round", [*args, "--status-json", str(status)])
+        started = time.monotonic()
+        if with_ui:
+            record = wait_for_bench(base, gateway, 30.0)
+            page.goto(overview_url(base, trend_channels(record)))
+            wait_for_charts(page)
+        cpu = (0.0, started)
+        while gateway.popen.poll() is None:  # its CPU up to its last second
+            now_cpu = gateway.cpu_s()
+            if not math.isnan(now_cpu):
+                cpu = (now_cpu, time.monotonic())
+            time.sleep(0.5)
+        if gateway.popen.returncode != 0 or not status.exists():
+            raise RuntimeError(f"hilgw run failed:\n{gateway.output()[-2000:]}")
+        procs.stop(gateway)
+        timing = json.loads(status.read_text())["timing"]
+        return timing, 100 * cpu[0] / max(1e-9, cpu[1] - started)
+    finally:
+        if browser is not None:
+            browser.close()
+        if ui is not None:
+            procs.stop(ui)
+
+
+def rounds(
+    playwright: Any, procs: Procs, profile: str | None, args: argparse.Namespace
+) -> dict[str, list[tuple[float, float]]]:
+    """{"with": [(p99 ms, gateway CPU %)...], "without": [...]}, one per round each."""
+    runs: dict[str, list[tuple[float, float]]] = {"with": [], "without": []}
+    for index in range(args.rounds):
+        order = (False, True) if index % 2 == 0 else (True, False)
+        for with_ui in order:
+            timing, cpu = one_run(playwright, procs, profile, args.round_seconds, with_ui)
+            runs["with" if with_ui else "without"].append((timing["lateness_p99_ms"], cpu))
+    return runs
+
+
+# -- the table --
+
+
+def report(name: str, station: dict[str, Any], runs: dict[str, Any], minutes: float) -> None:
+    lat = station["latencies"]
+    p50, p99 = percentile(lat, 50), percentile(lat, 99)
+    heap = station["heap"]
+    values = [v for _, v in heap]
+    slope = slope_mb_per_10min(heap, 60.0 if station["window_s"] > 120 else 0.0)
+    with_p99 = [p for p, _ in runs["with"]]
+    without_p99 = [p for p, _ in runs["without"]]
+    m_with, m_without = statistics.median(with_p99), statistics.median(without_p99)
+    ratio = m_with / m_without if m_without > 0 else math.nan
+    cpu_with = statistics.median(c for _, c in runs["with"])
+    cpu_without = statistics.median(c for _, c in runs["without"])
+    ok = {True: "ok", False: "MISSED"}
+    rates = sorted({r for _, r in station["channels"]}, reverse=True)
+    count = {r: sum(1 for _, x in station["channels"] if x == r) for r in rates}
+    trends = ", ".join(f"{count[r]} x {r:g} Hz" for r in rates)
+    print(f"### {name}: {TRENDS} trends ({trends}) + mnemonic, window {station['window_s']:.0f} s")
+    print()
+    print("| measure | with the station | without / limit | goal |")
+    print("|---|---|---|---|")
+    print(
+        f"| 1. sample-to-screen latency p50 / p99, ms (page A, {len(lat)} chart redraws) | "
+        f"{p50:.1f} / {p99:.1f} | floor: 20 ms history rows + 25 ms push period | "
+        f"p99 <= 100 ({ok[p99 <= 100]}) |"
+    )
+    print(
+        f"| 2. rAF frames/s / chart redraws/s (page A) | {station['fps']:.1f} / "
+        f"{station['dps']:.1f} | redraws <= ~40/s: the push's rate (1 / 25 ms) | "
+        f">= 30 fps ({ok[station['fps'] >= 30]}) |"
+    )
+    print(
+        f"| 3. hilgw ui CPU, % of one core, two browsers on the overview | "
+        f"{station['ui_cpu']:.1f} | {station['ui_cpu_idle']:.1f} with no browser | "
+        f"<= 15 ({ok[station['ui_cpu'] <= 15]}) |"
+    )
+    print(
+        f"| gateway CPU, % of one core (window / rounds' median) | {station['gw_cpu']:.1f} / "
+        f"{cpu_with:.1f} | {station['gw_cpu_idle']:.1f} before any browser / "
+        f"{cpu_without:.1f} | |"
+    )
+    growth = f"{slope:+.2f} MB/10 min"
+    print(
+        f"| 4. JS heap of page B after GC, first / last / max MB ({len(heap)} samples over "
+        f"{minutes:g} min) | {values[0]:.2f} / {values[-1]:.2f} / {max(values):.2f}, slope "
+        f"{growth} | | <= +1 MB/10 min ({ok[not slope > 1.0]}) |"
+    )
+    print(
+        f"| 5. gateway lateness p99, ms: median of {len(with_p99)} runs with / without | "
+        f"{m_with:.3f} | {m_without:.3f} | ratio {ratio:.2f}x <= 1.25x ({ok[ratio <= 1.25]}) |"
+    )
+    print()
+    print(
+        "lateness p99 per round (without / with), ms: "
+        + ", ".join(
+            f"{a:.3f} / {b:.3f}"
+            for (a, _), (b, _) in zip(runs["without"], runs["with"], strict=True)
+        )
+    )
+    print(
+        "heap samples (s: MB): " + ", ".join(f"{t:.0f}: {v:.2f}" for t, v in heap),
+        flush=True,
+    )
+    print()
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--minutes", type=float, default=10.0, help="measuring window (1-4)")
+    parser.add_argument("--heap-every", type=float, default=30.0, help="s between heap samples")
+    parser.add_argument("--rounds", type=int, default=6, help="rounds of (5), each both runs")
+    parser.add_argument("--round-seconds", type=float, default=60.0, help="each run of (5)")
+    parser.add_argument("--warmup-seconds", type=float, default=60.0)
+    parser.add_argument("--idle-seconds", type=float, default=20.0, help="station, no browser")
+    parser.add_argument("--modes", default="default,rcp", help="default, rcp or both")
+    parser.add_argument("--quick", action="store_true", help="a ~3 min smoke run")
+    parser.add_argument("--show-logs", action="store_true", help="print the processes' logs' ends")
+    args = parser.parse_args()
+    if args.quick:
+        args.minutes, args.heap_every, args.rounds, args.round_seconds = 0.5, 10.0, 1, 15.0
+        args.warmup_seconds, args.idle_seconds = 5.0, 5.0
+    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    signal.signal(signal.SIGTERM, _interrupt)
+    from playwright.sync_api import sync_playwright
+
+    with tempfile.TemporaryDirectory(prefix="hilgw-ui-bench-") as tmp:
+        folder = Path(tmp)
+        procs = Procs(folder)
+        started = time.monotonic()
+        try:
+            with sync_playwright() as playwright:
+                for mode in modes:
+                    t0 = time.monotonic()
+                    profile = rcp_profile(folder) if mode == "rcp" else None
+                    name = "(b) 24 RCP ch x 102.4 kS/s" if mode == "rcp" else "(a) default bench"
+                    station = station_window(playwright, procs, profile, args)
+                    runs = rounds(playwright, procs, profile, args)
+                    report(name, station, runs, args.minutes)
+                    print(f"({name}: {time.monotonic() - t0:.0f} s)\n", flush=True)
+        except KeyboardInterrupt:
+            print("interrupted: stopping every process", file=sys.stderr)
+        finally:
+            procs.stop_all()
+            if args.show_logs:
+                for log in sorted(folder.glob("*.log")):
+                    print(f"--- {log.name}\n{log.read_text()[-1500:]}", file=sys.stderr)
+        print(f"total: {time.monotonic() - started:.0f} s")
+
+
+if __name__ == "__main__":
+    _unshadow()
+    main()
