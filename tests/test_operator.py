@@ -434,3 +434,275 @@ def test_assertion_verdicts_are_events_once_each(tmp_path: Path) -> None:
     assert events == expected
     assert [text.split()[0] for text in events] == ["PASS", "FAIL", "PASS"]
     assert all(entry.kind != "assertion" for entry in driver.timeline)  # the report's own
+
+
+# -- scenario_start: a bundled scenario becomes the program --
+
+
+SHORTEST = "sensor-faults"  # the shortest bundled scenario: 26 s from a steady point
+SHORTEST_NAME = "sensor fault library"
+
+
+def scenario_start(name: Any, operator: str = "alice", **extra: Any) -> dict[str, Any]:
+    return {"operator": operator, "action": "scenario_start", "scenario": name, **extra}
+
+
+SCENARIO_REFUSALS = [
+    pytest.param(scenario_start("../scenarios/table2-acceptance"), "scenario", "a path", id="up"),
+    pytest.param(scenario_start("scenarios/table2-acceptance"), "scenario", "a path", id="dir"),
+    pytest.param(scenario_start("/etc/passwd"), "scenario", "a path", id="absolute"),
+    pytest.param(scenario_start("..\\table2-acceptance"), "scenario", "a path", id="backslash"),
+    pytest.param(scenario_start(".."), "scenario", "a path", id="dotdot"),
+    pytest.param(
+        scenario_start("table2-acceptance.yml"), "scenario", "suffix other than .yaml", id="yml"
+    ),
+    pytest.param(scenario_start("table 2"), "scenario", "not a name of 1 to 64", id="space"),
+    pytest.param(scenario_start(""), "scenario", "not a name", id="empty"),
+    pytest.param(scenario_start(7), "scenario", "is not a name", id="number"),
+    pytest.param(
+        {"operator": "alice", "action": "scenario_start"}, "scenario", "missing", id="missing"
+    ),
+    pytest.param(
+        scenario_start(SHORTEST, values={"loading_mode": 1}),
+        "values",
+        "takes no values",
+        id="values",
+    ),
+    pytest.param(
+        {"operator": "alice", "action": "scenario_stop", "scenario": SHORTEST},
+        "scenario",
+        "action scenario_stop names no scenario",
+        id="stop-with-scenario",
+    ),
+    pytest.param(
+        scenario_start("no-such-scenario"),
+        "unknown_scenario",
+        "no bundled scenario 'no-such-scenario' (bundled: brake-water-loss, ",
+        id="unknown",
+    ),
+    pytest.param(
+        scenario_start("passwd"), "unknown_scenario", "no bundled scenario", id="not-bundled"
+    ),
+]
+
+
+@pytest.mark.parametrize(("request_", "reason", "text"), SCENARIO_REFUSALS)
+def test_scenario_start_refusals(
+    external_station: Station, request_: dict[str, Any], reason: str, text: str
+) -> None:
+    counters = external_station.endpoint.counters
+    before = dict(counters)
+    reply = external_station.ask(request_)
+    assert reply["accepted"] is False
+    assert set(reply) == {"accepted", "reason"}
+    assert text in reply["reason"], reply["reason"]
+    assert counters["op_rejected"] == before.get("op_rejected", 0) + 1
+    assert counters[f"op_rejected_{reason}"] == before.get(f"op_rejected_{reason}", 0) + 1
+    assert counters["op_accepted"] == before.get("op_accepted", 0)
+    assert external_station.gateway.program is None
+    assert f"alice: refused: {reply['reason']}" in external_station.events("operator")
+
+
+def test_scenario_start_is_refused_while_a_program_runs(station_factory: Any) -> None:
+    station = station_factory(scenario="table2-acceptance")
+    gateway = station.gateway
+    driver = gateway.program
+    assert isinstance(driver, ScenarioDriver)
+    assert wait_for(lambda: driver.index == 0, 5.0)
+    reply = station.ask(scenario_start(SHORTEST))
+    assert reply == {
+        "accepted": False,
+        "reason": "scenario 'Table 2 acceptance test program' is still running at step 1 of "
+        "10 (start-up): stop it first (action scenario_stop)",
+    }
+    assert station.endpoint.counters["op_rejected_program_running"] == 1
+    assert gateway.program is driver and not driver.done
+    # stopped, another starts: the run goes on, the new program steers
+    assert station.ask({"operator": "alice", "action": "scenario_stop"})["accepted"]
+    reply = station.ask(scenario_start(SHORTEST, "bob"))
+    assert reply["accepted"] is True, reply
+    started = gateway.program
+    assert isinstance(started, ScenarioDriver) and started is not driver
+    assert started.scenario.name == SHORTEST_NAME
+    assert wait_for(lambda: started.index == 0, 2.0)
+    assert not gateway.stop_event.is_set()
+
+
+@pytest.mark.parametrize("controller", ["internal", "external"])
+def test_scenario_start_on_a_static_point_bench(station_factory: Any, controller: str) -> None:
+    station = station_factory(controller, start_speed_rpm=START_RPM, start_power_kw=START_KW)
+    gateway = station.gateway
+    records: queue.Queue[dict[str, Any]] = queue.Queue()
+    subscriber = station.session.declare_subscriber(
+        f"{station.root}/status", lambda s: records.put(json.loads(s.payload.to_bytes()))
+    )
+    try:
+        assert records.get(timeout=5.0)["program"] == ""
+        overruns = gateway.clock.stats.overruns
+        reply = station.ask(scenario_start(f"{SHORTEST}.yaml"))
+        print(
+            f"\n{controller}: overruns during the start: {gateway.clock.stats.overruns - overruns}"
+        )
+        assert reply["accepted"] is True, reply
+        assert set(reply) == {"accepted", "text"}
+        assert reply["text"].startswith(
+            f"scenario '{SHORTEST_NAME}' ({SHORTEST}, 9 steps) started at the bench's ambient"
+        )
+        assert "the run goes on when it ends" in reply["text"]
+        assert ("external controller" in reply["text"]) == (controller == "external")
+        assert station.endpoint.counters["op_accepted"] == 1
+        driver = gateway.program
+        assert isinstance(driver, ScenarioDriver) and driver.scenario.name == SHORTEST_NAME
+        assert driver.internal == (controller == "internal") and not driver.stop_when_done
+        operator_events = station.events("operator")
+        assert f"alice started scenario '{SHORTEST_NAME}'" in operator_events
+        assert wait_for(lambda: "settle" in station.events("step"), 2.0)
+
+        def at_step(step: int) -> bool:
+            record = records.get(timeout=2.0)
+            return record["program"] == SHORTEST_NAME and record["program_step"] >= step
+
+        assert wait_for(lambda: at_step(1), 5.0)
+        assert wait_for(lambda: at_step(2), 10.0)  # the 2 s settle step is over
+        status = gateway.status()
+        assert (status.program, status.program_steps) == (SHORTEST_NAME, 9)
+        assert status.program_step_name != "settle" and not status.program_done
+        assert gateway.operators.manual == ""
+    finally:
+        subscriber.undeclare()
+    reply = station.ask({"operator": "alice", "action": "scenario_stop"})
+    assert reply["accepted"] is True, reply
+    cycle = gateway.clock.cycle
+    assert wait_for(lambda: gateway.clock.cycle > cycle + 100, 2.0)  # the run goes on
+    assert not gateway.stop_event.is_set()
+
+
+def test_scenario_start_ends_manual_control(station_factory: Any) -> None:
+    station = station_factory(start_speed_rpm=START_RPM, start_power_kw=START_KW)
+    gateway = station.gateway
+    assert station.ask(command({"loading_mode": 1, "speed_setpoint_rpm": 6400.0}))["accepted"]
+    assert gateway.operators.manual == "alice"
+    assert not gateway.commands.supervised and gateway.commands.controller_seen
+    reply = station.ask(scenario_start(SHORTEST, "bob"))
+    assert reply["accepted"] is True, reply
+    assert "alice's manual control ended: the scenario steers" in reply["text"]
+    assert gateway.operators.manual == "" and gateway.status().manual_operator == ""
+    commands = gateway.commands
+    assert commands.supervised and not commands.controller_seen  # as before the takeover
+    events = station.events("operator")
+    assert "alice's manual control ended: bob starts a scenario" in events
+    assert events.index(f"bob started scenario '{SHORTEST_NAME}'") > events.index(
+        "alice's manual control ended: bob starts a scenario"
+    )
+    driver = gateway.program
+    assert isinstance(driver, ScenarioDriver)
+    assert wait_for(lambda: driver.index >= 1, 10.0)  # past the 2 s settle step
+    # the scenario steers: its setpoints (+15 °C values converted) reach the controllers
+    assert gateway.bench.governor.mode == "power" and gateway.bench.dyno.mode == "speed"
+    # fieldbus commands are the internal controllers' again (ignored), not the operator's
+    reply = station.ask({"operator": "alice", "action": "scenario_stop"})
+    assert reply["accepted"] is True and driver.done
+    time.sleep(0.3)
+    assert not gateway.stop_event.is_set()
+    cycle = gateway.clock.cycle
+    assert wait_for(lambda: gateway.clock.cycle > cycle + 100, 2.0)
+
+
+# -- the desk and the command state without a network --
+
+
+TINY = """
+name: tiny
+reference: physical
+steps:
+  - name: hold
+    duration_s: 0.2
+    governor: {mode: power, power_kw: 12000}
+    dynamometer: {mode: speed, speed_rpm: 6500}
+"""
+
+
+def _offline_started(tmp_path: Path, text: str) -> tuple[Gateway, Any]:
+    from hilgw.endpoints.base import OperatorRequest
+    from hilgw.runtime.operator import LoadedScenario
+
+    path = tmp_path / "tiny.yaml"
+    path.write_text(text)
+    gateway = offline_gateway(load_profile())
+    gateway.bench.set_steady(speed_rpm=START_RPM, power_kw=START_KW)
+    loaded = LoadedScenario(load_scenario(path), None)
+    request = OperatorRequest("alice", "scenario_start", {}, "tiny", loaded)
+    return gateway, gateway.operators.request(request)
+
+
+def test_a_scenario_an_operator_started_never_ends_the_run(tmp_path: Path) -> None:
+    gateway, reply = _offline_started(tmp_path, TINY)
+    assert reply.accepted, reply
+    driver = gateway.program
+    assert isinstance(driver, ScenarioDriver)
+    gateway.run(duration_s=1.0)
+    assert driver.done and driver.aborted is None
+    assert gateway.clock.bench_time_s >= 1.0 - 1e-9  # ran on past the scenario's end
+    assert not gateway.stop_event.is_set()
+    assert gateway.bench.control == driver._bench_control  # unhooked at its end
+
+
+def test_a_scenario_that_does_not_fit_the_bench_is_refused(tmp_path: Path) -> None:
+    misfit = TINY + "    expect: [{value: plant.warp_factor, above: 1}]\n"
+    gateway, reply = _offline_started(tmp_path, misfit)
+    assert not reply.accepted and reply.reason == "scenario_invalid"
+    assert reply.text.startswith("scenario 'tiny' does not fit this bench: ")
+    assert "warp_factor" in reply.text
+    assert gateway.program is None
+
+
+def test_prepare_loads_only_bundled_scenarios_at_the_bench_ambient() -> None:
+    from hilgw.endpoints.base import OperatorRequest
+    from hilgw.errors import CommandRejectedError
+    from hilgw.plant.ambient import Ambient
+    from hilgw.runtime.operator import LoadedScenario
+
+    gateway = offline_gateway(load_profile())
+    gateway.bench.set_ambient(Ambient(5.0, gateway.bench.ambient.pressure_kpa))
+    desk = gateway.operators
+    variant = desk.prepare(
+        OperatorRequest("alice", "scenario_start", {}, "table2-acceptance-minus60")
+    )
+    assert isinstance(variant.prepared, LoadedScenario)
+    assert variant.prepared.scenario.ambient_c == 5.0  # the bench's, not its own -60
+    assert variant.prepared.own_ambient_c == -60.0
+    with pytest.raises(CommandRejectedError) as refused:
+        desk.prepare(OperatorRequest("alice", "scenario_start", {}, "warp"))
+    assert refused.value.reason == "unknown_scenario"
+
+
+def test_release_operator_undoes_hand_to_operator() -> None:
+    from hilgw.runtime.operator import bench_commands
+
+    gateway = offline_gateway(load_profile())
+    bench = gateway.bench
+    bench.set_steady(speed_rpm=START_RPM, power_kw=START_KW)
+    commands = gateway.commands
+    assert commands.supervised and not commands.controller_seen
+    loop = bench.torque_loop
+    assert loop is not None
+    commands.hand_to_operator(bench_commands(bench))
+    assert not commands.supervised and commands.controller_seen
+    commands.receive({"loading_mode": 5.0}, 0.0)  # the operator drives the brake valves
+    commands.apply(0.0)
+    assert bench.torque_loop is None and bench.dyno.mode == "off"
+    commands.receive({"loading_mode": 2.0, "torque_setpoint_knm": 10.0}, 0.001)  # pending
+    commands.release_operator()
+    assert commands.supervised and not commands.controller_seen
+    assert not commands.pending
+    assert bench.torque_loop is loop  # the valves are the torque loop's again
+    commands.receive({"loading_mode": 2.0, "torque_setpoint_knm": 10.0}, 0.002)
+    commands.apply(0.002)
+    assert bench.dyno.mode == "off"  # nothing drives the bench from the command state
+    commands.release_operator()  # twice: nothing more
+    assert commands.supervised and not commands.controller_seen
+    # a second takeover works as the first
+    commands.hand_to_operator(bench_commands(bench))
+    commands.receive({"loading_mode": 1.0, "speed_setpoint_rpm": 6400.0}, 0.003)
+    commands.apply(0.003)
+    assert bench.dyno.mode == "speed" and bench.dyno.speed_rpm == 6400.0

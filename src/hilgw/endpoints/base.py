@@ -27,8 +27,16 @@ class CommandUpdate:
     values: dict[str, float]
 
 
-OperatorAction = Literal["command", "trip_reset", "scenario_stop"]
-OPERATOR_ACTIONS: tuple[OperatorAction, ...] = ("command", "trip_reset", "scenario_stop")
+OperatorAction = Literal["command", "trip_reset", "scenario_stop", "scenario_start"]
+OPERATOR_ACTIONS: tuple[OperatorAction, ...] = (
+    "command",
+    "trip_reset",
+    "scenario_stop",
+    "scenario_start",
+)
+#: actions whose slow part (``scenario_start``: reading and validating the scenario's
+#: file) the desk does off the cycle thread first (:meth:`OperatorDesk.prepare`)
+PREPARED_ACTIONS: frozenset[OperatorAction] = frozenset({"scenario_start"})
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,20 +45,27 @@ class OperatorRequest:
 
     ``values`` (action ``command`` only; empty otherwise) are command channel names and
     values checked by the rule of every fieldbus command
-    (:func:`hilgw.channels.command_check.check_command`)."""
+    (:func:`hilgw.channels.command_check.check_command`). ``scenario`` (action
+    ``scenario_start`` only; "" otherwise) is the name of a bundled scenario, checked to
+    be a bare name (no path); ``prepared`` is what :meth:`OperatorDesk.prepare` made of
+    the request off the cycle thread (the loaded scenario), None before."""
 
     operator: str
     action: OperatorAction
     values: Mapping[str, float]
+    scenario: str = ""
+    prepared: object = None
 
 
 @dataclass(frozen=True, slots=True)
 class OperatorReply:
     """The answer to an operator request: accepted with what will happen, or refused
-    with why (``text`` is then the reason)."""
+    with why (``text`` is then the reason, and ``reason`` the counter's name: the endpoint
+    counts a refusal as ``op_rejected_<reason>``)."""
 
     accepted: bool
     text: str
+    reason: str = "refused"
 
     def to_json(self) -> str:
         key = "text" if self.accepted else "reason"
@@ -62,6 +77,14 @@ class OperatorDesk(Protocol):
 
     def request(self, request: OperatorRequest) -> OperatorReply:
         """Act on a checked request (or refuse it) and say what happens."""
+        ...
+
+    def prepare(self, request: OperatorRequest) -> OperatorRequest:
+        """The slow part of a request of :data:`PREPARED_ACTIONS`, on the endpoint's
+        worker thread (never the cycle's): the request with what it prepared, for
+        :meth:`request` at a later cycle boundary. A
+        :class:`~hilgw.errors.CommandRejectedError` refuses it (its reason is counted);
+        nothing here may change the bench or log events (that is the cycle thread's)."""
         ...
 
     def refused(self, operator: str, reason: str) -> None:

@@ -16,7 +16,9 @@ watchdog fire and reset every cycle.
 An operator may take manual control of a bench whose internal controllers ran
 (:meth:`CommandState.hand_to_operator`): the values are seeded from what the bench runs,
 and from then on they drive it like an external controller's, without the heartbeat
-watchdog (an operator sends no heartbeat).
+watchdog (an operator sends no heartbeat). :meth:`CommandState.release_operator` ends it
+(a scenario an operator started steers again): the command state stops driving the bench,
+as before the takeover.
 """
 
 from __future__ import annotations
@@ -87,6 +89,8 @@ class CommandState:
         self.controller_seen = False
         #: False once an operator holds manual control: no heartbeat is supervised
         self.supervised = True
+        #: ``controller_seen`` before an operator's takeover (restored at the release)
+        self._seen_before_operator = False
 
     def receive(self, values: dict[str, float], t_s: float) -> None:
         """Take accepted values; they are applied at the next cycle boundary."""
@@ -123,12 +127,27 @@ class CommandState:
         drive the bench, unsupervised (the start and stop levels follow them: no edge)."""
         self.pending.clear()
         self.values.update({name: value for name, value in values.items() if name in self.values})
+        if self.supervised:  # the first takeover (not one operator after another)
+            self._seen_before_operator = self.controller_seen
         self.controller_seen = True
         self.supervised = False
         self.watchdog.fired = False
         self._applied = ()
         self._start_level = self.values.get("start", 0.0) >= 0.5
         self._stop_level = self.values.get("stop", 0.0) >= 0.5
+
+    def release_operator(self) -> None:
+        """End manual control (undo :meth:`hand_to_operator`): anything pending is
+        dropped, the valves go back to the torque loop if the operator drove them, and
+        :meth:`apply` stops driving the bench as before the takeover (the modes and
+        setpoints stay what they are until the internal controllers' next setpoints)."""
+        if self.supervised:
+            return
+        self.pending.clear()
+        self.controller_seen = self._seen_before_operator
+        self.supervised = True
+        self._applied = ()
+        self._restore_torque_loop()
 
     def reset_watchdog_once(self, t_s: float) -> bool:
         """One trip-reset pulse for the watchdog (an operator's request, never held);

@@ -20,22 +20,53 @@ the cycle thread (between cycles), logs it (event kind ``operator``, text
 ``scenario_stop``
     The scenario program stops (judged as a run stopped early); the bench keeps
     running, the internal controllers holding their last setpoints.
+``scenario_start``
+    A bundled scenario (by name: the endpoint refused paths) becomes the gateway's
+    program, as ``hilgw run --scenario`` starts one: its ``start:`` steady point (if it
+    has one) is set, its steps follow. :meth:`Operators.prepare` reads and validates the
+    file on the endpoint's worker thread (``table2-acceptance``: ~13 ms, so never on the
+    cycle), at the bench's current ambient (as ``hilgw run --ambient-c`` passes it to the
+    loader: a variant's own ``ambient_c`` gives way to the bench's, and the reply says
+    so). At the cycle boundary :meth:`Operators.request` builds the driver (its check of
+    every name and bus fault against this gateway, and the steady point: ~1 ms, a few ms
+    the first time) and hands it the bench. Refused while a program still runs (stop it
+    first). With the internal controllers a manual control ends (the command state stops
+    driving the bench: :meth:`~hilgw.runtime.commands.CommandState.release_operator`) and
+    the scenario steers; with an external controller its faults and assertions run
+    against that controller, its setpoints are left to it. A program an operator started
+    never ends the run when it ends (the bench was running before it); it keeps as many
+    rows as the program before it did (none without one).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from hilgw.endpoints.base import OperatorReply, OperatorRequest
+from hilgw.errors import CommandRejectedError, ConfigError, OperatingPointError
+from hilgw.profile.loader import bundled_dir
 from hilgw.runtime.commands import DYNO_MODES, GOVERNOR_MODES
 from hilgw.scenarios.driver import ScenarioDriver
+from hilgw.scenarios.loader import load_scenario
+from hilgw.scenarios.schema import Scenario
 
 if TYPE_CHECKING:
     from hilgw.runtime.bench import Bench
     from hilgw.runtime.gateway import Gateway
 
 EVENT = "operator"
+
+
+@dataclass(frozen=True, slots=True)
+class LoadedScenario:
+    """What :meth:`Operators.prepare` makes of a ``scenario_start``."""
+
+    scenario: Scenario
+    #: the scenario file's own ambient_c (None: it sets none)
+    own_ambient_c: float | None
 
 
 def bench_commands(bench: Bench) -> dict[str, float]:
@@ -93,6 +124,11 @@ def program_status(gateway: Gateway) -> tuple[str, int, int, str, bool]:
     return program.scenario.name, max(index + 1, 0), len(steps), name, program.done
 
 
+def bundled_scenarios() -> list[str]:
+    """The names of the bundled scenarios (their files' stems), sorted."""
+    return sorted(path.stem for path in bundled_dir("scenarios").glob("*.yaml"))
+
+
 def where(driver: ScenarioDriver) -> str:
     steps = driver.scenario.steps
     if not 0 <= driver.index < len(steps):
@@ -115,6 +151,8 @@ class Operators:
             reply = self._command(request)
         elif request.action == "trip_reset":
             reply = self._trip_reset(request.operator)
+        elif request.action == "scenario_start":
+            reply = self._scenario_start(request)
         else:
             reply = self._scenario_stop(request.operator)
         if not reply.accepted:
@@ -123,6 +161,43 @@ class Operators:
 
     def refused(self, operator: str, reason: str) -> None:
         self.gateway.emit(EVENT, f"{operator or '(no operator)'}: refused: {reason}")
+
+    def prepare(self, request: OperatorRequest) -> OperatorRequest:
+        """``scenario_start``: the bundled scenario loaded at the bench's ambient, on the
+        endpoint's worker thread (it only reads the gateway). CommandRejectedError
+        ``program_running`` (a program runs: nothing is read), ``unknown_scenario`` (no
+        bundled scenario of that name) or ``scenario_invalid`` (it does not load)."""
+        if request.action != "scenario_start":
+            return request
+        driver = running_program(self.gateway)
+        if driver is not None:
+            raise CommandRejectedError("program_running", self._running_text(driver))
+        name = request.scenario
+        bundled = bundled_scenarios()
+        if name not in bundled:
+            raise CommandRejectedError(
+                "unknown_scenario",
+                f"scenario: no bundled scenario '{name}' (bundled: {', '.join(bundled)})",
+            )
+        path = bundled_dir("scenarios") / f"{name}.yaml"  # never a path of the station's
+        ambient_c = self.gateway.bench.ambient.temperature_c
+        try:
+            own = load_scenario(path)
+            scenario = own
+            if own.ambient_c is not None and own.ambient_c != ambient_c:
+                scenario = load_scenario(path, ambient_c=ambient_c)
+        except ConfigError as exc:  # ScenarioError too
+            raise CommandRejectedError(
+                "scenario_invalid", f"scenario '{name}' does not load: {exc}"
+            ) from exc
+        return dataclasses.replace(request, prepared=LoadedScenario(scenario, own.ambient_c))
+
+    @staticmethod
+    def _running_text(driver: ScenarioDriver) -> str:
+        return (
+            f"scenario '{driver.scenario.name}' is still running {where(driver)}: stop it "
+            "first (action scenario_stop)"
+        )
 
     # -- actions --
 
@@ -215,3 +290,47 @@ class Operators:
             f"scenario '{driver.scenario.name}' stopped {stopped} (judged as a run stopped "
             "early); the bench keeps running",
         )
+
+    def _scenario_start(self, request: OperatorRequest) -> OperatorReply:
+        gateway = self.gateway
+        operator = request.operator
+        prepared = request.prepared
+        if not isinstance(prepared, LoadedScenario):
+            return OperatorReply(False, "the scenario was not loaded (not prepared)", "error")
+        scenario, own_ambient_c = prepared.scenario, prepared.own_ambient_c
+        t_s = gateway.clock.bench_time_s
+        driver = running_program(gateway)
+        if driver is not None:
+            return OperatorReply(False, self._running_text(driver), "program_running")
+        previous = gateway.program
+        rows = previous.record.rows.maxlen if isinstance(previous, ScenarioDriver) else 0
+        try:
+            started = ScenarioDriver(gateway, scenario, stop_when_done=False, max_rows=rows)
+        except (ConfigError, OperatingPointError) as exc:  # ScenarioError too
+            return OperatorReply(
+                False,
+                f"scenario '{request.scenario}' does not fit this bench: {exc}",
+                "scenario_invalid",
+            )
+        notes: list[str] = []
+        if self.manual:
+            held, self.manual = self.manual, ""
+            gateway.commands.release_operator()
+            notes.append(f"{held}'s manual control ended: the scenario steers")
+            gateway.emit(EVENT, f"{held}'s manual control ended: {operator} starts a scenario", t_s)
+        gateway.program = started
+        gateway.emit(EVENT, f"{operator} started scenario '{scenario.name}'", t_s)
+        ambient = gateway.bench.ambient.temperature_c
+        text = (
+            f"scenario '{scenario.name}' ({request.scenario}, {len(scenario.steps)} steps) "
+            f"started at the bench's ambient {ambient:+g} °C"
+        )
+        if own_ambient_c is not None and own_ambient_c != ambient:
+            notes.append(f"its own ambient {own_ambient_c:+g} °C gives way to the bench's")
+        if gateway.controller == "external":
+            notes.append(
+                "its setpoints are left to the external controller; its faults and "
+                "assertions run against it"
+            )
+        notes.append("the run goes on when it ends")
+        return OperatorReply(True, "; ".join([text, *notes]))

@@ -10,13 +10,16 @@ clock, no endpoints) and live (real time, against an external controller).
 Each verdict is logged as it is made (event kind ``assertion``: ``PASS <name>: <detail>``
 or ``FAIL <name>: <detail>``, once per assertion), so a live operator station sees them
 during the run, not only in the report. An operator may stop the program without ending
-the run (:meth:`ScenarioDriver.stop` with ``end_run=False``).
+the run (:meth:`ScenarioDriver.stop` with ``end_run=False``), and start another on the
+running bench (``stop_when_done=False``: its end does not end the run); the new driver
+takes the bench's control step over from a finished one still hooked into it.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -125,7 +128,14 @@ class ScenarioDriver:
         self._a_diz_column = self.record.columns.index("a_diz_deg")
         # the row saved last, whose commands the next control step completes (_save_row)
         self._pending_row: list[float] | None = None
-        self._bench_control = bench.control
+        control: Callable[[], None] = bench.control
+        finished = getattr(control, "__self__", None)
+        if isinstance(finished, ScenarioDriver) and finished.done:
+            # a program that ended this cycle, its last row still waiting for the next
+            # control step: that row keeps the commands before it, and no chain grows
+            finished._pending_row = None
+            control = finished._bench_control
+        self._bench_control: Callable[[], None] = control
         bench.control = self._control  # type: ignore[method-assign]
 
     # -- names --
@@ -501,7 +511,9 @@ class ScenarioDriver:
             self._pending_row = None
             self._put_commands(row)
         if self.done and self._pending_row is None:  # the last row is complete: unhook
-            self.gateway.bench.control = self._bench_control  # type: ignore[method-assign]
+            bench = self.gateway.bench
+            if bench.control == self._control:  # unless another hooked in after this one
+                bench.control = self._bench_control  # type: ignore[method-assign]
 
     # -- results --
 

@@ -28,8 +28,12 @@ commands at one cycle boundary.
 
 Operator requests (the ``.../op`` queryable, the query's payload) are a JSON object
 ``{"operator": "alice", "action": "command", "values": {"loading_mode": 1}}``; ``action``
-is ``command`` (``values``: command names and numbers, at least one), ``trip_reset`` or
-``scenario_stop`` (``values`` absent or ``{}``). The reply is JSON:
+is ``command`` (``values``: command names and numbers, at least one), ``trip_reset``,
+``scenario_stop`` or ``scenario_start`` (``values`` absent or ``{}``); ``scenario_start``
+names a bundled scenario, ``{"operator": "alice", "action": "scenario_start", "scenario":
+"table2-acceptance"}``: a bare name of letters, digits, ``-``, ``_`` and ``+``, optionally
+ending ``.yaml`` (no path: no ``/``, ``\\``, ``..`` or other suffix, so no station makes
+the gateway read a file of its choosing). The reply is JSON:
 ``{"accepted": true, "text": ...}`` or ``{"accepted": false, "reason": ...}``.
 """
 
@@ -50,7 +54,10 @@ from hilgw.errors import CommandRejectedError
 VERSION = 1
 #: an operator's name: what the event log shows of who asked
 MAX_OPERATOR_CHARS = 64
-OPERATOR_FIELDS = ("operator", "action", "values")
+OPERATOR_FIELDS = ("operator", "action", "values", "scenario")
+#: a bundled scenario's name as an operator request may give it (the file's stem)
+MAX_SCENARIO_CHARS = 64
+SCENARIO_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_+-]*$")
 JSON_NUMBER = re.compile(r"^-?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?$")
 SCP_FORMAT = struct.Struct("<BBddiH")
 SNAPSHOT_HEADER = struct.Struct("<BBdI")
@@ -184,10 +191,14 @@ def _numbers(data: dict[object, object]) -> dict[str, float]:
     return values
 
 
-def decode_operator_request(payload: bytes) -> tuple[str, OperatorAction, dict[str, float]]:
-    """An operator request's (operator, action, values), the values not yet checked
-    against the bench's commands; :class:`OperatorPayloadError` says what is wrong (its
-    reason: ``malformed``, ``operator``, ``action``, ``values`` or ``out_of_range``)."""
+def decode_operator_request(
+    payload: bytes,
+) -> tuple[str, OperatorAction, dict[str, float], str]:
+    """An operator request's (operator, action, values, scenario), the values not yet
+    checked against the bench's commands, the scenario a bare name ("" unless the action
+    is ``scenario_start``; not yet looked up among the bundled ones);
+    :class:`OperatorPayloadError` says what is wrong (its reason: ``malformed``,
+    ``operator``, ``action``, ``values``, ``scenario`` or ``out_of_range``)."""
     if not payload:
         raise OperatorPayloadError(
             "malformed", "empty request: expected a JSON object {operator, action, values}"
@@ -218,9 +229,10 @@ def decode_operator_request(payload: bytes) -> tuple[str, OperatorAction, dict[s
         )
     try:
         action, values = _operator_action(data)
+        scenario = _scenario_name(action, data)
     except PayloadError as exc:
         raise OperatorPayloadError(exc.reason, exc.detail, operator) from None
-    return operator, action, values
+    return operator, action, values, scenario
 
 
 def _operator_action(data: dict[str, object]) -> tuple[OperatorAction, dict[str, float]]:
@@ -228,7 +240,8 @@ def _operator_action(data: dict[str, object]) -> tuple[OperatorAction, dict[str,
     if unknown:
         raise PayloadError(
             "malformed",
-            f"unknown field(s) {', '.join(unknown)[:80]} (a request has operator, action, values)",
+            f"unknown field(s) {', '.join(unknown)[:80]} (a request has operator, action, "
+            "values, scenario)",
         )
     action = data.get("action")
     if action is None:
@@ -246,3 +259,34 @@ def _operator_action(data: dict[str, object]) -> tuple[OperatorAction, dict[str,
     if checked != "command" and raw:
         raise PayloadError("values", f"values: action {checked} takes no values")
     return checked, _numbers(raw)
+
+
+def _scenario_name(action: OperatorAction, data: dict[str, object]) -> str:
+    """The bare scenario name of a ``scenario_start`` ("" for the other actions)."""
+    raw = data.get("scenario")
+    if action != "scenario_start":
+        if raw is not None:
+            raise PayloadError("scenario", f"scenario: action {action} names no scenario")
+        return ""
+    if raw is None:
+        raise PayloadError(
+            "scenario", "scenario: missing (action scenario_start names a bundled scenario)"
+        )
+    if not isinstance(raw, str):
+        raise PayloadError("scenario", f"scenario: {str(raw)[:32]!r} is not a name")
+    name = raw[: -len(".yaml")] if raw.endswith(".yaml") else raw
+    if len(name) > MAX_SCENARIO_CHARS or not SCENARIO_NAME.match(name):
+        shown = raw[:MAX_SCENARIO_CHARS]
+        if "/" in raw or "\\" in raw or ".." in raw:
+            why = "a path, not a name"
+        elif "." in name:
+            why = "a file name with a suffix other than .yaml"
+        else:
+            why = (
+                f"not a name of 1 to {MAX_SCENARIO_CHARS} letters, digits, '-', '_' and "
+                "'+' (optionally ending .yaml)"
+            )
+        raise PayloadError(
+            "scenario", f"scenario: {shown!r} is {why}: only bundled scenarios start by name"
+        )
+    return name

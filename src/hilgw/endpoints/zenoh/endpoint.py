@@ -27,7 +27,14 @@ to the gateway's :class:`OperatorDesk` as an :class:`OperatorRequest`, which act
 once and says what happens. Either way the query gets one JSON reply
 (:class:`OperatorReply`) and ``op_accepted`` or ``op_rejected`` (and
 ``op_rejected_<reason>``) counts it. The payload is capped at MAX_COMMAND_BYTES like a
-command. ``heartbeat`` (the external controller's alive counter) and ``trip_reset`` (a
+command. A ``scenario_start`` (:data:`PREPARED_ACTIONS`) reads and validates a scenario
+file (~13 ms for ``table2-acceptance``: 13 cycles if the cycle did it): its checked
+request goes to the worker thread, where :meth:`OperatorDesk.prepare` loads it; the
+result waits for a later poll (MAX_PREPARED_PER_POLL per poll), where the desk acts on
+it at the cycle boundary and the query is answered. One is prepared at a time (another
+meanwhile is refused as ``busy``); the load holds the GIL in turns with the cycle
+thread, so the cycle may be late by up to the interpreter's switch interval (5 ms) while
+it runs. ``heartbeat`` (the external controller's alive counter) and ``trip_reset`` (a
 pulse: the action ``trip_reset``) are no command values an operator may hold.
 
 Bus faults (``drop``, ``delay``) act on the publications of their target channels (SCP
@@ -59,6 +66,7 @@ from hilgw.channels.acquisition import Acquisition
 from hilgw.channels.command_check import check_command
 from hilgw.channels.registry import ChannelSpec
 from hilgw.endpoints.base import (
+    PREPARED_ACTIONS,
     CommandUpdate,
     Endpoint,
     OperatorDesk,
@@ -89,6 +97,8 @@ MAX_COMMANDS_PER_POLL = 32
 MAX_COMMAND_BYTES = 4096
 #: queries one poll takes (each costs the cycle a bounded copy at most)
 MAX_QUERIES_PER_POLL = 4
+#: prepared operator requests one poll acts on (a scenario start: ~1 ms at the boundary)
+MAX_PREPARED_PER_POLL = 1
 #: a formatted health record younger than this answers the next health query too: a
 #: monitor polling every second gets a record at most this old, and however many poll,
 #: the cycle pays for at most 1/HEALTH_MAX_AGE_S records a second (at 10 queries/s and
@@ -202,6 +212,12 @@ class ZenohEndpoint(Endpoint):
         #: (monotonic time formatted, JSON) of the newest health record; None: none yet
         self._health_cache: tuple[float, str] | None = None
         self._health_pending = False
+        #: operator requests the worker prepared, for the cycle thread to act on and
+        #: answer: (key, query, operator, the prepared request or why it was refused)
+        self._prepared: deque[tuple[str, Any, str, OperatorRequest | CommandRejectedError]]
+        self._prepared = deque()
+        #: an operator request is being prepared on the worker (one at a time)
+        self._preparing = False
 
     def _metadata(self, keys: list[KeyEntry]) -> list[dict[str, Any]]:
         scp_index = {spec.name: k for k, spec in enumerate(self.acquisition.scp.specs)}
@@ -268,6 +284,10 @@ class ZenohEndpoint(Endpoint):
 
     def _stop(self) -> None:
         self._worker.stop()
+        while self._prepared:  # prepared but not acted on: the gateway is stopping
+            key, query, _, _ = self._prepared.popleft()
+            self.counters["op_rejected_unavailable"] += 1
+            self._reply_operator(key, query, OperatorReply(False, "the gateway is stopping"))
         if self.session is not None:
             self.session.close()
         self.session = None
@@ -388,6 +408,7 @@ class ZenohEndpoint(Endpoint):
                 items.append(rejected)
         else:
             self.counters["commands_deferred"] += 1
+        self._act_on_prepared()
         budget = MAX_QUERIES_PER_POLL
         for name, queryable in self._queryables:
             while budget > 0:
@@ -450,38 +471,77 @@ class ZenohEndpoint(Endpoint):
             self._offload(query, lambda: self._reply_latest(query, readings))
 
     def _answer_operator(self, key: str, query: Any) -> None:
-        """Check an operator request, hand it to the gateway, reply (never raises)."""
-        reply = self._operator_reply(query.payload)
+        """Check an operator request, hand it to the gateway, reply (never raises); one of
+        PREPARED_ACTIONS goes to the worker first and is answered at a later poll."""
+        operator = ""
+        try:
+            request = self._operator_request(query.payload)
+            operator = request.operator
+            if self.operator is None:
+                raise CommandRejectedError("unavailable", "this gateway takes no operator requests")
+            if request.action in PREPARED_ACTIONS:
+                self._prepare_operator(key, query, request)
+                return
+            reply = self._act(request)
+        except CommandRejectedError as refused:
+            reply = self._refusal(refused, operator)
+        self._reply_operator(key, query, reply)
+
+    def _prepare_operator(self, key: str, query: Any, request: OperatorRequest) -> None:
+        """Submit ``request`` to the worker (CommandRejectedError ``busy``: it is full or
+        preparing another)."""
+        if self._preparing:
+            raise CommandRejectedError(
+                "busy", f"another {request.action} is being prepared; ask again"
+            )
+        self._preparing = True
+        if not self._worker.submit(lambda: self._prepare(key, query, request)):
+            self._preparing = False
+            self.counters["queries_busy"] += 1
+            raise CommandRejectedError("busy", "the gateway's query worker is full; ask again")
+
+    def _act_on_prepared(self) -> None:
+        """Act on what the worker prepared and answer it (on the cycle thread)."""
+        for _ in range(MAX_PREPARED_PER_POLL):
+            if not self._prepared:
+                return
+            key, query, operator, prepared = self._prepared.popleft()
+            try:
+                if isinstance(prepared, CommandRejectedError):
+                    raise prepared
+                reply = self._act(prepared)
+            except CommandRejectedError as refused:
+                reply = self._refusal(refused, operator)
+            self._reply_operator(key, query, reply)
+
+    def _act(self, request: OperatorRequest) -> OperatorReply:
+        """The desk's reply to a checked request (CommandRejectedError ``error``: it
+        failed); a refusal is counted by the desk's reason."""
+        assert self.operator is not None
+        try:
+            reply = self.operator.request(request)
+        except Exception as exc:  # a bug acting on it must not stop the cycle
+            log.exception("operator request %s failed", request)
+            raise CommandRejectedError("error", f"the gateway failed to act on it: {exc}") from exc
+        if not reply.accepted:
+            self.counters[f"op_rejected_{reply.reason}"] += 1
+        return reply
+
+    def _refusal(self, refused: CommandRejectedError, operator: str) -> OperatorReply:
+        """A request refused here: counted, logged against who asked."""
+        if isinstance(refused, OperatorPayloadError):
+            operator = refused.operator
+        self.counters[f"op_rejected_{refused.reason}"] += 1
+        if self.operator is not None:
+            self.operator.refused(operator, refused.detail)
+        return OperatorReply(False, refused.detail, refused.reason)
+
+    def _reply_operator(self, key: str, query: Any, reply: OperatorReply) -> None:
+        self.counters["op_accepted" if reply.accepted else "op_rejected"] += 1
         try:
             query.reply(key, reply.to_json())
         finally:
             query.drop()
-
-    def _operator_reply(self, payload: Any) -> OperatorReply:
-        operator = ""
-        try:
-            request = self._operator_request(payload)
-            operator = request.operator
-            if self.operator is None:
-                raise CommandRejectedError("unavailable", "this gateway takes no operator requests")
-            try:
-                reply = self.operator.request(request)
-            except Exception as exc:  # a bug acting on it must not stop the cycle
-                log.exception("operator request %s failed", request)
-                raise CommandRejectedError(
-                    "error", f"the gateway failed to act on it: {exc}"
-                ) from exc
-            if not reply.accepted:
-                self.counters["op_rejected_refused"] += 1
-        except CommandRejectedError as refused:
-            if isinstance(refused, OperatorPayloadError):
-                operator = refused.operator
-            reply = OperatorReply(False, refused.detail)
-            self.counters[f"op_rejected_{refused.reason}"] += 1
-            if self.operator is not None:
-                self.operator.refused(operator, refused.detail)
-        self.counters["op_accepted" if reply.accepted else "op_rejected"] += 1
-        return reply
 
     def _operator_request(self, payload: Any) -> OperatorRequest:
         """The checked request in ``payload`` (a ZBytes or None), or CommandRejectedError."""
@@ -492,7 +552,7 @@ class ZenohEndpoint(Endpoint):
                 f"request of {size} bytes, more than {MAX_COMMAND_BYTES} (not parsed)",
             )
         raw = b"" if payload is None else payload.to_bytes()
-        operator, action, values = decode_operator_request(raw)
+        operator, action, values, scenario = decode_operator_request(raw)
         checked: dict[str, float] = {}
         for name, value in values.items():
             spec = self.operator_commands.get(name)
@@ -506,7 +566,7 @@ class ZenohEndpoint(Endpoint):
                 checked[name] = check_command(spec, value, slack=1e-9 * max(abs(spec.high), 1.0))
             except CommandRejectedError as exc:
                 raise OperatorPayloadError(exc.reason, exc.detail, operator) from None
-        return OperatorRequest(operator, action, checked)
+        return OperatorRequest(operator, action, checked, scenario)
 
     def _answer_health(self, key: str, query: Any) -> None:
         cache = self._health_cache
@@ -531,6 +591,21 @@ class ZenohEndpoint(Endpoint):
         return False
 
     # -- on the worker thread --
+
+    def _prepare(self, key: str, query: Any, request: OperatorRequest) -> None:
+        """The desk's slow part of ``request``; the cycle thread acts on it and replies."""
+        prepared: OperatorRequest | CommandRejectedError
+        try:
+            assert self.operator is not None
+            prepared = self.operator.prepare(request)
+        except CommandRejectedError as refused:
+            prepared = refused
+        except Exception as exc:  # a bug preparing it: refused, the worker goes on
+            log.exception("preparing operator request %s failed", request)
+            prepared = CommandRejectedError("error", f"the gateway failed to prepare it: {exc}")
+        finally:
+            self._preparing = False
+        self._prepared.append((key, query, request.operator, prepared))
 
     def _reply_health(self, key: str, query: Any, snapshot: JsonSnapshot) -> None:
         try:
