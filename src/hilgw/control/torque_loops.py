@@ -11,6 +11,7 @@ Electric machines: a PI on the relative torque error sets the excitation control
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 
 from pydantic import Field
@@ -19,10 +20,11 @@ from hilgw.control.pi import PiController
 from hilgw.plant.loads.base import RPM_TO_RAD_S, LoadingDevice
 from hilgw.plant.loads.electric import ElectricMachine
 from hilgw.plant.loads.hydraulic_brake import (
+    LINEAR_FILL_BELOW,
+    SQRT_LINEAR_FILL_BELOW,
     WATER_CP_J_KG_K,
     WATER_DENSITY_KG_M3,
     HydraulicBrake,
-    sqrt_fill,
 )
 from hilgw.plant.params import PositiveFloat, StrictModel
 
@@ -111,7 +113,11 @@ class BrakeTorqueLoop(TorqueLoop):
         fill = ((demand_nm - self._friction_nm) / full_nm - e) / (1.0 - e)
         if fill <= 0.0:
             return 1.0
-        q_out = self._outlet_per_rpm * sqrt_fill(fill if fill < 1.0 else 1.0) * n_fr_rpm
+        fill = fill if fill < 1.0 else 1.0
+        # sqrt_fill (fill > 0 here), written out: this runs on every solver step
+        small = fill < LINEAR_FILL_BELOW
+        root_fill = fill / SQRT_LINEAR_FILL_BELOW if small else math.sqrt(fill)
+        q_out = self._outlet_per_rpm * root_fill * n_fr_rpm
         u_out = inlet_valve * self._inlet_flow_m3_s / q_out
         return u_out if u_out < 1.0 else 1.0
 

@@ -136,9 +136,6 @@ class Characteristic:
         :meth:`inverse` asks on every call)."""
         return self._rising
 
-    def __call__(self, x: float) -> float:
-        return self.value(x)
-
     def value(self, x: float) -> float:
         """y = f(x): the same as calling the characteristic, cheaper on the hot path (a
         bound method call skips the ``__call__`` slot), and the last value is reused for
@@ -156,6 +153,8 @@ class Characteristic:
             y = y0 + t * (c1 + t * (c2 + t * c3))
         self._last = (x, y)
         return y
+
+    __call__ = value
 
     def slope(self, x: float) -> float:
         """dy/dx at x (zero outside the table, where the value is held)."""
