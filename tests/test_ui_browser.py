@@ -165,6 +165,19 @@ def test_operator_switches_loading_mode_and_the_bench_follows(tmp_path: Path) ->
             )
             events = get_json(f"{url}/api/benches/{BENCH}")["events"]
             assert any(e["kind"] == "operator" and "alice" in e["text"] for e in events)
+            # a bundled scenario started from the page takes over, then stopped from it
+            page.select_option("#scenario", "sensor-faults")
+            page.click("#scenario-start")
+            page.click("#confirm-yes")
+            result = page.locator("#command-result")
+            assert wait_for(lambda: (result.text_content() or "").startswith("accepted"), 10)
+            status = lambda: get_json(f"{url}/api/hall")[0]["status"]  # noqa: E731
+            assert wait_for(lambda: status()["program_step"] >= 1, 10)
+            assert status()["manual_operator"] == ""
+            page.click("#scenario-stop")
+            page.click("#confirm-yes")
+            assert wait_for(lambda: (result.text_content() or "").startswith("accepted"), 10)
+            assert wait_for(lambda: status()["program_done"], 10)
             local_only(requests, url)
 
 
