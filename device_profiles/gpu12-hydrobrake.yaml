@@ -245,9 +245,9 @@ acquisition:
     - {name: gateway_time_mode, quantity: gateway_time_mode, unit: "", range: [0, 255], rate_hz: 10,
        encoding: {bits: 8}, description: "0 fast, 1 realtime, 2 lockstep"}
     - {name: gateway_overruns, quantity: gateway_overruns, unit: "", range: [0, 65535], rate_hz: 10,
-       description: runtime deadline misses}
+       description: "runtime deadline misses (wraps: 65,535 + 1 is 0)"}
     - {name: gateway_rejected_commands, quantity: gateway_rejected_commands, unit: "", range: [0, 65535],
-       rate_hz: 10, description: command frames rejected on every endpoint}
+       rate_hz: 10, description: "command frames rejected on every endpoint (wraps: 65,535 + 1 is 0)"}
   discrete:
     - {name: gateway_watchdog_fired, quantity: gateway_watchdog_fired, above: 0.5,
        description: the controller heartbeat watchdog has fired (latched until trip_reset)}
@@ -324,12 +324,14 @@ acquisition:
     - {name: heartbeat, kind: counter, range: [0, 255], encoding: {bits: 8, resolution: 1}, timeout_s: 0.5,
        description: "controller alive counter, +1 per frame"}
     - {name: governor_mode, kind: enum, range: [0, 3], encoding: {bits: 8, resolution: 1},
-       choices: {0: "off", 1: angle, 2: n_t, 3: power}}
+       choices: {0: "off", 1: angle, 2: n_t, 3: power},
+       description: "governor mode: off, gas-regulator angle (a_diz_deg), gas-generator speed (n_t_setpoint_rpm), engine power (power_setpoint_kw)"}
     - {name: a_diz_deg, unit: deg, range: [0, 60], encoding: {resolution: 0.001}, description: commanded gas-regulator angle (governor mode angle)}
     - {name: n_t_setpoint_rpm, unit: rpm, range: [0, 12000], encoding: {resolution: 0.25}, description: gas-generator speed setpoint (mode n_t)}
     - {name: power_setpoint_kw, unit: kW, range: [0, 16000], encoding: {resolution: 0.5}, description: engine power setpoint (mode power)}
     - {name: loading_mode, kind: enum, range: [0, 5], encoding: {bits: 8, resolution: 1},
-       choices: {0: "off", 1: speed, 2: torque, 3: power, 4: cubic, 5: valves}}
+       choices: {0: "off", 1: speed, 2: torque, 3: power, 4: cubic, 5: valves},
+       description: "loading mode: off, n = const (speed), M = const (torque), N = const (power), N = f(n) (cubic), valves direct (valves)"}
     - {name: speed_setpoint_rpm, unit: rpm, range: [0, 8000], encoding: {resolution: 0.2}, description: free-turbine speed to hold (n = const)}
     - {name: torque_setpoint_knm, unit: kN*m, range: [0, 28], encoding: {resolution: 0.001}, description: torque to hold (M = const)}
     - {name: load_power_setpoint_kw, unit: kW, range: [0, 16000], encoding: {resolution: 0.5}, description: "power to absorb (N = const, N = f(n))"}

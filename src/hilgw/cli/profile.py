@@ -2,7 +2,8 @@
 
 * ``check``: validate and report every problem with file and field (exit 2 on any);
 * ``schema``: the JSON Schema of profiles, for editors;
-* ``export-dbc``, ``export-modbus-map``, ``export-zenoh-keys``: the fieldbus views;
+* ``export-dbc`` (cp1252, as Vector tools write it), ``export-modbus-map`` (.csv or .md),
+  ``export-zenoh-keys`` (text, or an EDS-like JSON by ``.json`` or ``--format json``);
 * ``export-model`` / ``export-load``: the paper's .xml plant model and .csv load model;
 * ``import-model``: a new profile YAML with a model XML (and load CSV) applied.
 """
@@ -31,7 +32,7 @@ def add_parser(subparsers: Any) -> None:
     for name, help_text in (
         ("export-dbc", "write the DBC file"),
         ("export-modbus-map", "write the Modbus register map (.csv or .md by suffix)"),
-        ("export-zenoh-keys", "write the Zenoh key expressions"),
+        ("export-zenoh-keys", "write the Zenoh key expressions (JSON by .json or --format)"),
         ("export-model", "write the plant model as the paper's .xml"),
         ("export-load", "write the load model as the paper's .csv"),
     ):
@@ -45,6 +46,14 @@ def add_parser(subparsers: Any) -> None:
             metavar="FILE",
             help="output file (default: standard output)",
         )
+        if name == "export-zenoh-keys":
+            action.add_argument(
+                "--format",
+                choices=("text", "json"),
+                default=None,
+                help="text: key, kind, unit a line; json: every key described "
+                "(default: json for a .json output, else text)",
+            )
     imp = actions.add_parser("import-model", help="apply a model .xml (and load .csv)")
     add_profile_argument(imp)
     imp.add_argument("--model", type=Path, required=True, metavar="MODEL.xml")
@@ -53,12 +62,19 @@ def add_parser(subparsers: Any) -> None:
     parser.set_defaults(run=run)
 
 
-def _emit(text: str, output: Path | None) -> None:
-    if output is None:
-        sys.stdout.write(text)
-    else:
-        output.write_text(text, encoding="utf-8")
+def _emit(text: str | bytes, output: Path | None) -> None:
+    """``text`` (UTF-8) or bytes as they are (the cp1252 DBC) to ``output`` or stdout."""
+    if output is not None:
+        output.write_bytes(text if isinstance(text, bytes) else text.encode("utf-8"))
         print(f"wrote {output}", file=sys.stderr)
+    elif isinstance(text, str):
+        sys.stdout.write(text)
+    elif (buffer := getattr(sys.stdout, "buffer", None)) is not None:
+        sys.stdout.flush()
+        buffer.write(text)
+        buffer.flush()
+    else:  # a text-only stdout (redirected in-process): the DBC's cp1252 decoded
+        sys.stdout.write(text.decode("cp1252"))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -108,9 +124,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     artifacts.raise_problems(source)
     if args.action == "export-dbc":
-        from hilgw.endpoints.can.dbc import dbc_text
+        from hilgw.endpoints.can.dbc import dbc_bytes
 
-        _emit(dbc_text(artifacts.can), args.output)
+        _emit(dbc_bytes(artifacts.can, profile.bench.id), args.output)
     elif args.action == "export-modbus-map":
         from hilgw.endpoints.modbus.register_map import register_map_csv, register_map_markdown
 
@@ -121,12 +137,22 @@ def run(args: argparse.Namespace) -> int:
             else register_map_csv(artifacts.modbus)
         )
         _emit(text, args.output)
-    else:  # export-zenoh-keys
+    elif _zenoh_json(args):
+        from hilgw.endpoints.zenoh.key_doc import key_doc_json
+
+        _emit(key_doc_json(profile, artifacts), args.output)
+    else:  # export-zenoh-keys as text
         lines = [
             f"{e.key}\t{e.kind}\t{e.channel.unit if e.channel else ''}" for e in artifacts.zenoh
         ]
         _emit("\n".join(lines) + "\n", args.output)
     return 0
+
+
+def _zenoh_json(args: argparse.Namespace) -> bool:
+    if args.format is not None:
+        return bool(args.format == "json")
+    return args.output is not None and args.output.suffix.lower() == ".json"
 
 
 def _import_model(args: argparse.Namespace, profile: Any) -> int:

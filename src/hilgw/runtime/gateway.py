@@ -290,13 +290,33 @@ class Gateway:
         return self.health_snapshot().as_dict()
 
     def status_quantities(self) -> dict[str, float]:
-        """The status record as quantities that status channels may read."""
+        """The status record as quantities that status channels may read.
+
+        The counters wrap, none saturates: each counts modulo the span of the narrowest
+        channel reading it (``high + 1``; 2**32 with none), so every channel carries every
+        value and a reader takes differences modulo that span. With the default profile:
+        ``gateway_cycle`` modulo 2**32, ``gateway_overruns`` and
+        ``gateway_rejected_commands`` modulo 65,536 (16-bit channels: 65,535 + 1 is 0).
+        The status record (:meth:`status`) keeps the full counts."""
+        try:
+            cycle_wrap, overrun_wrap, rejected_wrap = self._counter_wraps
+        except AttributeError:  # the first call: the spans, from the registry, once
+            spans: dict[str, int] = {}
+            for spec in self.artifacts.registry:
+                if spec.quantity is not None and spec.high >= 1.0:
+                    span = int(spec.high) + 1
+                    spans[spec.quantity] = min(span, spans.get(spec.quantity, span))
+            cycle_wrap, overrun_wrap, rejected_wrap = (
+                spans.get(name, 2**32)
+                for name in ("gateway_cycle", "gateway_overruns", "gateway_rejected_commands")
+            )
+            self._counter_wraps: tuple[int, int, int] = (cycle_wrap, overrun_wrap, rejected_wrap)
         return {
-            "gateway_cycle": float(self.clock.cycle % 2**32),
+            "gateway_cycle": float(self.clock.cycle % cycle_wrap),
             "gateway_time_mode": float(MODE_CODES[self.clock.mode]),
-            "gateway_overruns": float(min(self.clock.stats.overruns, 65535)),
+            "gateway_overruns": float(self.clock.stats.overruns % overrun_wrap),
             "gateway_rejected_commands": float(
-                min(sum(e.counters["rejected"] for e in self.endpoints), 65535)
+                sum(e.counters["rejected"] for e in self.endpoints) % rejected_wrap
             ),
             "gateway_watchdog_fired": 1.0 if self.commands.watchdog.fired else 0.0,
             "gateway_controller_seen": 1.0 if self.commands.controller_seen else 0.0,

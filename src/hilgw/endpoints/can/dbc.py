@@ -1,20 +1,42 @@
 """The DBC file generated from the CAN layout (cantools builds and writes it).
 
-Every signal carries its unit, its range, its scale and offset and a comment naming the
-channel's sensor; every frame its ``GenMsgCycleTime``, its sender and its receivers.
-Command frames add ``<FRAME>_Counter`` (4-bit rolling counter) and, where the profile asks,
+Written as Vector tools write it and cantools reads it by default: cp1252 bytes
+(:func:`dbc_bytes`; characters cp1252 lacks become ASCII, see :func:`cp1252_text`), units
+as engineers write them where cp1252 has the characters (``°C``, ``kN·m``, ``m³``, ``°``;
+the profile keeps ASCII ``degC``, ``kN*m``, ``m3``, ``deg``).
+
+Attributes (``BA_DEF_`` / ``BA_DEF_DEF_`` / ``BA_``) under the names Vector tools use:
+``DBName``, ``BusType`` ("CAN"), ``Baudrate`` (the profile's bit rate), per frame
+``GenMsgCycleTime`` (ms) and ``GenMsgSendType`` ("Cyclic"; the lockstep SYNC frame is
+"Spontaneous": sent on demand), per signal ``GenSigStartValue`` (raw: the code of a
+command's default, of a measurement's 0 or the range end nearest it).
+
+Value tables (``VAL_``) for every enumerated signal: the governor and loading modes, the
+gateway's time mode, the discrete channels and discrete commands (0/1). Every frame and
+every signal has a comment (``CM_``): description, range and unit, rate, direction; the
+counters state their width and wrap. Command frames add ``<FRAME>_Counter`` (the 4-bit
+rolling counter; the rule the gateway checks is in its comment, see
+:class:`hilgw.endpoints.can.codec.RollingCounter`) and, where the profile asks,
 ``<FRAME>_CRC``: CRC-8/SAE-J1850 (poly 0x1D, init 0xFF, xor-out 0xFF) over bytes 0-6.
 """
 
 from __future__ import annotations
 
+import re
+import unicodedata
 from collections import OrderedDict
 
-from cantools.database.can import Database, Message, Node, Signal
+from cantools.database.can import Bus, Database, Message, Node, Signal
+from cantools.database.can.formats.dbc import (
+    DbcAttribute,
+    DbcAttributeDefinition,
+    DbcSpecifics,
+)
 from cantools.database.conversion import BaseConversion
 from cantools.database.namedsignalvalue import NamedSignalValue
 
-from hilgw.channels.schema import CommandParams
+from hilgw.channels.registry import ChannelSpec
+from hilgw.channels.schema import CommandParams, DiscreteChannelParams
 from hilgw.endpoints.can.layout import (
     CHECKSUM_BITS,
     CHECKSUM_START_BIT,
@@ -25,16 +47,195 @@ from hilgw.endpoints.can.layout import (
     SignalPlacement,
 )
 
+DBC_ENCODING = "cp1252"
+#: the profile's ASCII units as engineers write them (kept ASCII where cp1252 lacks one)
+UNIT_SYMBOLS = {
+    "degC": "°C",
+    "degF": "°F",
+    "deg": "°",
+    "kN*m": "kN·m",
+    "N*m": "N·m",
+    "m3": "m³",
+    "m3/s": "m³/s",
+    "m2": "m²",
+    "ue": "µε",  # not in cp1252: stays "ue"
+    "um": "µm",
+    "us": "µs",
+    "ohm": "Ω",  # not in cp1252: stays "ohm"
+}
+#: characters cp1252 lacks, as ASCII (the rest: their compatibility decomposition, or "?")
+ASCII_FOR = {
+    "≤": "<=",
+    "≥": ">=",
+    "≠": "!=",
+    "≈": "~",
+    "→": "->",
+    "←": "<-",
+    "−": "-",
+    "Ω": "Ohm",
+    "ε": "e",
+    "Δ": "d",
+    "√": "sqrt",
+    "∞": "inf",
+}
+#: Vector's send types (the IL's GenMsgSendType enumeration, index = value in BA_)
+SEND_TYPES = [
+    "Cyclic",
+    "Spontaneous",
+    "CyclicIfActive",
+    "SpontaneousWithDelay",
+    "CyclicAndSpontaneous",
+    "CyclicAndSpontaneousWithDelay",
+    "SpontaneousWithRepetition",
+    "CyclicIfActiveAndSpontaneousWD",
+    "IfActive",
+    "NoMsgSendType",
+]
+#: the gateway's status quantities that count up and wrap at their channel's width
+WRAPPING_COUNTERS = {
+    "gateway_cycle": "+1 per runtime cycle",
+    "gateway_overruns": "+1 per runtime deadline missed",
+    "gateway_rejected_commands": "+1 per command rejected on any endpoint",
+}
+DISCRETE_CHOICES = {0: "inactive", 1: "active"}
+DISCRETE_COMMAND_CHOICES = {0: "idle", 1: "request"}
 
-def _signal(placement: SignalPlacement, receiver: str) -> Signal:
+
+def cp1252_text(text: str) -> str:
+    """``text`` with every character cp1252 lacks replaced (ASCII, or ``?``)."""
+    out = []
+    for char in text:
+        try:
+            char.encode(DBC_ENCODING)
+        except UnicodeEncodeError:
+            ascii_form = ASCII_FOR.get(char)
+            if ascii_form is None:
+                decomposed = unicodedata.normalize("NFKD", char)
+                ascii_form = decomposed.encode(DBC_ENCODING, "ignore").decode(DBC_ENCODING)
+            char = ascii_form or "?"
+        out.append(char)
+    return "".join(out)
+
+
+def dbc_unit(unit: str) -> str:
+    """The unit as the DBC writes it: the engineer's symbol when cp1252 has it."""
+    symbol = UNIT_SYMBOLS.get(unit, unit)
+    try:
+        symbol.encode(DBC_ENCODING)
+    except UnicodeEncodeError:
+        return cp1252_text(unit)
+    return symbol
+
+
+def value_table(spec: ChannelSpec) -> dict[int, str]:
+    """The names of an enumerated channel's raw values ({} when it is not enumerated):
+    a command's choices, the gateway's time mode, 0/1 of a discrete channel or command."""
+    if isinstance(spec.params, CommandParams):
+        if spec.params.choices:
+            return dict(sorted(spec.params.choices.items()))
+        if spec.params.kind == "discrete":
+            return dict(DISCRETE_COMMAND_CHOICES)
+        return {}
+    if spec.group == "discrete":
+        return dict(DISCRETE_CHOICES)
+    if spec.quantity == "gateway_time_mode":
+        from hilgw.runtime.gateway import MODE_CODES
+
+        return {code: mode for mode, code in sorted(MODE_CODES.items(), key=lambda m: m[1])}
+    return {}
+
+
+def wrap_note(spec: ChannelSpec) -> str:
+    """How a counter channel counts and wraps ("" for other channels)."""
+    conv = spec.conversion
+    if spec.quantity in WRAPPING_COUNTERS:
+        how = WRAPPING_COUNTERS[spec.quantity]
+    elif isinstance(spec.params, CommandParams) and spec.params.kind == "counter":
+        how = "the controller counts +1 per frame"
+    else:
+        return ""
+    return (
+        f"Wrapping counter, {conv.bits}-bit {'signed' if conv.signed else 'unsigned'}: "
+        f"{how}, {spec.high:.0f} + 1 wraps to {spec.low:.0f} (take differences modulo "
+        f"{spec.high - spec.low + 1:.0f})."
+    )
+
+
+def _rate(spec: ChannelSpec) -> str:
+    return f"{spec.rate_hz:g} Hz"
+
+
+def _range(spec: ChannelSpec) -> str:
+    unit = dbc_unit(spec.unit)
+    return f"{spec.low:g} .. {spec.high:g}{' ' + unit if unit else ''}"
+
+
+def _comment(spec: ChannelSpec, frame: FrameLayout, layout: CanLayout) -> str:
+    p = layout.params
+    text = spec.description or spec.name.replace("_", " ")
+    if spec.sensor not in ("computed", "analog", "enum", "discrete", "counter", "contact"):
+        text = f"{text} [{spec.sensor}]"
+    parts = [text.rstrip(".") + "."]
+    params = spec.params
+    if isinstance(params, DiscreteChannelParams):
+        side, threshold = (
+            ("above", params.above)
+            if params.above is not None
+            else (
+                "below",
+                params.below,
+            )
+        )
+        parts.append(
+            f"1 (active) while {params.quantity} is {side} {threshold:g}"
+            + (f", hysteresis {params.hysteresis:g}." if params.hysteresis else ".")
+        )
+    else:
+        parts.append(f"Range {_range(spec)}.")
+    choices = value_table(spec)
+    if choices and not isinstance(params, DiscreteChannelParams):
+        parts.append("Values: " + ", ".join(f"{k} {v}" for k, v in choices.items()) + ".")
+    if spec.group == "command":
+        default = params.default if isinstance(params, CommandParams) else 0.0
+        parts.append(
+            f"Command, {p.controller_node} -> {p.gateway_node}, every {frame.cycle_ms:g} ms; "
+            f"default {default:g} until the first accepted frame."
+        )
+        if isinstance(params, CommandParams) and params.timeout_s is not None:
+            parts.append(
+                f"Any change of value is a beat; the heartbeat watchdog fires after "
+                f"{params.timeout_s:g} s without one."
+            )
+    else:
+        parts.append(
+            f"Measurement, {p.gateway_node} -> {p.controller_node}, sampled at {_rate(spec)}, "
+            f"sent every {frame.cycle_ms:g} ms."
+        )
+    note = wrap_note(spec)
+    if note:
+        parts.append(note)
+    return cp1252_text(" ".join(parts))
+
+
+def _start_raw(spec: ChannelSpec) -> int:
+    """The raw code a signal starts at: a command's default, else 0 (or the nearest end)."""
+    if isinstance(spec.params, CommandParams):
+        start = spec.params.default
+    else:
+        start = min(max(0.0, spec.low), spec.high)
+    return spec.conversion.to_raw(start)
+
+
+def _signal(placement: SignalPlacement, frame: FrameLayout, layout: CanLayout) -> Signal:
     spec = placement.channel
     conv = spec.conversion
-    choices: OrderedDict[int, str | NamedSignalValue] | None = None
-    if isinstance(spec.params, CommandParams) and spec.params.choices:
-        choices = OrderedDict(sorted(spec.params.choices.items()))
-    comment = spec.description or spec.name
-    if spec.sensor not in ("computed", "analog", "enum", "discrete", "counter", "contact"):
-        comment = f"{comment} [{spec.sensor}]"
+    receiver = (
+        layout.params.controller_node if frame.direction == "tx" else layout.params.gateway_node
+    )
+    table = value_table(spec)
+    choices: OrderedDict[int, str | NamedSignalValue] | None = (
+        OrderedDict((k, cp1252_text(v)) for k, v in table.items()) if table else None
+    )
     return Signal(
         name=spec.name,
         start=placement.start_bit,
@@ -42,11 +243,37 @@ def _signal(placement: SignalPlacement, receiver: str) -> Signal:
         byte_order="little_endian",
         is_signed=conv.signed,
         conversion=BaseConversion.factory(scale=conv.scale, offset=conv.offset, choices=choices),
+        raw_initial=_start_raw(spec),
         minimum=spec.low,
         maximum=spec.high,
-        unit=spec.unit or None,
-        comment=comment,
+        unit=dbc_unit(spec.unit) or None,
+        comment=_comment(spec, frame, layout),
         receivers=[receiver],
+    )
+
+
+def counter_rule(layout: CanLayout) -> str:
+    """The rolling counter's rule as the gateway checks it (RollingCounter), in words."""
+    p = layout.params
+    modulus = 1 << COUNTER_BITS
+    step = p.max_counter_step
+    accepted = (
+        "1 .. 15 is accepted: only an exact repeat is refused"
+        if step >= modulus - 1
+        else f"1 .. {step} is accepted ("
+        + (f"up to {step - 1} frames lost in between" if step > 1 else "no frame may be lost")
+        + "), larger is refused (counter_jump: a frame from "
+        "the past or too many lost); the bound grows by one per command cycle in which no "
+        "frame came, at most 15"
+    )
+    return (
+        f"Rolling counter, {COUNTER_BITS}-bit unsigned (0 .. {modulus - 1}, {modulus - 1} + 1 "
+        f"wraps to 0): the controller counts +1 per frame. The gateway checks it per frame "
+        f"ID (AUTOSAR E2E profile 1): the first frame, and the first after a silence of "
+        f"{modulus} command cycles ({modulus * p.command_cycle_ms:g} ms) or more, is accepted "
+        f"whatever its counter; otherwise step = (counter - last accepted counter) mod "
+        f"{modulus}: 0 is a repeat and refused (counter_repeat), {accepted}. A refused frame "
+        f"is dropped whole and leaves the last accepted counter as it was."
     )
 
 
@@ -57,7 +284,7 @@ def _message(frame: FrameLayout, layout: CanLayout) -> Message:
         if frame.direction == "tx"
         else (p.controller_node, p.gateway_node)
     )
-    signals = [_signal(s, receiver) for s in frame.signals]
+    signals = [_signal(s, frame, layout) for s in frame.signals]
     if frame.has_counter:
         signals.append(
             Signal(
@@ -65,9 +292,10 @@ def _message(frame: FrameLayout, layout: CanLayout) -> Message:
                 COUNTER_START_BIT,
                 COUNTER_BITS,
                 minimum=0,
-                maximum=15,
+                maximum=(1 << COUNTER_BITS) - 1,
+                raw_initial=0,
                 receivers=[receiver],
-                comment="rolling counter, +1 per frame, wraps at 15",
+                comment=counter_rule(layout),
             )
         )
     if frame.has_checksum:
@@ -78,11 +306,23 @@ def _message(frame: FrameLayout, layout: CanLayout) -> Message:
                 CHECKSUM_BITS,
                 minimum=0,
                 maximum=255,
+                raw_initial=0,
                 receivers=[receiver],
-                comment="CRC-8/SAE-J1850 over bytes 0-6",
+                comment="CRC-8/SAE-J1850 (poly 0x1D, init 0xFF, xor-out 0xFF) over bytes 0-6; "
+                "a mismatch rejects the frame (checksum), before the counter is checked.",
             )
         )
-    kind = "measurements" if frame.direction == "tx" else "commands"
+    if frame.direction == "tx":
+        comment = (
+            f"Measurements, {sender} -> {receiver}, cyclic every {frame.cycle_ms:g} ms: "
+            f"{len(frame.signals)} signals."
+        )
+    else:
+        comment = (
+            f"Commands, {sender} -> {receiver}, cyclic every {frame.cycle_ms:g} ms. Checked in "
+            "this order, and rejected whole on the first failure: DLC, CRC, rolling counter, "
+            "every value inside its range (and one of its values where enumerated)."
+        )
     return Message(
         frame_id=frame.frame_id,
         name=frame.name,
@@ -90,13 +330,50 @@ def _message(frame: FrameLayout, layout: CanLayout) -> Message:
         signals=signals,
         senders=[sender],
         cycle_time=max(1, round(frame.cycle_ms)),
-        comment=f"{kind}, every {frame.cycle_ms:g} ms",
+        comment=comment,
         is_extended_frame=p.extended_ids,
+        dbc_specifics=_send_type("Cyclic"),
     )
 
 
-def build_database(layout: CanLayout) -> Database:
-    """A cantools database of every frame."""
+def _definition(
+    name: str, kind: str | None, type_name: str, default: str | int | float, **kw: object
+) -> DbcAttributeDefinition:  # type: ignore[type-arg]
+    return DbcAttributeDefinition(
+        name,
+        default_value=default,
+        kind=kind,
+        type_name=type_name,
+        **kw,  # type: ignore[arg-type]
+    )
+
+
+DEFINITIONS = {
+    "DBName": _definition("DBName", None, "STRING", ""),
+    "BusType": _definition("BusType", None, "STRING", "CAN"),
+    "GenMsgCycleTime": _definition("GenMsgCycleTime", "BO_", "INT", 0, minimum=0, maximum=65535),
+    "GenMsgSendType": _definition(
+        "GenMsgSendType", "BO_", "ENUM", SEND_TYPES[0], choices=list(SEND_TYPES)
+    ),
+    "GenSigStartValue": _definition(
+        "GenSigStartValue", "SG_", "FLOAT", 0.0, minimum=-2147483648, maximum=4294967295
+    ),
+}
+
+
+def _send_type(name: str) -> DbcSpecifics:
+    attribute = DbcAttribute(str(SEND_TYPES.index(name)), DEFINITIONS["GenMsgSendType"])
+    return DbcSpecifics(attributes=OrderedDict(GenMsgSendType=attribute))
+
+
+def db_name(name: str) -> str:
+    """A DBName value: letters, digits and underscores, not starting with a digit."""
+    cleaned = re.sub(r"\W", "_", name, flags=re.ASCII) or "hilgw"
+    return f"_{cleaned}" if cleaned[0].isdigit() else cleaned
+
+
+def build_database(layout: CanLayout, name: str = "hilgw") -> Database:
+    """A cantools database of every frame; ``name`` is its DBName (the bench id)."""
     p = layout.params
     sync = Message(
         frame_id=p.sync_id,
@@ -109,13 +386,22 @@ def build_database(layout: CanLayout) -> Database:
                 16,
                 minimum=0,
                 maximum=65535,
+                raw_initial=0,
                 receivers=[p.gateway_node],
-                comment="lockstep mode: run this many runtime cycles",
+                comment="Lockstep time mode: the gateway runs this many runtime cycles, then "
+                "waits for the next SYNC. 16-bit unsigned, 0 .. 65535 cycles.",
             )
         ],
         senders=[p.controller_node],
-        comment="lockstep time mode only: the controller advances bench time",
+        comment=f"Lockstep time mode only, {p.controller_node} -> {p.gateway_node}, sent on "
+        "demand (Spontaneous): the controller advances bench time.",
         is_extended_frame=p.extended_ids,
+        dbc_specifics=_send_type("Spontaneous"),
+    )
+    definitions = OrderedDict((key, definition) for key, definition in DEFINITIONS.items())
+    attributes = OrderedDict(
+        DBName=DbcAttribute(db_name(name), DEFINITIONS["DBName"]),
+        BusType=DbcAttribute("CAN", DEFINITIONS["BusType"]),
     )
     db = Database(
         messages=[_message(frame, layout) for frame in layout.frames] + [sync],
@@ -123,11 +409,18 @@ def build_database(layout: CanLayout) -> Database:
             Node(p.gateway_node, comment="hilgw gateway (the bench)"),
             Node(p.controller_node, comment="controller under test"),
         ],
+        buses=[Bus(db_name(name), baudrate=p.bitrate)],
+        dbc_specifics=DbcSpecifics(attributes=attributes, attribute_definitions=definitions),
     )
     db.refresh()
     return db
 
 
-def dbc_text(layout: CanLayout) -> str:
-    """The DBC file's text."""
-    return str(build_database(layout).as_dbc_string())
+def dbc_text(layout: CanLayout, name: str = "hilgw") -> str:
+    """The DBC file's text; every character is in cp1252 (:func:`dbc_bytes` encodes it)."""
+    return str(build_database(layout, name).as_dbc_string())
+
+
+def dbc_bytes(layout: CanLayout, name: str = "hilgw") -> bytes:
+    """The DBC file as Vector tools write it: cp1252 bytes."""
+    return cp1252_text(dbc_text(layout, name)).encode(DBC_ENCODING)

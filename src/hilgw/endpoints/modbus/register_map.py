@@ -8,6 +8,14 @@ registers, 40001 + for holding registers, 10001 + for discrete inputs, 1 + for c
 float32 takes two registers in the profile's word order (big: high word first, ABCD);
 int16 is the value's scaled code (value = code * scale + offset); a code wider than 16 bits
 (a cycle counter) is int32/uint32 in two registers, in the same word order.
+
+The CSV (:func:`register_map_csv`) is what mbpoll / Modbus Poll users load: one row per
+register or coil with the 0-based protocol ``address``, the conventional ``register``
+number (Modicon), the 1-based reference ``ref`` (mbpoll's ``-r``, Modbus Poll's address
+with PLC addressing), the ``table`` and its read / write function codes, the data type and
+word order, scale, offset, unit, range, access, rate, the names of enumerated values
+(``values``: ``0=off;1=angle``), a description (the counters' wrap included) and the
+``mbpoll`` arguments that read the entry. The reference controller reads the same CSV.
 """
 
 from __future__ import annotations
@@ -152,13 +160,45 @@ COLUMNS = (
     "name",
     "description",
     "word_order",
+    "ref",
+    "read_fc",
+    "write_fc",
+    "rate_hz",
+    "values",
+    "mbpoll",
 )
+#: Modbus function codes: (read, write single / write multiple) per table
+FUNCTION_CODES = {
+    "input_register": ("04", ""),
+    "discrete_input": ("02", ""),
+    "holding_register": ("03", "06/16"),
+    "coil": ("01", "05/15"),
+}
+#: mbpoll's -t per (table, data type)
+MBPOLL_TYPES = {"input_register": "3", "discrete_input": "1", "holding_register": "4", "coil": "0"}
+MBPOLL_FORMATS = {"float32": ":float", "int16": ":int16", "int32": ":int", "uint32": ":int"}
 
 
-def _row(entry: RegisterEntry, word_order: str) -> list[str]:
+def mbpoll_arguments(entry: RegisterEntry, params: ModbusParams) -> str:
+    """mbpoll's arguments reading ``entry`` (1-based reference, mbpoll's default; add
+    ``-m tcp -p PORT HOST``). uint32 shows as mbpoll's signed 32-bit ``int``."""
+    kind = MBPOLL_TYPES[entry.table] + MBPOLL_FORMATS.get(entry.data_type, "")
+    order = " -B" if entry.words == 2 and params.word_order == "big" else ""
+    return f"-a {params.device_id} -t {kind}{order} -r {entry.address + 1} -c 1"
+
+
+def _row(entry: RegisterEntry, params: ModbusParams) -> list[str]:
+    from hilgw.endpoints.can.dbc import value_table, wrap_note  # the DBC's own tables
+
     spec = entry.channel
     conv = spec.conversion
     scaled = entry.data_type in ("int16", "uint16", "int32", "uint32")
+    word_order = params.word_order
+    note = wrap_note(spec)
+    description = f"{spec.description.rstrip('.')}. {note}" if note else spec.description
+    read_fc, write_fc = FUNCTION_CODES[entry.table]
+    if entry.table == "holding_register" and entry.words == 2:
+        write_fc = "16"  # two registers: write multiple only
     return [
         str(entry.address),
         str(entry.register),
@@ -169,11 +209,17 @@ def _row(entry: RegisterEntry, word_order: str) -> list[str]:
         spec.unit,
         f"{conv.scale:g}" if scaled else "1",
         f"{conv.offset:g}" if scaled else "0",
-        f"{spec.low:g}",
-        f"{spec.high:g}",
+        f"{spec.low:.12g}",
+        f"{spec.high:.12g}",
         spec.name,
-        spec.description,
+        description,
         ("ABCD" if word_order == "big" else "CDAB") if entry.words == 2 else "",
+        str(entry.address + 1),
+        read_fc,
+        write_fc,
+        f"{spec.rate_hz:g}" if spec.rate_hz else "",
+        ";".join(f"{k}={v}" for k, v in value_table(spec).items()),
+        mbpoll_arguments(entry, params),
     ]
 
 
@@ -183,7 +229,7 @@ def register_map_csv(register_map: RegisterMap) -> str:
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(COLUMNS)
     for entry in register_map.entries:
-        writer.writerow(_row(entry, register_map.params.word_order))
+        writer.writerow(_row(entry, register_map.params))
     return out.getvalue()
 
 
@@ -195,11 +241,16 @@ def register_map_markdown(register_map: RegisterMap, title: str) -> str:
         f"# Modbus register map: {title}",
         "",
         f"Device id {p.device_id}. Addresses are 0-based protocol addresses; `register` is "
-        "the conventional number. float32 values take two registers, "
-        f"{order}, each word big-endian. Scaled integers: value = code x scale + offset.",
+        "the conventional number (Modicon), `ref` the 1-based reference (mbpoll's `-r`). "
+        f"float32 values take two registers, {order}, each word big-endian. Scaled "
+        "integers: value = code x scale + offset. Counters wrap (their description says "
+        "at what); `values` names an enumerated entry's codes.",
         "",
         "| " + " | ".join(COLUMNS) + " |",
         "|" + "|".join("---" for _ in COLUMNS) + "|",
     ]
-    lines += ["| " + " | ".join(_row(entry, p.word_order)) + " |" for entry in register_map.entries]
+    lines += [
+        "| " + " | ".join(cell.replace("|", "/") for cell in _row(entry, p)) + " |"
+        for entry in register_map.entries
+    ]
     return "\n".join(lines) + "\n"
