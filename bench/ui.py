@@ -262,10 +262,20 @@ def new_page(browser: Any, url: str) -> Any:
     return page
 
 
+def wait_until(page: Any, predicate: str, timeout_s: float = 30.0) -> None:
+    """Poll ``predicate`` (JS function source) from here: the page's CSP (``script-src
+    'self'``) forbids the string eval of Playwright's own ``wait_for_function``."""
+    deadline = time.monotonic() + timeout_s
+    while not page.evaluate(predicate):
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"the page never showed {predicate}")
+        time.sleep(0.2)
+
+
 def wait_for_charts(page: Any) -> None:
     page.wait_for_selector("#mnemonic svg")
-    page.wait_for_function(f"document.querySelectorAll('canvas.trend').length === {TRENDS}")
-    page.wait_for_function("window.hilgwStats.latencies_ms.length > 0")
+    wait_until(page, f"() => document.querySelectorAll('canvas.trend').length === {TRENDS}")
+    wait_until(page, "() => window.hilgwStats.latencies_ms.length > 0")
 
 
 def reset_stats(page: Any) -> tuple[int, int, float]:
@@ -356,7 +366,9 @@ def station_window(
             time.sleep(max(0.0, min(next_heap, next_drain, t0 + window_s) - time.monotonic()))
         t1 = time.monotonic()
         cpu1, g1 = ui.cpu_s(), gateway.cpu_s()
-        frames1, draws1 = page_a.evaluate("[window.hilgwStats.frames, window.hilgwStats.draws]")
+        frames1, draws1 = page_a.evaluate(
+            "() => [window.hilgwStats.frames, window.hilgwStats.draws]"
+        )
         latencies += drain(page_a)
         heap.append((t1 - t0, heap_mb(cdp)))
     finally:
