@@ -538,11 +538,7 @@ def test_scenario_start_on_a_static_point_bench(station_factory: Any, controller
     )
     try:
         assert records.get(timeout=5.0)["program"] == ""
-        overruns = gateway.clock.stats.overruns
         reply = station.ask(scenario_start(f"{SHORTEST}.yaml"))
-        print(
-            f"\n{controller}: overruns during the start: {gateway.clock.stats.overruns - overruns}"
-        )
         assert reply["accepted"] is True, reply
         assert set(reply) == {"accepted", "text"}
         assert reply["text"].startswith(
@@ -597,9 +593,8 @@ def test_scenario_start_ends_manual_control(station_factory: Any) -> None:
     driver = gateway.program
     assert isinstance(driver, ScenarioDriver)
     assert wait_for(lambda: driver.index >= 1, 10.0)  # past the 2 s settle step
-    # the scenario steers: its setpoints (+15 °C values converted) reach the controllers
+    # the scenario steers: its settle step's modes and setpoints reach the controllers
     assert gateway.bench.governor.mode == "power" and gateway.bench.dyno.mode == "speed"
-    # fieldbus commands are the internal controllers' again (ignored), not the operator's
     reply = station.ask({"operator": "alice", "action": "scenario_stop"})
     assert reply["accepted"] is True and driver.done
     time.sleep(0.3)
