@@ -624,3 +624,25 @@ def test_gateway_counters_wrap_at_their_channels_width(default_profile: Profile)
     gateway.clock.stats.overruns = 65536 + 7
     assert gateway.status_quantities()["gateway_overruns"] == 7
     assert gateway.status().overruns == 65536 + 7  # the status record keeps the full count
+
+
+def test_the_controller_reads_the_exported_cp1252_dbc(tmp_path: Path) -> None:
+    """``hilgw controller --dbc`` takes what ``export-dbc`` wrote (cp1252, not UTF-8)."""
+    import argparse
+
+    from hilgw.cli.controller import _can_link
+
+    path = tmp_path / "bench.dbc"
+    assert main(["profile", "export-dbc", "-o", str(path)]) == 0
+    with pytest.raises(UnicodeDecodeError):
+        path.read_bytes().decode("utf-8")
+    args = argparse.Namespace(
+        dbc=path, interface="virtual", channel=f"hilgw-dbc-{os.getpid()}", profile=None
+    )
+    link = _can_link(args)
+    try:
+        units = {s.unit for m in link.db.messages for s in m.signals}
+        assert "°C" in units and "kN·m" in units
+        assert link.tx and link.rx  # command frames to send, measurement frames to read
+    finally:
+        link.bus.shutdown()

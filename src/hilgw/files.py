@@ -68,10 +68,12 @@ def size_text(n_bytes: int) -> str:
     return f"{value / 1024:.1f}".removesuffix(".0") + " GiB"
 
 
-def read_text_file(path: Path, what: str, max_bytes: int) -> str:
+def read_text_file(path: Path, what: str, max_bytes: int, fallback: str | None = None) -> str:
     """The UTF-8 text of the regular file ``path`` (a leading BOM dropped).
 
-    ``what`` names the kind of file in messages ("profile", "CSV record"). Raises
+    ``what`` names the kind of file in messages ("profile", "CSV record"); ``fallback``
+    is the encoding of files that are not UTF-8 by convention (DBC files are cp1252, as
+    Vector tools and our own export write them). Raises
     :class:`ConfigError` with ``source`` = the path when the file is missing, not a
     regular file, larger than ``max_bytes``, unreadable or not UTF-8.
     """
@@ -96,6 +98,18 @@ def read_text_file(path: Path, what: str, max_bytes: int) -> str:
         raise ConfigError(f"cannot read the {what}: {exc.strerror or exc}", source=source) from exc
     if len(data) > max_bytes:
         raise ConfigError(_too_big(len(data), what, max_bytes), source=source)
+    if fallback is not None:
+        try:
+            return decode_utf8(data, source, what)
+        except ConfigError:
+            try:
+                return data.decode(fallback)
+            except UnicodeDecodeError as exc:
+                raise ConfigError(
+                    f"neither UTF-8 nor {fallback} text: byte 0x{data[exc.start]:02x} at "
+                    f"offset {exc.start}",
+                    source=source,
+                ) from None
     return decode_utf8(data, source, what)
 
 

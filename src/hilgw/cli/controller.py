@@ -88,7 +88,7 @@ def _can_link(args: argparse.Namespace) -> Any:
     if args.dbc is not None:
         from hilgw.files import MAX_CONFIG_BYTES, read_text_file
 
-        text = read_text_file(args.dbc, "DBC", MAX_CONFIG_BYTES)
+        text = read_text_file(args.dbc, "DBC", MAX_CONFIG_BYTES, fallback="cp1252")
         try:
             db = cantools.database.load_string(text, "dbc")
         except Exception as exc:  # cantools raises its own parse errors, not one base class
