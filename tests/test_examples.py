@@ -1,0 +1,137 @@
+"""The controller-author examples (``examples/``) against the real bench.
+
+``hilgw run --controller external`` runs as a process at the nominal point; the DBC and
+the register map come from ``hilgw profile export-*`` processes; each example runs as a
+process with only python-can + cantools (CAN over socketcand) or pymodbus (Modbus TCP):
+it takes control, holds nominal, stops. A start from standstill (``--start``) takes
+about 3 minutes before the hold begins, too long here: it is left to a manual run.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import re
+import signal
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+import pytest
+
+from livegateway import free_port
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+HILGW = (sys.executable, "-m", "hilgw.cli")
+#: what each example may import: the standard library's few, and its fieldbus packages
+ALLOWED = {"argparse", "csv", "logging", "struct", "time", "can", "cantools", "pymodbus"}
+#: transport -> (example, exported file option, export command, server's log line)
+CASES = {
+    "can": ("minimal_controller.py", "--dbc", "export-dbc", "socketcand server on"),
+    "modbus": (
+        "minimal_controller_modbus.py",
+        "--map",
+        "export-modbus-map",
+        "Modbus TCP server on",
+    ),
+}
+HOLD_S = 20
+
+
+def imported_modules(path: Path) -> set[str]:
+    """The top-level package of every import in a Python file."""
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            found.add(node.module.split(".")[0])
+    return found
+
+
+@pytest.mark.parametrize("transport", sorted(CASES))
+def test_example_imports_nothing_of_hilgw(transport: str) -> None:
+    """A controller author has the exported file and the fieldbus packages, not hilgw."""
+    modules = imported_modules(EXAMPLES / CASES[transport][0])
+    assert "hilgw" not in modules
+    assert modules <= ALLOWED, modules - ALLOWED
+
+
+def start_bench(tmp_path: Path, server_line: str) -> tuple[subprocess.Popen[str], dict[str, int]]:
+    """``hilgw run`` at the nominal point, waiting for a controller, once the transport's
+    server listens; (process, its ports by transport)."""
+    ports = {"can": free_port(), "modbus": free_port()}
+    bench = subprocess.Popen(
+        [
+            *HILGW,
+            *("run", "--controller", "external"),
+            *("--start-speed-rpm", "6500", "--start-power-kw", "12000"),
+            *("--socketcand-port", str(ports["can"]), "--modbus-port", str(ports["modbus"])),
+            *("--zenoh-listen", "off", "--quiet", "--duration", "150"),
+            # the bench's own CAN bus: python-can's virtual bus, a channel of its own
+            *("--can-interface", "virtual", "--can-channel", f"examples-{uuid.uuid4().hex}"),
+            *("--status-json", str(tmp_path / "status.json")),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert bench.stderr is not None
+    lines: list[str] = []
+    while not any(server_line in line for line in lines):
+        line = bench.stderr.readline()  # ends at the latest with the run's --duration
+        if not line:
+            _, err = bench.communicate(timeout=30)
+            pytest.fail(f"hilgw run ended before its server listened: {''.join(lines)}{err}")
+        lines.append(line)
+    return bench, ports
+
+
+@pytest.mark.parametrize("transport", sorted(CASES))
+def test_example_takes_control_holds_nominal_and_stops(tmp_path: Path, transport: str) -> None:
+    """The example, as a process, against ``hilgw run`` at nominal: exit 0 with the hold
+    in Table 2's band; the bench saw the controller, refused none of its commands, did
+    not trip, and stopped on its ``stop`` before any watchdog reaction."""
+    example, file_option, export, server_line = CASES[transport]
+    exported = tmp_path / ("bench.dbc" if transport == "can" else "map.csv")
+    subprocess.run(
+        [*HILGW, "profile", export, "-o", str(exported)],
+        check=True,
+        timeout=60,
+        capture_output=True,
+    )
+    bench, ports = start_bench(tmp_path, server_line)
+    try:
+        done = subprocess.run(
+            [
+                *(sys.executable, str(EXAMPLES / example), file_option, str(exported)),
+                *("--port", str(ports[transport]), "--hold-s", str(HOLD_S)),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=HOLD_S + 60,
+            check=False,
+        )
+    finally:
+        bench.send_signal(signal.SIGINT)  # the run stops cleanly and writes its status
+        out, err = bench.communicate(timeout=60)
+    assert bench.returncode == 0, err
+    print(done.stdout)  # the example's once-a-second lines and its hold summary
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "nominal held in band" in done.stdout
+    hold = re.search(r"hold: n_FR mean ([\d.]+) rpm, ([\d.]+)\.\.([\d.]+) rpm", done.stdout)
+    assert hold is not None, done.stdout
+    assert 6400 <= float(hold.group(2)) <= float(hold.group(1)) <= float(hold.group(3)) <= 6600
+
+    record = json.loads((tmp_path / "status.json").read_text())
+    status = record["status"]
+    assert not status["waiting_for_controller"], out  # the controller was seen
+    assert status["rejected_commands"] == 0, record["endpoints"]  # its E2E data was right
+    assert not status["protection_tripped"], status["trip_cause"]
+    events = [(e["t_s"], e["kind"], e["text"]) for e in record["events"]]
+    stops = [t for t, kind, text in events if kind == "sequence" and "normal stop" in text]
+    assert len(stops) == 1, events  # its stop, once (a rising edge)
+    # the example beats on for 5 s after its stop: a watchdog reaction can only come
+    # after it exited, never while it held the bench
+    assert all(t > stops[0] for t, kind, _ in events if kind == "watchdog"), events
