@@ -104,12 +104,12 @@ def main() -> int:
     def in_band(values: dict[str, float], band: dict = BAND) -> bool:
         return all(lo <= values.get(name, -1e9) <= hi for name, (lo, hi) in band.items())
 
-    def phase(name: str, seconds: float, mode: dict, until=None, **extra: float):
-        """Command ``mode`` (+ ``extra``) for ``seconds`` or ``until(latest)``; the
-        samples seen, None on a trip."""
+    def phase(name: str, seconds: float, mode: dict, until: dict | None = None, **extra):
+        """Command ``mode`` (+ ``extra``) for ``seconds`` or until in the band ``until``;
+        the samples seen, None on a trip."""
         nonlocal beat
         t0, shown, samples = time.monotonic(), 0.0, []
-        while (t := time.monotonic() - t0) < seconds and not (until and until(latest)):
+        while (t := time.monotonic() - t0) < seconds and not (until and in_band(latest, until)):
             beat = (beat + 1) % 256  # the heartbeat: a value that changes
             modes = {"governor_mode": 3, "loading_mode": 1, "start": 0, "stop": 0}
             one_period({"heartbeat": beat, **modes, **mode, **extra})
@@ -126,9 +126,9 @@ def main() -> int:
     ok = True
     if args.start:  # like Table 2: start in the minimum mode (~130 s), then go to nominal
         ok = phase("start", 1.0, MINIMUM, start=1) is not None  # the rising edge
-        reached = phase("start", args.reach_s, MINIMUM, lambda v: in_band(v, MINIMUM_BAND))
-        ok = reached is not None and in_band(latest, MINIMUM_BAND)
-    ok = ok and phase("reach", args.reach_s, NOMINAL, until=in_band) is not None
+        ok = ok and phase("start", args.reach_s, MINIMUM, MINIMUM_BAND) is not None
+        ok = ok and in_band(latest, MINIMUM_BAND)
+    ok = ok and phase("reach", args.reach_s, NOMINAL, BAND) is not None
     ok = ok and in_band(latest) and phase("settle", args.settle_s, NOMINAL) is not None
     held = phase("hold", args.hold_s, NOMINAL) if ok else None
     ok = ok and bool(held) and all(in_band(sample) for sample in held)

@@ -117,14 +117,15 @@ def test_example_takes_control_holds_nominal_and_stops(tmp_path: Path, transport
         bench.send_signal(signal.SIGINT)  # the run stops cleanly and writes its status
         out, err = bench.communicate(timeout=60)
     assert bench.returncode == 0, err
+    record = json.loads((tmp_path / "status.json").read_text())
     print(done.stdout)  # the example's once-a-second lines and its hold summary
-    assert done.returncode == 0, done.stdout + done.stderr
+    # a watchdog trip here is mostly a starved machine: the bench's timing says so
+    assert done.returncode == 0, f"{done.stdout}{done.stderr}\nbench: {record['timing']}"
     assert "nominal held in band" in done.stdout
     hold = re.search(r"hold: n_FR mean ([\d.]+) rpm, ([\d.]+)\.\.([\d.]+) rpm", done.stdout)
     assert hold is not None, done.stdout
     assert 6400 <= float(hold.group(2)) <= float(hold.group(1)) <= float(hold.group(3)) <= 6600
 
-    record = json.loads((tmp_path / "status.json").read_text())
     status = record["status"]
     assert not status["waiting_for_controller"], out  # the controller was seen
     assert status["rejected_commands"] == 0, record["endpoints"]  # its E2E data was right
