@@ -23,6 +23,9 @@ from hilgw.profile.artifacts import build_artifacts
 from hilgw.profile.loader import bundled_dir, load_profile
 from hilgw.profile.schema import Profile
 
+#: the lockstep frames, sent on demand (SYNC grants cycles, SYNC_DONE says they have run)
+LOCKSTEP_FRAMES = ("SYNC", "SYNC_DONE")
+
 
 @pytest.fixture(scope="module")
 def dbc_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
@@ -65,7 +68,7 @@ def test_every_channel_round_trips_through_the_dbc(
     for spec in registry.group("scp", "discrete", "command"):
         assert spec.name in in_dbc, spec.name
     for message in db.messages:
-        if message.name == "SYNC":  # sent on demand in lockstep, not cyclic
+        if message.name in LOCKSTEP_FRAMES:  # sent on demand in lockstep, not cyclic
             continue
         assert message.cycle_time and message.cycle_time > 0
         assert message.senders and all(s.receivers for s in message.signals)
@@ -298,7 +301,7 @@ def test_dbc_has_the_attributes_vector_tools_expect(
     send_types = definitions["GenMsgSendType"].choices
     for message in db.messages:
         send_type = send_types[int(message.dbc.attributes["GenMsgSendType"].value)]
-        if message.name == "SYNC":
+        if message.name in LOCKSTEP_FRAMES:
             assert send_type == "Spontaneous" and message.cycle_time is None
         else:
             frame = layout.frame(message.frame_id)
@@ -462,7 +465,7 @@ def test_canmatrix_reads_what_cantools_reads(dbc_path: Path) -> None:
         frame_id, size, cycle_time, send_type, comment, signals = view[message.name]
         assert (frame_id, size, comment) == (message.frame_id, message.length, message.comment)
         assert cycle_time == (message.cycle_time or 0), message.name
-        assert send_type == ("Spontaneous" if message.name == "SYNC" else "Cyclic")
+        assert send_type == ("Spontaneous" if message.name in LOCKSTEP_FRAMES else "Cyclic")
         assert set(signals) == {s.name for s in message.signals}
         for signal in message.signals:
             (

@@ -15,7 +15,9 @@ import math
 import threading
 import time
 from abc import ABC, abstractmethod
+from collections import deque
 from collections.abc import Callable
+from typing import Protocol, runtime_checkable
 
 from hilgw.runtime.timing import LatenessStats
 
@@ -108,11 +110,34 @@ class RealtimeClock(Clock):
         return self.bench_time_s - (time.perf_counter() - self.start_s)
 
 
+@runtime_checkable
+class GrantListener(Protocol):
+    """An endpoint that acknowledges completed lockstep grants (the CAN ``SYNC_DONE``)."""
+
+    def grant_done(self, cycles: int, cycle: int) -> None:
+        """``cycles`` granted have all run; the bench is at ``cycle`` (``clock.cycle``)."""
+        ...
+
+
+#: grants whose completion is still to be reported; beyond it a grant joins the last one
+GRANTS_PENDING_MAX = 256
+GRANT_CYCLES_MAX = 0xFFFF  # a joined grant's cycle count saturates at the SYNC field's
+
+
 class LockstepClock(Clock):
     """Cycles run only when granted, so a run is reproducible bit for bit.
 
     Single-threaded: while it waits, it calls ``idle(timeout_s)``, which the gateway sets
     to poll its endpoints; a sync frame received there calls :meth:`grant`.
+
+    Every grant completes: when its cycles, and those of every grant before it, have run
+    (the cycle thread has returned from the last of them, so that cycle's outputs are
+    published) and before the next cycle starts, :meth:`wait` calls
+    ``on_grant_done(cycles, cycle)`` once for it, with the cycles it granted and the bench
+    cycle now. A grant of 0 cycles completes at once (after the grants before it): a
+    controller's way to ask which cycle the bench is at. Grants are reported in the order
+    they came; more than :data:`GRANTS_PENDING_MAX` outstanding ones are joined into the
+    newest (its count the sum, saturated at 65,535), so a flood of SYNCs costs bounded memory.
     """
 
     mode = "lockstep"
@@ -121,13 +146,36 @@ class LockstepClock(Clock):
         super().__init__(period_s)
         self.granted = 0
         self.idle: Callable[[float], None] | None = None
+        #: called with (cycles granted, bench cycle) when a grant's cycles have all run
+        self.on_grant_done: Callable[[int, int], None] | None = None
+        #: outstanding grants, oldest first: [bench cycle at which it is done, its cycles]
+        self._pending: deque[list[int]] = deque()
 
     def grant(self, cycles: int) -> None:
         """Allow ``cycles`` more cycles."""
-        self.granted += max(0, cycles)
+        cycles = max(0, cycles)
+        self.granted += cycles
+        done_at = self.cycle + self.granted
+        pending = self._pending
+        if len(pending) >= GRANTS_PENDING_MAX:
+            newest = pending[-1]
+            newest[0] = done_at
+            newest[1] = min(GRANT_CYCLES_MAX, newest[1] + cycles)
+        else:
+            pending.append([done_at, cycles])
+
+    def _report_done(self) -> None:
+        """Report every grant whose last cycle has run (oldest first)."""
+        pending = self._pending
+        while pending and pending[0][0] <= self.cycle:
+            _, cycles = pending.popleft()
+            if self.on_grant_done is not None:
+                self.on_grant_done(cycles, self.cycle)
 
     def wait(self, stop: threading.Event) -> int:
         while not stop.is_set():
+            if self._pending and self._pending[0][0] <= self.cycle:
+                self._report_done()
             if self.granted > 0:
                 self.granted -= 1
                 self.cycle += 1

@@ -45,7 +45,13 @@ from hilgw.endpoints.base import Endpoint
 from hilgw.profile.artifacts import ProfileArtifacts, build_artifacts, plant_quantities
 from hilgw.profile.schema import Profile
 from hilgw.runtime.bench import Bench
-from hilgw.runtime.clock import Clock, LockstepClock, RealtimeClock, make_clock
+from hilgw.runtime.clock import (
+    Clock,
+    GrantListener,
+    LockstepClock,
+    RealtimeClock,
+    make_clock,
+)
 from hilgw.runtime.commands import CommandState
 from hilgw.runtime.events import EventLog, GatewayEvent
 from hilgw.runtime.health import EVENTS_IN_HEALTH, GatewayStatus, HealthSnapshot
@@ -127,6 +133,7 @@ class Gateway:
         self._modes: tuple[str, str] | None = None
         if isinstance(self.clock, LockstepClock):
             self.clock.idle = self._idle
+            self.clock.on_grant_done = self._grant_done
 
     # -- the cycle --
 
@@ -143,6 +150,16 @@ class Gateway:
     def _idle(self, timeout_s: float) -> None:
         """Lockstep, between grants: receive (a SYNC grants cycles) and flush queued output."""
         self._poll(timeout_s)
+        for endpoint in self.endpoints:
+            endpoint.flush()
+
+    def _grant_done(self, cycles: int, cycle: int) -> None:
+        """Lockstep: a SYNC's cycles have all run and their outputs are published; the
+        endpoints that acknowledge grants (CAN: ``SYNC_DONE``) say so, then queued output
+        (the socketcand relay's) goes out, the acknowledgement after the frames."""
+        for endpoint in self.endpoints:
+            if isinstance(endpoint, GrantListener):
+                endpoint.grant_done(cycles, cycle)
         for endpoint in self.endpoints:
             endpoint.flush()
 

@@ -7,9 +7,10 @@ the profile keeps ASCII ``degC``, ``kN*m``, ``m3``, ``deg``).
 
 Attributes (``BA_DEF_`` / ``BA_DEF_DEF_`` / ``BA_``) under the names Vector tools use:
 ``DBName``, ``BusType`` ("CAN"), ``Baudrate`` (the profile's bit rate), per frame
-``GenMsgCycleTime`` (ms) and ``GenMsgSendType`` ("Cyclic"; the lockstep SYNC frame is
-"Spontaneous": sent on demand), per signal ``GenSigStartValue`` (raw: the code of a
-command's default, of a measurement's 0 or the range end nearest it).
+``GenMsgCycleTime`` (ms) and ``GenMsgSendType`` ("Cyclic"; the lockstep SYNC frame and its
+acknowledgement SYNC_DONE are "Spontaneous": sent on demand), per signal
+``GenSigStartValue`` (raw: the code of a command's default, of a measurement's 0 or the
+range end nearest it).
 
 Value tables (``VAL_``) for every enumerated signal: the governor and loading modes, the
 gateway's time mode, the discrete channels and discrete commands (0/1). Every frame and
@@ -42,6 +43,9 @@ from hilgw.endpoints.can.layout import (
     CHECKSUM_START_BIT,
     COUNTER_BITS,
     COUNTER_START_BIT,
+    SYNC_DONE_CYCLE_BITS,
+    SYNC_DONE_CYCLES_BITS,
+    SYNC_DONE_DLC,
     CanLayout,
     FrameLayout,
     SignalPlacement,
@@ -398,13 +402,50 @@ def build_database(layout: CanLayout, name: str = "hilgw") -> Database:
         is_extended_frame=p.extended_ids,
         dbc_specifics=_send_type("Spontaneous"),
     )
+    sync_done = Message(
+        frame_id=p.sync_done_id,
+        name="SYNC_DONE",
+        length=SYNC_DONE_DLC,
+        signals=[
+            Signal(
+                "sync_done_cycles",
+                0,
+                SYNC_DONE_CYCLES_BITS,
+                minimum=0,
+                maximum=(1 << SYNC_DONE_CYCLES_BITS) - 1,
+                raw_initial=0,
+                receivers=[p.controller_node],
+                comment="The cycles the completed SYNC granted (its sync_cycles). 16-bit "
+                "unsigned, 0 .. 65535 cycles.",
+            ),
+            Signal(
+                "sync_done_cycle",
+                SYNC_DONE_CYCLES_BITS,
+                SYNC_DONE_CYCLE_BITS,
+                minimum=0,
+                maximum=(1 << SYNC_DONE_CYCLE_BITS) - 1,
+                raw_initial=0,
+                receivers=[p.controller_node],
+                comment="The bench cycle now: the number of the grant's last cycle, the "
+                "gateway_cycle its frames carry. Wrapping counter, 32-bit unsigned: "
+                "4294967295 + 1 wraps to 0 (take differences modulo 4294967296).",
+            ),
+        ],
+        senders=[p.gateway_node],
+        comment=f"Lockstep time mode only, {p.gateway_node} -> {p.controller_node}, sent on "
+        "demand (Spontaneous): one per SYNC, once the cycles it granted (and those of the "
+        "SYNCs before it) have all run, after the measurement frames of its last cycle. A "
+        "SYNC of 0 cycles is answered at once with the bench cycle.",
+        is_extended_frame=p.extended_ids,
+        dbc_specifics=_send_type("Spontaneous"),
+    )
     definitions = OrderedDict((key, definition) for key, definition in DEFINITIONS.items())
     attributes = OrderedDict(
         DBName=DbcAttribute(db_name(name), DEFINITIONS["DBName"]),
         BusType=DbcAttribute("CAN", DEFINITIONS["BusType"]),
     )
     db = Database(
-        messages=[_message(frame, layout) for frame in layout.frames] + [sync],
+        messages=[_message(frame, layout) for frame in layout.frames] + [sync, sync_done],
         nodes=[
             Node(p.gateway_node, comment="hilgw gateway (the bench)"),
             Node(p.controller_node, comment="controller under test"),

@@ -5,6 +5,10 @@ Any python-can interface works (``socketcan``/``vcan0`` is the reference, ``virt
 one process, ``socketcand`` across machines). Frames are sent on the bench clock: each
 frame at absolute deadlines k * cycle; after a stall a late frame goes out once, not once
 per missed cycle. Standard 11-bit IDs unless the profile asks for extended ones.
+In lockstep, ``SYNC`` (``sync_id``) grants cycles and ``SYNC_DONE`` (``sync_done_id``) says
+a grant is complete: sent once per SYNC when its cycles have all run, after the
+measurement frames of its last cycle (:meth:`CanEndpoint.grant_done`, called by the
+gateway from :class:`~hilgw.runtime.clock.LockstepClock`), counted as ``sync_done_sent``.
 Command frames are checked by :class:`~hilgw.endpoints.can.codec.CommandDecoder` at the
 bench time of the last publish, the clock of its rolling-counter rule (a silence of 16
 command cycles resynchronises; in lockstep a paused bench is not a lost controller).
@@ -12,7 +16,8 @@ command cycles resynchronises; in lockstep a paused bench is not a lost controll
 Bus faults (:mod:`hilgw.endpoints.faults`) act on this path while they are active. Targets
 are DBC message names: ``direction: tx`` faults act on the measurement frames the gateway
 sends, ``direction: rx`` ones on the command frames it receives (``SYNC``, the lockstep
-clock of the test harness, is not bench traffic and is never affected). ``error_frames``
+clock of the test harness, and ``SYNC_DONE``, its acknowledgement, are not bench traffic
+and are never affected). ``error_frames``
 and ``bus_off`` act on the whole node. What a fault suppresses or alters is also what the
 taps (the socketcand relay) see, and every action is counted under a ``fault_*`` counter.
 With no fault active and nothing delayed, publish is the plain loop behind one check.
@@ -31,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 from hilgw.channels.scp import next_slot
 from hilgw.endpoints.base import CommandUpdate, Endpoint
 from hilgw.endpoints.can.codec import CommandDecoder, FrameCodec
-from hilgw.endpoints.can.layout import CanLayout
+from hilgw.endpoints.can.layout import SYNC_DLC, CanLayout, sync_done_payload
 from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.errors import CommandRejectedError, ConfigError
 
@@ -39,7 +44,7 @@ if TYPE_CHECKING:
     import can
 
 log = logging.getLogger(__name__)
-SYNC_SIGNAL_BYTES = 2
+SYNC_SIGNAL_BYTES = SYNC_DLC
 
 #: faults that act frame by frame on the named messages, either direction
 FRAME_FAULT_KINDS: frozenset[BusFaultKind] = frozenset(
@@ -132,6 +137,7 @@ class CanEndpoint(Endpoint):
         self.bus_kwargs = bus_kwargs or {}
         self.extended = layout.params.extended_ids
         self.sync_id = layout.params.sync_id
+        self.sync_done_id = layout.params.sync_done_id
         self.on_sync = on_sync
         self.decoder = CommandDecoder(layout)
         self._tx: list[tuple[int, FrameCodec, list[int], float]] = []
@@ -194,6 +200,23 @@ class CanEndpoint(Endpoint):
         if self.bus is not None:
             self.bus.shutdown()
             self.bus = None
+
+    def grant_done(self, cycles: int, cycle: int) -> None:
+        """Lockstep: send ``SYNC_DONE`` (the cycles granted, the bench cycle now) once a
+        SYNC's cycles have all run, after their measurement frames. Like SYNC it is the
+        harness's clock, not bench traffic: no bus fault acts on it."""
+        import can
+
+        bus = self.bus
+        if bus is None:
+            return
+        message = can.Message(
+            arbitration_id=self.sync_done_id,
+            data=sync_done_payload(cycles, cycle),
+            is_extended_id=self.extended,
+        )
+        if self._send(bus, message):
+            self.counters["sync_done_sent"] += 1
 
     def _poll_internal(self, timeout_s: float) -> list[CommandUpdate | CommandRejectedError]:
         out: list[CommandUpdate | CommandRejectedError] = []

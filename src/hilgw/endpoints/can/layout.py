@@ -28,6 +28,20 @@ COUNTER_BITS = 4
 CHECKSUM_START_BIT = 56
 CHECKSUM_BITS = 8
 COMMAND_PAYLOAD_BITS = 48
+#: lockstep: SYNC carries the cycles to run (uint16, little-endian)
+SYNC_DLC = 2
+#: lockstep: SYNC_DONE carries the cycles granted (uint16) and the bench cycle (uint32)
+SYNC_DONE_DLC = 6
+SYNC_DONE_CYCLES_BITS = 16
+SYNC_DONE_CYCLE_BITS = 32
+
+
+def sync_done_payload(cycles: int, cycle: int) -> bytes:
+    """SYNC_DONE's data: bytes 0-1 the cycles granted (uint16 LE, saturated at 65,535),
+    bytes 2-5 the bench cycle now (uint32 LE, modulo 2**32)."""
+    granted = min(max(cycles, 0), (1 << SYNC_DONE_CYCLES_BITS) - 1)
+    bench_cycle = cycle % (1 << SYNC_DONE_CYCLE_BITS)
+    return granted.to_bytes(2, "little") + bench_cycle.to_bytes(4, "little")
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,12 +139,28 @@ def build_layout(registry: ChannelRegistry, params: CanParams) -> CanLayout:
             )
         frame.signals.append(SignalPlacement(spec, spec.can.start_bit, spec.conversion.bits))
     frames = list(explicit.values())
-    used = set(explicit) | {params.sync_id}
+    used = set(explicit) | {params.sync_id, params.sync_done_id}
     if params.sync_id in explicit:
         problems.append(
             (
                 "endpoints.can.sync_id",
                 f"0x{params.sync_id:X} is the lockstep sync frame and also a channel's frame",
+            )
+        )
+    if params.sync_done_id in explicit:
+        problems.append(
+            (
+                "endpoints.can.sync_done_id",
+                f"0x{params.sync_done_id:X} is the lockstep grant-complete frame and also a "
+                "channel's frame",
+            )
+        )
+    if params.sync_done_id == params.sync_id:
+        problems.append(
+            (
+                "endpoints.can.sync_done_id",
+                f"0x{params.sync_done_id:X} is also the sync_id: the grant-complete frame "
+                "needs its own ID",
             )
         )
     next_id = {"tx": params.measurement_base_id, "rx": params.command_base_id}

@@ -31,3 +31,9 @@ class CanParams(StrictModel):
         "may be lost, 15 = only a repeat is refused",
     )
     sync_id: int = Field(0x080, ge=0, description="lockstep: uint16 LE = cycles to advance")
+    sync_done_id: int = Field(
+        0x081,
+        ge=0,
+        description="lockstep: sent once a SYNC's cycles have all run and their measurement "
+        "frames are sent; uint16 LE cycles granted, uint32 LE bench cycle (mod 2**32)",
+    )
