@@ -58,16 +58,21 @@ def step_cost_us(repeats: int = 30, steps: int = 2000) -> float:
 
 
 WALL_SNIPPET = (
+    "import time\n"
     "from hilgw.profile.loader import load_profile\n"
     "from hilgw.scenarios.loader import load_scenario\n"
     "from hilgw.scenarios.runner import run_offline\n"
+    "cpu = time.process_time()\n"
     "r = run_offline(load_profile(), load_scenario('table2-acceptance'))\n"
-    "print(r.record.wall_s if r.passed else -1.0)\n"
+    "cpu = time.process_time() - cpu\n"
+    "print(r.record.wall_s if r.passed else -1.0, cpu)\n"
 )
 
 
-def one_wall_s(src: str | None) -> float:
-    """One whole-program run's wall seconds, in a fresh process on ``src`` (None: ours)."""
+def one_wall_s(src: str | None) -> tuple[float, float]:
+    """One whole-program run's (wall, CPU) seconds, in a fresh process on ``src`` (None:
+    ours). The CPU seconds are its cost; the wall also counts the time other processes
+    on the machine held the cores."""
     env = dict(os.environ)
     if src is not None:
         env["PYTHONPATH"] = src
@@ -79,16 +84,18 @@ def one_wall_s(src: str | None) -> float:
         check=True,
         cwd="/" if src is not None else None,
     )
-    wall = float(out.stdout.strip().splitlines()[-1])
+    wall, cpu = (float(v) for v in out.stdout.strip().splitlines()[-1].split())
     if wall < 0.0:
         raise RuntimeError(f"the program failed its checks on {src or 'this tree'}")
-    return wall
+    return wall, cpu
 
 
-def compare_walls(baseline_src: str, rounds: int = 3) -> tuple[list[float], list[float]]:
-    """(ours, baseline): the walls of ``rounds`` interleaved runs each."""
-    ours: list[float] = []
-    base: list[float] = []
+def compare_walls(
+    baseline_src: str, rounds: int = 3
+) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+    """(ours, baseline): the (wall, CPU) seconds of ``rounds`` interleaved runs each."""
+    ours: list[tuple[float, float]] = []
+    base: list[tuple[float, float]] = []
     for _ in range(rounds):
         ours.append(one_wall_s(None))
         base.append(one_wall_s(baseline_src))
@@ -213,19 +220,17 @@ def main() -> None:
     print(f"vs solve_ivp: {speedup:.0f}x faster ({verdict}: >= 15x)")
     if args.baseline_src:
         ours, base = compare_walls(args.baseline_src, max(1, args.rounds))
-        ours_s = statistics.median(ours)
-        base_s = statistics.median(base)
-        ratio = ours_s / base_s
-        print(
-            f"Table-2 program wall, median of {len(ours)} interleaved rounds: this tree "
-            f"{ours_s:.2f} s, baseline {base_s:.2f} s ({args.baseline_src}): {ratio:.2f}x "
-            f"({'met' if ratio <= 1.3 else 'NOT met'}: <= 1.3x)"
-        )
-        print(
-            f"  rounds: this tree {' '.join(f'{w:.2f}' for w in ours)} s; "
-            f"baseline {' '.join(f'{w:.2f}' for w in base)} s; "
-            f"best of each {min(ours) / min(base):.2f}x"
-        )
+        print(f"Table-2 program, median of {len(ours)} interleaved rounds ({args.baseline_src}):")
+        for k, what in ((1, "CPU s (its cost)"), (0, "wall s")):
+            ours_s = statistics.median(run[k] for run in ours)
+            base_s = statistics.median(run[k] for run in base)
+            ratio = ours_s / base_s
+            print(
+                f"  {what}: this tree {ours_s:.2f}, baseline {base_s:.2f}: {ratio:.2f}x "
+                f"({'met' if ratio <= 1.3 else 'NOT met'}: <= 1.3x); rounds: this tree "
+                f"{' '.join(f'{run[k]:.2f}' for run in ours)}, "
+                f"baseline {' '.join(f'{run[k]:.2f}' for run in base)}"
+            )
 
 
 if __name__ == "__main__":
