@@ -249,7 +249,7 @@ def _start_station(gateway: Any, listen: str) -> Any:
     zenoh = next((e for e in gateway.endpoints if e.kind == "zenoh"), None)
     if zenoh is None or not zenoh.params.listen:
         raise ConfigError("--ui needs the Zenoh endpoint listening (not --zenoh-listen off)")
-    command = [sys.executable, "-m", "hilgw.cli", "ui", "--listen", listen]
+    command = [sys.executable, "-m", "hilgw.cli", "ui", "--listen", listen, "--nice", "10"]
     for endpoint in zenoh.params.listen:
         command += ["--connect", endpoint]
     station = subprocess.Popen(command, start_new_session=True)

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hilgw.cli.common import port
+from hilgw.cli.common import integer, port
 
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 DEFAULT_LISTEN = "127.0.0.1:8050"
@@ -63,6 +63,14 @@ def add_parser(subparsers: Any) -> None:
         metavar="DIR",
         help="run folders (written by --out) or folders of them, for the protocol pages",
     )
+    parser.add_argument(
+        "--nice",
+        type=integer(0, 19),
+        default=0,
+        metavar="N",
+        help="lower the station's CPU priority by N (hilgw run --ui uses 10: on the bench's "
+        "own machine the 1 kHz cycle comes first)",
+    )
     parser.add_argument("--tls-cert", type=Path, default=None, metavar="PEM")
     parser.add_argument("--tls-key", type=Path, default=None, metavar="PEM")
     parser.set_defaults(run=run)
@@ -95,6 +103,8 @@ def run(args: argparse.Namespace) -> int:
     for folder in args.results:
         if not folder.is_dir():
             raise ConfigError(f"'{folder}' is not a folder", field="--results")
+    if args.nice:
+        os.nice(args.nice)
     logging.basicConfig(level=logging.INFO, format="hilgw ui: %(message)s")
     settings = UiSettings(
         host=host,

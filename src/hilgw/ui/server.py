@@ -321,7 +321,9 @@ class Station:
     # -- push --
 
     async def websocket(self, request: web.Request) -> web.WebSocketResponse:
-        ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=MAX_MESSAGE_BYTES)
+        # no per-message deflate: on loopback or a test hall's LAN zlib costs the station
+        # more CPU than the bytes it saves (40 small JSON messages a second per page)
+        ws = web.WebSocketResponse(heartbeat=10.0, max_msg_size=MAX_MESSAGE_BYTES, compress=False)
         await ws.prepare(request)
         watch = Watch()
         pusher = asyncio.create_task(self._push(ws, watch))

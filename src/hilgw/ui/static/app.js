@@ -373,11 +373,20 @@ function onValues() {
   const page = state.route.page;
   const svg = $("#mnemonic svg");
   if (svg) {
-    const byName = Object.fromEntries(state.bench.channels.map((c) => [c.name, c]));
-    svg.querySelectorAll("[data-channel]").forEach((node) => {
-      const c = byName[node.dataset.channel];
-      if (!c || c.index === null) return;
+    // the diagram's live nodes, found once per diagram; each one is touched only when its
+    // text or state changes (re-laying out ~200 SVG texts 10x a second costs the page frames)
+    if (!svg.hilgwNodes) {
+      const byName = Object.fromEntries(state.bench.channels.map((c) => [c.name, c]));
+      svg.hilgwNodes = [...svg.querySelectorAll("[data-channel]")]
+        .map((node) => ({ node, c: byName[node.dataset.channel], shown: null }))
+        .filter((entry) => entry.c && entry.c.index !== null);
+    }
+    for (const entry of svg.hilgwNodes) {
+      const { node, c } = entry;
       const v = values[c.index], b = bits[c.index] || 0;
+      const key = `${v}|${b}`;
+      if (entry.shown === key) continue;
+      entry.shown = key;
       if (node.dataset.fill !== undefined) {  // a level: the rect grows up from its bottom
         if (node.dataset.bottom === undefined) node.dataset.bottom = Number(node.getAttribute("y")) + Number(node.getAttribute("height"));
         if (node.dataset.fullHeight === undefined) node.dataset.fullHeight = node.getAttribute("height");
@@ -385,19 +394,20 @@ function onValues() {
         const lo = c.low ?? 0, share = Math.min(1, Math.max(0, (v - lo) / (((c.high ?? 1) - lo) || 1)));
         node.setAttribute("height", (full * share).toFixed(1));
         node.setAttribute("y", (bottom - full * share).toFixed(1));
-        return;
+        continue;
       }
       if (node.dataset.actuator !== undefined) {
         const lo = c.low ?? 0, open = v > lo + 0.05 * ((c.high ?? 1) - lo);
         node.classList.toggle("open", open);
         node.classList.toggle("closed", !open);
-        return;
+        continue;
       }
-      node.textContent = fmt(v, c.unit);
+      const text = fmt(v, c.unit);
+      if (node.textContent !== text) node.textContent = text;
       node.classList.toggle("fault", (b & 3) !== 0);
       node.classList.toggle("limit-high", c.high !== null && v > c.high);
       node.classList.toggle("limit-low", c.low !== null && v < c.low);
-    });
+    }
     const banner = svg.querySelector("#trip-banner");
     if (banner) banner.classList.toggle("hidden", live.state !== "tripped");
     $("#mnemonic").classList.toggle("lost", live.state === "lost");

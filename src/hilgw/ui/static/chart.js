@@ -67,47 +67,59 @@ class TrendChart {
     return [last - this.spanS, last];
   }
 
-  axes() {
+  // One pass per series over the visible points: each pixel column's first, min, max and
+  // last value (a trace of 3,000 points on 400 px is drawn as 400 columns, spikes kept)
+  // and the axis range. Called only when something changed.
+  columns(k, t0, t1, left, right) {
+    const series = this.v[k], times = this.t, width = Math.max(1, Math.round(right - left));
+    const cols = new Map();
+    let lo = Infinity, hi = -Infinity;
+    const scale = width / (t1 - t0 || 1);
+    for (let i = 0; i < times.length; i++) {
+      const tt = times[i];
+      if (tt < t0 || tt > t1) continue;
+      const y = series[i];
+      if (y === null || y === undefined) { cols.set(-1 - i, null); continue; }  // a gap
+      if (y < lo) lo = y;
+      if (y > hi) hi = y;
+      const px = Math.floor((tt - t0) * scale);
+      const col = cols.get(px);
+      if (col) { if (y < col.min) col.min = y; if (y > col.max) col.max = y; col.last = y; }
+      else cols.set(px, { px, first: y, min: y, max: y, last: y });
+    }
+    return { cols, lo, hi };
+  }
+
+  draw() {
+    if (!this.dirty) return false;
+    const [t0, t1] = this.range();
+    const c = this.canvas, ctx = this.ctx, dpr = window.devicePixelRatio || 1;
+    const w = c.clientWidth, h = c.clientHeight;
+    this.dirty = false;
+    if (c.width !== Math.round(w * dpr) || c.height !== Math.round(h * dpr)) {
+      c.width = Math.round(w * dpr); c.height = Math.round(h * dpr);
+    }
+    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    ctx.clearRect(0, 0, w, h);
     const units = [];
-    this.channels.forEach((c, k) => {
-      let axis = units.find((a) => a.unit === c.unit);
-      if (!axis) { axis = { unit: c.unit, members: [], lo: Infinity, hi: -Infinity }; units.push(axis); }
+    this.channels.forEach((ch, k) => {
+      let axis = units.find((a) => a.unit === ch.unit);
+      if (!axis) { axis = { unit: ch.unit, members: [], lo: Infinity, hi: -Infinity }; units.push(axis); }
       axis.members.push(k);
     });
-    const [t0, t1] = this.range();
+    const left = 8 + 58 * units.length, right = w - 8, top = 18, bottom = h - 22;
+    const x = (t) => left + (t - t0) / (t1 - t0 || 1) * (right - left);
+    const traces = this.channels.map((_, k) => this.columns(k, t0, t1, left, right));
     for (const axis of units) {
       for (const k of axis.members) {
-        const series = this.v[k];
-        for (let i = 0; i < this.t.length; i++) {
-          if (this.t[i] < t0 || this.t[i] > t1) continue;
-          const y = series[i];
-          if (y === null || y === undefined) continue;
-          if (y < axis.lo) axis.lo = y;
-          if (y > axis.hi) axis.hi = y;
-        }
+        axis.lo = Math.min(axis.lo, traces[k].lo);
+        axis.hi = Math.max(axis.hi, traces[k].hi);
       }
       if (!isFinite(axis.lo)) { axis.lo = 0; axis.hi = 1; }
       if (axis.hi - axis.lo < 1e-9) { axis.lo -= 1; axis.hi += 1; }
       const pad = (axis.hi - axis.lo) * 0.05;
       axis.lo -= pad; axis.hi += pad;
     }
-    return units;
-  }
-
-  draw() {
-    if (!this.dirty) return false;
-    this.dirty = false;
-    const c = this.canvas, ctx = this.ctx, dpr = window.devicePixelRatio || 1;
-    const w = c.clientWidth, h = c.clientHeight;
-    if (c.width !== Math.round(w * dpr) || c.height !== Math.round(h * dpr)) {
-      c.width = Math.round(w * dpr); c.height = Math.round(h * dpr);
-    }
-    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-    ctx.clearRect(0, 0, w, h);
-    const axes = this.axes();
-    const left = 8 + 58 * axes.length, right = w - 8, top = 18, bottom = h - 22;
-    const [t0, t1] = this.range();
-    const x = (t) => left + (t - t0) / (t1 - t0 || 1) * (right - left);
     ctx.strokeStyle = "#ccc"; ctx.lineWidth = 1;
     ctx.strokeRect(left, top, right - left, bottom - top);
     ctx.fillStyle = "#444"; ctx.font = "11px sans-serif";
@@ -115,26 +127,25 @@ class TrendChart {
       const tt = t0 + (t1 - t0) * i / 4;
       ctx.fillText(tt.toFixed(1) + " s", x(tt) - 16, h - 6);
     }
-    axes.forEach((axis, a) => {
+    units.forEach((axis, a) => {
       const ax = left - 58 * a;
-      const colour = COLOURS[axis.members[0] % COLOURS.length];
-      ctx.fillStyle = colour;
+      ctx.fillStyle = COLOURS[axis.members[0] % COLOURS.length];
       for (let i = 0; i <= 4; i++) {
         const val = axis.lo + (axis.hi - axis.lo) * i / 4;
-        const yy = bottom - (bottom - top) * i / 4;
-        ctx.fillText(formatNumber(val), ax - 56, yy + 4);
+        ctx.fillText(formatNumber(val), ax - 56, bottom - (bottom - top) * i / 4 + 4);
       }
       ctx.fillText(axis.unit, ax - 56, 11);
+      const y = (v) => bottom - (v - axis.lo) / (axis.hi - axis.lo) * (bottom - top);
       for (const k of axis.members) {
-        const series = this.v[k];
         ctx.strokeStyle = COLOURS[k % COLOURS.length];
         ctx.beginPath();
         let pen = false;
-        for (let i = 0; i < this.t.length; i++) {
-          const tt = this.t[i], y = series[i];
-          if (tt < t0 || tt > t1 || y === null || y === undefined) { pen = false; continue; }
-          const py = bottom - (y - axis.lo) / (axis.hi - axis.lo) * (bottom - top);
-          if (pen) ctx.lineTo(x(tt), py); else ctx.moveTo(x(tt), py);
+        for (const col of traces[k].cols.values()) {
+          if (col === null) { pen = false; continue; }
+          const px = left + col.px;
+          if (pen) ctx.lineTo(px, y(col.first)); else ctx.moveTo(px, y(col.first));
+          if (col.max !== col.min) { ctx.lineTo(px, y(col.min)); ctx.lineTo(px, y(col.max)); }
+          ctx.lineTo(px, y(col.last));
           pen = true;
         }
         ctx.stroke();
