@@ -35,6 +35,10 @@ Measured for each bench:
    start-up falls into the run), each run's lateness p99 read from its JSON; pooled
    medians and their ratio.
 
+Placement (``--cpu``, default the last CPU, as bench/loop.py): the gateway's cycle thread
+runs alone on that CPU (``hilgw run --cycle-cpu``), and the station and Chromium run on
+the others at nice 10 (``taskset``/``nice``; Chromium through a small wrapper script), as
+on one bench PC that hosts the station beside the gateway; ``--cpu -1`` places nothing.
 This machine has 2 cores: the browser and the station compete for them with the gateway
 (whose cycle spins up to 0.5 ms of every 1 ms), so (5) is a worst case; on a real
 deployment the station and the browsers run on another machine and the gateway only
@@ -103,11 +107,11 @@ def free_port() -> int:
 class Proc:
     """A hilgw subcommand in its own process group, output to a log file."""
 
-    def __init__(self, args: list[str], log: Path) -> None:
+    def __init__(self, args: list[str], log: Path, prefix: list[str] | None = None) -> None:
         self.log_path = log
         self._log = log.open("w")
         self.popen = subprocess.Popen(
-            [sys.executable, "-m", "hilgw.cli", *args],
+            [*(prefix or []), sys.executable, "-m", "hilgw.cli", *args],
             stdout=self._log,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
@@ -159,9 +163,9 @@ class Procs:
         self.started: list[Proc] = []
         self.count = 0
 
-    def start(self, name: str, args: list[str]) -> Proc:
+    def start(self, name: str, args: list[str], prefix: list[str] | None = None) -> Proc:
         self.count += 1
-        proc = Proc(args, self.folder / f"{self.count:03d}-{name}.log")
+        proc = Proc(args, self.folder / f"{self.count:03d}-{name}.log", prefix)
         self.started.append(proc)
         return proc
 
@@ -176,8 +180,31 @@ class Procs:
         self.started.clear()
 
 
+#: where the gateway's cycle thread runs alone (``--cycle-cpu``; None: no placement) and
+#: the CPUs left to everything else: the station and the browsers run there, at nice 10,
+#: as on a bench PC that hosts both (set by main from the options)
+PLACEMENT: dict[str, Any] = {"cycle_cpu": None, "others": None}
+
+
+def station_prefix() -> list[str]:
+    """taskset/nice for a process that must stay off the cycle's CPU."""
+    others = PLACEMENT["others"]
+    prefix = ["nice", "-n", "10"]
+    return ["taskset", "-c", others, *prefix] if others else prefix
+
+
+def chromium_executable(folder: Path) -> str:
+    """Chromium, started through a wrapper that keeps it off the cycle's CPU."""
+    wrapper = folder / "chromium"
+    wrapper.write_text(f'#!/bin/sh\nexec {" ".join(station_prefix())} {CHROMIUM} "$@"\n')
+    wrapper.chmod(0o755)
+    return str(wrapper)
+
+
 def gateway_args(zenoh_port: int, profile: str | None, *extra: str) -> list[str]:
     args = ["run", *([profile] if profile else []), "--quiet", "--modbus-port", "-1"]
+    if PLACEMENT["cycle_cpu"] is not None:
+        args += ["--cycle-cpu", str(PLACEMENT["cycle_cpu"])]
     return [
         *args,
         "--socketcand-port",
@@ -192,7 +219,9 @@ def gateway_args(zenoh_port: int, profile: str | None, *extra: str) -> list[str]
 def start_ui(procs: Procs, zenoh_port: int) -> tuple[Proc, str]:
     port = free_port()
     ui = procs.start(
-        "ui", ["ui", "--listen", f"127.0.0.1:{port}", "--connect", f"tcp/127.0.0.1:{zenoh_port}"]
+        "ui",
+        ["ui", "--listen", f"127.0.0.1:{port}", "--connect", f"tcp/127.0.0.1:{zenoh_port}"],
+        station_prefix(),
     )
     if not ui.wait_for_output("serving http", 30.0):
         raise RuntimeError(f"hilgw ui did not start:\n{ui.output()}")
@@ -338,7 +367,7 @@ def station_window(
     result["ui_cpu_idle"] = 100 * (ui.cpu_s() - cpu0) / (w1 - w0)
     result["gw_cpu_idle"] = 100 * (gateway.cpu_s() - g0) / (w1 - w0)
     browser = playwright.chromium.launch(
-        executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS
+        executable_path=chromium_executable(procs.folder), headless=True, args=CHROMIUM_ARGS
     )
     try:
         url = overview_url(base, channels)
@@ -402,7 +431,7 @@ def one_run(
         if with_ui:
             ui, base = start_ui(procs, zenoh)  # a client: it retries until the gateway is up
             browser = playwright.chromium.launch(
-                executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS
+                executable_path=chromium_executable(procs.folder), headless=True, args=CHROMIUM_ARGS
             )
             page = new_page(browser, f"{base}/#/hall")
         args = gateway_args(zenoh, profile, "--duration", str(seconds))
@@ -525,12 +554,23 @@ def main() -> None:
     parser.add_argument("--idle-seconds", type=float, default=20.0, help="station, no browser")
     parser.add_argument("--modes", default="default,rcp", help="default, rcp or both")
     parser.add_argument("--quick", action="store_true", help="a ~3 min smoke run")
+    parser.add_argument(
+        "--cpu",
+        type=int,
+        default=(os.cpu_count() or 1) - 1,
+        help="the gateway's cycle thread alone on this CPU, the station and the browsers on "
+        "the others at nice 10 (default: the last CPU; -1: no placement, no nice)",
+    )
     parser.add_argument("--show-logs", action="store_true", help="print the processes' logs' ends")
     args = parser.parse_args()
     if args.quick:
         args.minutes, args.heap_every, args.rounds, args.round_seconds = 0.5, 10.0, 1, 15.0
         args.warmup_seconds, args.idle_seconds = 5.0, 5.0
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    if args.cpu >= 0:
+        others = sorted(os.sched_getaffinity(0) - {args.cpu})
+        PLACEMENT["cycle_cpu"] = args.cpu
+        PLACEMENT["others"] = ",".join(map(str, others)) or None
     signal.signal(signal.SIGTERM, _interrupt)
     from playwright.sync_api import sync_playwright
 
