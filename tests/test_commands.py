@@ -118,3 +118,16 @@ def test_watchdog_reaction_and_trip_reset(reaction: str, governor: str, speed_rp
     assert not state.watchdog.fired
     assert state.bench.governor.mode == "power" and state.bench.governor.setpoint == 12000.0
     assert any("trip reset" in event for event in state.watchdog.events)
+
+
+def test_a_stall_of_the_bench_is_not_the_controllers_silence() -> None:
+    """After the gateway skipped 2 s of cycles (a stalled machine), the heartbeat's timeout
+    counts from where the bench stopped, not from the last beat's bench time."""
+    state = _state("trip")
+    state.receive({"heartbeat": 1, "governor_mode": 3, "power_setpoint_kw": 6000.0}, 0.0)
+    state.apply(0.0)
+    state.watchdog.stalled(2.0)  # bench time jumps from 0.001 s to 2.3 s
+    state.apply(2.3)
+    assert not state.watchdog.fired  # 0.3 s of bench that ran
+    state.apply(2.6)
+    assert state.watchdog.fired and state.watchdog.fired_at_s == 2.6

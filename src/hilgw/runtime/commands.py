@@ -60,6 +60,14 @@ class WatchdogState:
         self.events.append(text)
         self.events_total += 1
 
+    def stalled(self, skipped_s: float) -> None:
+        """The bench stood still for ``skipped_s`` (the gateway's clock skipped cycles after
+        a stall). The heartbeat's silence counts only time the bench ran: after a stall of
+        the whole machine the controller had no chance to be heard, and the first cycle
+        after it must not trip the engine for that."""
+        if self.last_beat_s is not None:
+            self.last_beat_s += skipped_s
+
     def beating(self, t_s: float) -> bool:
         """A heartbeat arrived within the timeout."""
         if self.timeout_s is None:

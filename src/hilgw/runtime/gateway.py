@@ -209,6 +209,8 @@ class Gateway:
 
     def cycle(self, periods: int = 1) -> None:
         """One runtime cycle that advances bench time by ``periods`` cycle periods."""
+        if periods > 1:  # skipped cycles: the bench stood still, the controller was not silent
+            self.commands.watchdog.stalled((periods - 1) * self.clock.period_s)
         self._poll()
         t_s = self.clock.bench_time_s
         calls = self._calls
