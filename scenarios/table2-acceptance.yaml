@@ -6,7 +6,7 @@
 # maximum modes (Table 1's powers). Table 2's printed 5,630 rpm for the maximum mode is a
 # typo for 6,730 rpm (its -60 °C and +45 °C columns, 5,788 and 7,072 rpm, confirm it).
 # The start-up step starts the engine through the bench's start sequence (from standstill:
-# crank, purge, light-off, starter-assisted acceleration, idle at about 65 s); the
+# crank, purge, light-off, starter-assisted acceleration, idle at about 77 s); the
 # governor takes the step's setpoint over at idle, well inside Table 2's 3 min.
 # Checks: Table 2's speed (±100 rpm) and torque bands, Table 1's power bands, over each
 # mode after it settled (the 3rd minimum follows a 2,230 rpm ramp down at 25 rpm/s, so it

@@ -121,7 +121,8 @@ def add_parser(subparsers: Any) -> None:
         type=positive(MAX_SPEED_RPM),
         default=None,
         help="start in the static mode at this speed (with --start-power-kw); the internal "
-        "controllers then hold that point instead of running --scenario",
+        "controllers then hold that point instead of running --scenario (with --controller "
+        "external: until the controller's first heartbeat)",
     )
     parser.add_argument("--start-power-kw", type=positive(MAX_POWER_KW), default=None)
     add_record_arguments(parser)
