@@ -4,6 +4,8 @@
 * ``schema``: the JSON Schema of profiles, for editors;
 * ``export-dbc`` (cp1252, as Vector tools write it), ``export-modbus-map`` (.csv or .md),
   ``export-zenoh-keys`` (text, or an EDS-like JSON by ``.json`` or ``--format json``);
+* ``export-icd``: the interface control document (.md, .html, or .pdf through headless
+  Chromium), every claim of it checked against the running bench by the tests;
 * ``export-model`` / ``export-load``: the paper's .xml plant model and .csv load model;
 * ``import-model``: a new profile YAML with a model XML (and load CSV) applied.
 """
@@ -33,6 +35,7 @@ def add_parser(subparsers: Any) -> None:
         ("export-dbc", "write the DBC file"),
         ("export-modbus-map", "write the Modbus register map (.csv or .md by suffix)"),
         ("export-zenoh-keys", "write the Zenoh key expressions (JSON by .json or --format)"),
+        ("export-icd", "write the interface control document (.md, .html or .pdf by suffix)"),
         ("export-model", "write the plant model as the paper's .xml"),
         ("export-load", "write the load model as the paper's .csv"),
     ):
@@ -137,6 +140,8 @@ def run(args: argparse.Namespace) -> int:
             else register_map_csv(artifacts.modbus)
         )
         _emit(text, args.output)
+    elif args.action == "export-icd":
+        return _export_icd(profile, artifacts, args.output)
     elif _zenoh_json(args):
         from hilgw.endpoints.zenoh.key_doc import key_doc_json
 
@@ -146,6 +151,63 @@ def run(args: argparse.Namespace) -> int:
             f"{e.key}\t{e.kind}\t{e.channel.unit if e.channel else ''}" for e in artifacts.zenoh
         ]
         _emit("\n".join(lines) + "\n", args.output)
+    return 0
+
+
+def _export_icd(profile: Any, artifacts: Any, output: Path | None) -> int:
+    """The ICD in the format of the output's suffix (Markdown to standard output)."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    from hilgw.errors import ConfigError
+    from hilgw.profile.icd import build_icd
+    from hilgw.profile.icd_render import (
+        CHROMIUM,
+        chromium_pdf_command,
+        format_for,
+        render_html,
+        render_markdown,
+    )
+
+    fmt = "md" if output is None else format_for(output.suffix)
+    if fmt is None:
+        assert output is not None
+        raise ConfigError(
+            f"export-icd writes .md, .html or .pdf, not '{output.suffix or output.name}'",
+            field="--output",
+        )
+    icd = build_icd(profile, artifacts)
+    if fmt == "md":
+        _emit(render_markdown(icd), output)
+        return 0
+    if fmt == "html":
+        _emit(render_html(icd), output)
+        return 0
+    assert output is not None
+    chromium = CHROMIUM if Path(CHROMIUM).exists() else shutil.which("chromium")
+    if chromium is None:
+        print(
+            f"export-icd: a .pdf needs headless Chromium ({CHROMIUM}), which is not "
+            "installed here; write .html and print it, or install chromium",
+            file=sys.stderr,
+        )
+        return 2
+    with tempfile.TemporaryDirectory(prefix="hilgw-icd-") as tmp:
+        page = Path(tmp) / "icd.html"
+        page.write_text(render_html(icd), encoding="utf-8")
+        pdf = Path(tmp) / "icd.pdf"
+        command = chromium_pdf_command(page, pdf, chromium)
+        command.insert(1, f"--user-data-dir={Path(tmp) / 'profile'}")
+        done = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
+        if done.returncode != 0 or not pdf.exists():
+            print(
+                f"export-icd: chromium failed ({done.returncode}): {done.stderr.strip()[-500:]}",
+                file=sys.stderr,
+            )
+            return 2
+        output.write_bytes(pdf.read_bytes())
+    print(f"wrote {output}", file=sys.stderr)
     return 0
 
 
