@@ -22,6 +22,7 @@ import cantools
 import pytest
 
 from hilgw.cli import main
+from hilgw.endpoints.base import OperatorRequest
 from hilgw.endpoints.can.codec import crc8_sae_j1850
 from hilgw.endpoints.can.dbc import dbc_text
 from hilgw.endpoints.can.layout import SYNC_DONE_DLC
@@ -49,11 +50,11 @@ def crc8_bitwise(data: bytes, poly: int, init: int, xorout: int) -> int:
 
 
 def _gateway(profile: str | None = None, **kwargs: object) -> tuple[Gateway, str]:
-    """A gateway with an external controller on a virtual CAN bus of its own."""
+    """A gateway (an external controller unless told) on a virtual CAN bus of its own."""
     channel = f"hilgw-icd-{os.getpid()}-{next(CHANNELS)}"
+    kwargs.setdefault("controller", "external")
     gateway = build_gateway(
         profile,
-        controller="external",
         can_interface="virtual",
         can_channel=channel,
         socketcand_port=0,
@@ -538,6 +539,11 @@ def test_overspeed_trip_is_cleared_by_trip_reset_only_once_its_condition_clears(
         peer.step({**hold, "trip_reset": 0}, cycles=200)  # two discrete-frame periods
         assert peer.latest["protection_tripped"] == 1.0
         assert peer.gateway.bench.governor.mode == "off"
+        peer.step({**hold, "start": 1})  # tripped: no start is accepted
+        peer.step({**hold, "start": 0})
+        sequence = peer.gateway.bench.sequence
+        assert any("start refused" in text for _, text in sequence.events)
+        assert sequence.state in ("off", "rundown")
         while peer.latest[claim.channels[0]] >= threshold:  # the brake pulls it down
             peer.step({**hold, "stop": 1})
             assert peer.gateway.clock.bench_time_s < 10.0, "the rotor did not slow down"
@@ -688,3 +694,93 @@ def test_export_icd_refuses_other_suffixes(
 ) -> None:
     assert main(["profile", "export-icd", "-o", str(tmp_path / "bench-icd.txt")]) != 0
     assert "export-icd writes .md, .html or .pdf" in capsys.readouterr().err
+
+
+# -- the state machine --
+
+
+def _transition(icd: Icd, source: str, target: str) -> None:
+    """The claim names the transition (so the test below checks a stated rule)."""
+    assert any(t.source.startswith(source) and t.target == target for t in icd.transitions)
+
+
+def test_state_machine_waiting_controlled_start_stop() -> None:
+    """From standstill: waiting until the first heartbeat, then controlled; a start edge
+    (stop 0) starts the sequence, a held start does not restart it, a stop edge runs the
+    engine down (the governor off)."""
+    for peer in _peer(None, start_speed_rpm=None, start_power_kw=None):
+        gateway, icd = peer.gateway, peer.icd
+        assert [state for state, _ in icd.states] == ["waiting", "controlled", "running", "tripped"]
+        peer.sync(10)
+        assert gateway.status().waiting_for_controller  # waiting
+        _transition(icd, "waiting", "controlled")
+        base = {"governor_mode": 2, "n_t_setpoint_rpm": 0, "loading_mode": 1}
+        peer.step(base)
+        assert not gateway.status().waiting_for_controller  # controlled
+        assert gateway.bench.sequence.state == "off"
+        _transition(icd, "controlled", "running")
+        peer.step({**base, "start": 1})
+        assert gateway.bench.sequence.state == "crank"  # the start sequence began
+        peer.step({**base, "start": 1}, cycles=200)
+        started = gateway.bench.sequence.started_at_s
+        peer.step({**base, "start": 0})
+        peer.step({**base, "start": 0, "stop": 1})
+        _transition(icd, "running", "controlled")
+        assert gateway.bench.sequence.state == "rundown"
+        assert gateway.bench.governor.mode == "off"
+        assert gateway.bench.sequence.started_at_s == started  # one start, no restart
+
+
+def test_state_machine_operator_takes_over_the_internal_controllers() -> None:
+    """An operator's command (the op queryable's request, handed to the gateway as the
+    Zenoh endpoint hands it) takes manual control: fieldbus commands stop reaching the
+    bench."""
+    gateway, channel = _gateway(
+        time_mode="lockstep", start_speed_rpm=6500, start_power_kw=12000, controller="internal"
+    )
+    db = cantools.database.load_string(dbc_text(gateway.artifacts.can), "dbc")
+    assert isinstance(db, cantools.database.can.Database)
+    icd = _icd(gateway)
+    _transition(icd, "any", "(take-over)")
+    with Running(gateway), can.Bus(interface="virtual", channel=channel) as bus:
+        peer = Peer(gateway, bus, db, icd)
+        peer.sync(10)
+        replies = []
+        request = OperatorRequest("desk", "command", {"speed_setpoint_rpm": 6400.0})
+        gateway.call_soon(lambda: replies.append(gateway.operators.request(request)))
+        peer.sync(1)
+        assert replies and replies[0].accepted
+        assert gateway.operators.manual == "desk"
+        peer.step({"governor_mode": 3, "loading_mode": 1, "speed_setpoint_rpm": 7000})
+        assert gateway.commands.values["speed_setpoint_rpm"] == 6400.0  # the fieldbus is ignored
+        assert not gateway.commands.supervised  # and no heartbeat is supervised
+
+
+def test_timing_claim_a_deadline_miss_skips_and_counts() -> None:
+    """Real time, a 100 ms stall of the cycle thread: the missed deadlines are counted as
+    overruns, no frame is replayed (each frame once per cycle, then on its grid), and bench
+    time is back within one cycle of wall time."""
+    gateway, _ = _gateway(time_mode="realtime", start_speed_rpm=6500, start_power_kw=12000)
+    icd = _icd(gateway)
+    fastest = min((f for f in icd.timing.frames if f.direction == "tx"), key=lambda f: f.period_s)
+    endpoint = gateway.endpoints[0]
+    sent: list[float] = []
+
+    def tap(message: can.Message) -> None:
+        if message.arbitration_id == fastest.frame_id:
+            sent.append(endpoint._bench_time_s)  # type: ignore[attr-defined]
+
+    with Running(gateway):
+        time.sleep(0.2)
+        endpoint.taps.append(tap)  # type: ignore[attr-defined]
+        before = gateway.clock.stats.overruns
+        gateway.call_soon(lambda: time.sleep(0.1))
+        time.sleep(0.4)
+        endpoint.taps.remove(tap)  # type: ignore[attr-defined]
+        overruns = gateway.clock.stats.overruns - before
+        now_drift = gateway.drift_s()
+    assert overruns >= round(0.09 / icd.timing.cycle_s)  # the ~100 missed deadlines counted
+    assert len(sent) == len(set(sent))  # never twice in one cycle: no burst, no replay
+    gaps = [b - a for a, b in pairwise(sent)]
+    assert max(gaps) >= 0.09  # the stall's frames were skipped, not sent late
+    assert abs(now_drift) <= 2 * icd.timing.cycle_s

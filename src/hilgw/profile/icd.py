@@ -303,10 +303,10 @@ def build_icd(profile: Profile, artifacts: ProfileArtifacts) -> Icd:
             "SYNC 0 is answered at once (after the grants before it) with the bench cycle",
             "command frames received while the bench waits are checked at the bench time of "
             "the last cycle and applied at the next cycle boundary",
-            "a measurement frame is sent only in the cycles of its own grid: a grant that "
-            "does not end on a frame's cycle leaves that frame's newest value older "
-            "(gateway_cycle rides a 10 ms frame: after 7 cycles it shows an earlier cycle); "
-            "the cycle is in SYNC_DONE",
+            "a measurement frame goes out only in the cycles of its own grid (see Timing), "
+            "with the newest sample of each of its values: after a grant a value can be up "
+            f"to its latency old{_cycle_lag(rows, cycle_s)}; the bench cycle a grant ended "
+            "at is SYNC_DONE's",
         ),
     )
     timing = TimingClaim(
@@ -545,7 +545,15 @@ def _trips(profile: Profile, artifacts: ProfileArtifacts) -> tuple[TripClaim, ..
         unit = artifacts.registry[trip.channels[0]].unit
         armed = (trip.armed_when.channel, trip.armed_when.above) if trip.armed_when else None
         n = len(trip.channels)
-        who = trip.channels[0] if n == 1 else f"{trip.vote} of {n} of {', '.join(trip.channels)}"
+        names = ", ".join(trip.channels)
+        if n == 1:
+            who = trip.channels[0]
+        elif trip.vote == 1:
+            who = f"any of {names}"
+        elif trip.vote == n:
+            who = f"all of {names}"
+        else:
+            who = f"{trip.vote} of {n} ({names})"
         condition = f"{who} {sense} {threshold:g}{' ' + unit if unit else ''}"
         if trip.delay_s:
             condition += f" for {trip.delay_s:g} s"
@@ -577,4 +585,18 @@ def _trips(profile: Profile, artifacts: ProfileArtifacts) -> tuple[TripClaim, ..
 def _negation(channels: list[str], vote: int, sense: str, threshold: float) -> str:
     if len(channels) == 1:
         return f"{channels[0]} no longer {sense} {threshold:g}"
-    return f"fewer than {vote} {sense} {threshold:g}"
+    if vote == 1:
+        return f"none {sense} {threshold:g}"
+    return f"fewer than {vote} of them {sense} {threshold:g}"
+
+
+def _cycle_lag(rows: tuple[ChannelRow, ...], cycle_s: float) -> str:
+    """How far the gateway's cycle counter channel lags the bench ("" without one)."""
+    row = next((r for r in rows if r.name == "gateway_cycle"), None)
+    if row is None or row.latency_s is None or row.can_period_s is None:
+        return ""
+    lag = round(row.latency_s / cycle_s) - 1
+    return (
+        f" (gateway_cycle, sampled at {row.rate_hz:g} Hz in a {row.can_period_s * 1e3:g} ms "
+        f"frame, lags the bench by up to {lag} cycles)"
+    )

@@ -104,8 +104,8 @@ def sections(icd: Icd) -> list[Section]:
             (
                 "Every command and measurement: unit, range, resolution (CAN: the value of "
                 "one code; Modbus: the register's scale, or float32 for the reading as is), "
-                "rate, latency and the fieldbuses that carry it. Latency of a measurement: "
-                "one frame period (the newest sample, taken at the start of a cycle from "
+                "rate, latency and the fieldbuses that carry it. Latency of a measurement on "
+                "CAN: one frame period (the newest sample, taken at the start of a cycle from "
                 "the plant state of that cycle's step, is at most one period minus one "
                 "cycle old when its frame is sent). A command acts at the next cycle "
                 "boundary after its frame arrives.",
