@@ -516,7 +516,8 @@ def _watchdog(profile: Profile, artifacts: ProfileArtifacts) -> WatchdogClaim | 
         sets_protection_tripped=False,
         time_base=(
             "bench time: in lockstep the granted cycles (a paused bench never times out), "
-            "in real time within one cycle of wall time; fires in the first cycle more than "
+            "in real time within one cycle of wall time, the cycles skipped after a stall "
+            "(deadline misses) not counted as silence; fires in the first cycle more than "
             "the timeout after the last beat"
         ),
         clear_rule=(
