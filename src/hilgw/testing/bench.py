@@ -39,7 +39,9 @@ class LiveBench:
         gateway.program = self
         self._thread.start()
         deadline = time.monotonic() + start_timeout_s
-        while not all(e.running for e in gateway.endpoints):
+        # up: every endpoint running and one whole cycle done, so every value a test reads
+        # (plant quantities, channels) is the bench's, not the NaN of "nothing yet"
+        while not all(e.running for e in gateway.endpoints) or gateway.work.count == 0:
             if not self._thread.is_alive() or time.monotonic() > deadline:
                 self.stop()
                 raise RuntimeError("the bench's endpoints did not start")
