@@ -39,9 +39,11 @@ class LiveBench:
         gateway.program = self
         self._thread.start()
         deadline = time.monotonic() + start_timeout_s
-        # up: every endpoint running and one whole cycle done, so every value a test reads
-        # (plant quantities, channels) is the bench's, not the NaN of "nothing yet"
-        while not all(e.running for e in gateway.endpoints) or gateway.work.count == 0:
+        # up: every endpoint running and (unless a lockstep bench waits for its first SYNC)
+        # one whole cycle done, so a value a test reads at once is the bench's, not the NaN
+        # of "nothing yet"
+        cycles = gateway.clock.mode != "lockstep"
+        while not all(e.running for e in gateway.endpoints) or (cycles and not gateway.work.count):
             if not self._thread.is_alive() or time.monotonic() > deadline:
                 self.stop()
                 raise RuntimeError("the bench's endpoints did not start")
