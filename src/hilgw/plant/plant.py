@@ -203,18 +203,7 @@ class Plant:
         start = self.state
         self.evaluate(start, dx)
         x = [value + dt_s * rate for value, rate in zip(start, dx)]  # noqa: B905 (hot path)
-        # clamp(), written out (every solver step)
-        if x[GG] < 0.0:
-            x[GG] = 0.0
-        if x[GG + 1] < 0.0:
-            x[GG + 1] = 0.0
-        if x[GG + 2] < 0.0:
-            x[GG + 2] = 0.0
-        if x[FT] < 0.0:
-            x[FT] = 0.0
-        device_clamp = self._device_clamp
-        if device_clamp is not None:
-            device_clamp(x, self.device_offset)
+        self.clamp(x)
         self.gas_generator.update_flame(x, GG)
         self.state = x
         self.evaluated_state = start

@@ -41,6 +41,7 @@ VALUES_PERIOD_S = 0.1
 SPECTRUM_PERIOD_S = 0.25
 MAX_TREND_CHANNELS = 24
 MAX_ROWS_PER_PUSH = 500
+MAX_EVENTS_PER_PUSH = 200
 MAX_HISTORY_POINTS = 4000
 MAX_MESSAGE_BYTES = 64 * 1024
 OPERATOR = re.compile(r"^[\w .@-]{1,64}$")
@@ -420,11 +421,18 @@ class Station:
         }
 
     def _new_events(self, bench: BenchView, watch: Watch) -> list[dict[str, Any]]:
+        """The events this page has not had (newest last); walks back from the newest only
+        as far as the page has seen, so a quiet bench costs one comparison per push."""
+        fresh: list[dict[str, Any]] = []
         with self.hall.lock:
-            fresh = [e.as_dict() for e in bench.events if e.seq > watch.events_seen]
+            for event in reversed(bench.events):
+                if event.seq <= watch.events_seen or len(fresh) == MAX_EVENTS_PER_PUSH:
+                    break
+                fresh.append(event.as_dict())
             if bench.events:
                 watch.events_seen = max(watch.events_seen, bench.events[-1].seq)
-        return fresh[-200:]
+        fresh.reverse()
+        return fresh
 
     def _spectrum(self, bench: BenchView, channel: str) -> dict[str, Any] | None:
         from hilgw.ui.spectrum import spectrum_view
