@@ -598,8 +598,10 @@ def test_benches_behind_a_router_late_joiner_and_restart() -> None:
     # bench-b's stream, by the bench time its samples carry: the restart of bench-a in the
     # same process (and GIL) slows bench-b's cycle somewhat (building a bench is Python
     # work that competes for the GIL; bench-b skips the cycles it misses), but must not
-    # stop it: no pause, and a tenth of its rate at least (0.64-0.95 seen alone, down to
-    # 0.31 within the full suite on a loaded CI machine)
+    # stop it: no pause as long as a restart, and a tenth of its rate at least (0.64-0.95
+    # seen alone, down to 0.31 within the full suite on a loaded CI machine). Skipped cycles
+    # leave gaps in bench time: 0.21 s was seen once in CI, where the restart itself took
+    # longer than a second, so a pause of half a second or more means bench-b stopped.
     b_times = sorted({x for _, b, x in scp if b == "bench-b"})
     before = sum(1 for _, b, x in scp if b == "bench-b" and tb_stop - 1.0 <= x < tb_stop)
     during = sum(1 for _, b, x in scp if b == "bench-b" and tb_stop <= x < tb_stop + WINDOW_S)
@@ -607,7 +609,7 @@ def test_benches_behind_a_router_late_joiner_and_restart() -> None:
     assert during / WINDOW_S > before / 10, f"bench-b {during / WINDOW_S:.0f}/s, was {before}/s"
     window = [x for x in b_times if tb_stop - 1.0 <= x <= tb_stop + WINDOW_S]
     pause = max(b - a for a, b in pairwise(window))
-    assert pause < 0.2, f"bench-b's samples stopped for {pause:.3f} s of bench time"
+    assert pause < 0.5, f"bench-b's samples stopped for {pause:.3f} s of bench time"
     # and the new bench-a's samples arrive (its bench time starts again from 0)
     new_a = [x for t, b, x in scp if b == "bench-a" and t_started < t <= t_end]
     assert len(new_a) > 0.2 * before * (t_end - t_started)
