@@ -59,7 +59,7 @@ def test_theil_at_least_as_good_as_table_3(seed: int, channel: str) -> None:
 
 def test_fast_enough() -> None:
     """A guard against a pathological slow-down only (minutes, as with an ODE solver in the
-    loop); the speed itself is bench/identify.py's to measure, on a quiet machine: a
+    loop); the speed itself is benchmarks/identify.py's to measure, on a quiet machine: a
     shared VM under load took 5.2-9.5 s for what takes ~2 s alone."""
     _, result = _identified(1)
     assert result.wall_s < 30.0

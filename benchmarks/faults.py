@@ -9,7 +9,7 @@ duplicate (bus), compressor fouling (plant). It prints, per run, the deadline mi
 the cycle lateness p50/p99/max, and the cost of one cycle's work (p50/p99/mean), and the
 ratio of the faulted run to the healthy one.
 
-Run: ``python bench/faults.py [--seconds 20] [--rounds 2] [--rt-priority 50]``.
+Run: ``python benchmarks/faults.py [--seconds 20] [--rounds 2] [--rt-priority 50]``.
 """
 
 from __future__ import annotations
@@ -18,7 +18,6 @@ import argparse
 import os
 import socket
 import statistics
-import sys
 import time
 from typing import Any
 
@@ -28,11 +27,6 @@ from hilgw.runtime.scheduling import bare_loop
 from hilgw.scenarios.fault_specs import FaultSpec
 from hilgw.scenarios.injector import FaultInjector
 from hilgw.scenarios.values import BenchValues
-
-# ``python bench/faults.py`` puts bench/ first on sys.path, where bench/zenoh.py would
-# shadow the zenoh package that the gateway's Zenoh endpoint imports when it starts
-_HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
 
 TEN_FAULTS: list[dict[str, Any]] = [
     {"id": "stuck", "kind": "stuck_at", "channels": ["n_fr_pickup_2_rpm"], "value": 6500},

@@ -1,6 +1,6 @@
-"""One flooding client, run as its own process by bench/flood.py and bench/soak.py.
+"""One flooding client, run as its own process by benchmarks/flood.py and benchmarks/soak.py.
 
-    python bench/flood_client.py KIND PORT SECONDS RATE [ROOT]
+    python benchmarks/flood_client.py KIND PORT SECONDS RATE [ROOT]
 
 KIND is what it sends, at RATE messages/s for SECONDS, to a gateway on 127.0.0.1:PORT:
 ``modbus-valid`` (FC04 reads of 8 input registers) or ``modbus-bad`` (function 0x41,
@@ -15,16 +15,13 @@ came back. Loopback only, Zenoh scouting off; every loop ends by itself.
 from __future__ import annotations
 
 import json
-import os
 import socket
 import struct
 import sys
 import time
 from collections.abc import Callable
 
-# this script's folder holds bench/zenoh.py, which would shadow the zenoh package
-_HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
+# this script's folder holds benchmarks/zenoh_stream.py, which would shadow the zenoh package
 
 CAN_BAD = [b"< send 800 2 01 02 >", b"< send 20000000 1 00 >", b"garbage outside brackets"]
 

@@ -42,7 +42,7 @@ second; ``publish`` the recorder's per-cycle cost p50/p99/max (wrapping its ``pu
 ``writer CPU`` the writer thread's CPU seconds per wall second (``time.thread_time``
 around each batch it writes).
 
-Run: ``python bench/recording.py [--bench-seconds 20] [--paced-seconds 6]``; files go to
+Run: ``python benchmarks/recording.py [--bench-seconds 20] [--paced-seconds 6]``; files go to
 a temporary directory, removed afterwards.
 """
 
@@ -52,7 +52,6 @@ import argparse
 import gc
 import os
 import shutil
-import sys
 import tempfile
 import time
 from array import array
@@ -70,11 +69,6 @@ from hilgw.profile.schema import Profile
 from hilgw.recording.endpoint import RecorderEndpoint, recorder_for
 from hilgw.recording.params import RecordParams
 from hilgw.runtime.gateway import Gateway
-
-# ``python bench/recording.py`` puts bench/ first on sys.path, where bench/zenoh.py would
-# shadow the zenoh package that the gateway's Zenoh endpoint imports when it starts
-_HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
 
 CYCLE_S = 1e-3
 GATEWAY_RATES = (25600.0, 51200.0, 102400.0)
@@ -348,7 +342,7 @@ def direct_run(
         readings,  # type: ignore[arg-type]
         dict(commands),
         bench_time_s=lambda: bench_time[0],
-        root={"name": "bench/recording.py"},
+        root={"name": "benchmarks/recording.py"},
         realtime=paced,  # paced: shed when behind; flat out: the writer sets the pace
     )
     probe = Probe(recorder)

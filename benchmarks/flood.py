@@ -2,7 +2,7 @@
 
 Issue 13's goals, measured in one run with the gateway in this process (real time, the
 default bench in its static nominal mode, every endpoint on loopback) and each client a
-process of its own (``bench/flood_client.py``):
+process of its own (``benchmarks/flood_client.py``):
 
 - a flood of bad Modbus requests, bad CAN frames (impossible IDs, garbage) or 1 MB Zenoh
   payloads changes the loop's deadline misses and lateness p99 by <= 1.25x against the same
@@ -14,7 +14,7 @@ The phases alternate (valid, bad, valid, bad ...) for ``--rounds`` rounds, so th
 machine's noise bursts fall on both sides alike; each phase's statistics are swapped in
 at a cycle boundary. Prints one table.
 
-    python bench/flood.py [--seconds 10] [--rounds 3] [--rate 2000]
+    python benchmarks/flood.py [--seconds 10] [--rounds 3] [--rate 2000]
 """
 
 from __future__ import annotations
@@ -32,9 +32,7 @@ from hilgw.runtime.gateway import Gateway
 from hilgw.runtime.launch import build_gateway
 from hilgw.runtime.timing import DurationStats, LatenessStats
 
-# this script's folder holds bench/zenoh.py, which would shadow the zenoh package
-_HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
+# this script's folder holds benchmarks/zenoh_stream.py, which would shadow the zenoh package
 
 CLIENT = Path(__file__).with_name("flood_client.py")
 PAIRS = [  # (what it is compared against, the hostile load, endpoint)

@@ -21,7 +21,7 @@ Printed: wall time, each coefficient's error in %, Theil's C_T of n_T, n_FR and 
 (the identified profile replayed through the plant). Goal: ours >= 5x faster at equal or
 better accuracy, < 30 s.
 
-Run: ``python bench/identify.py [--seed 1] [--max-nfev 60]``.
+Run: ``python benchmarks/identify.py [--seed 1] [--max-nfev 60]``.
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ reads of 10 registers, in alternating rounds of the same run. Refusals are count
 server process and reach the cycle aggregated, so a flood of bad requests must cost the
 loop no more than the same flood of valid reads. Goal: misses within 1.25x.
 
-Run: ``python bench/modbus.py [--seconds 3] [--jitter-seconds 20] [--flood-seconds 5]``.
+Run: ``python benchmarks/modbus.py [--seconds 3] [--jitter-seconds 20] [--flood-seconds 5]``.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ controllers) with every endpoint on loopback. Attached for the whole run:
 - ``meta/health`` every second, each reply's latency measured;
 - misbehaving clients: bad Modbus requests (100/s), impossible CAN IDs and garbage over
   socketcand (100/s), a 1 MB Zenoh command payload every second (each its own process,
-  ``bench/flood_client.py``), four Modbus connections that never send, and once a minute
+  ``benchmarks/flood_client.py``), four Modbus connections that never send, and once a minute
   a connection that pipelines 2,000 requests and never reads its answers.
 
 Every minute it prints the gateway's RSS (and its Modbus server process's), the deadline
@@ -18,7 +18,7 @@ the slowest health reply; at the end the same for a bare loop of ``--bare-second
 before and after in this process, the status file's size and its event count, beside the
 goals: RSS growth after the first minute <= 2 MB, health replies <= 5 ms.
 
-    python bench/soak.py [--minutes 20] [--bare-seconds 60]
+    python benchmarks/soak.py [--minutes 20] [--bare-seconds 60]
 """
 
 from __future__ import annotations
@@ -38,9 +38,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-# this script's folder holds bench/zenoh.py, which would shadow the zenoh package
+# this script's folder holds benchmarks/zenoh_stream.py, which would shadow the zenoh package
 _HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != _HERE]
 
 from hilgw.endpoints.zenoh.session import client_session  # noqa: E402
 from hilgw.runtime.scheduling import bare_loop  # noqa: E402

@@ -6,7 +6,7 @@ blocks) and prints the CPU time per cycle and the share of one core it takes, be
 naive numpy generator of the same 24 signals (one ``np.sin`` per harmonic and channel
 plus noise), measured in the same run. Goal: under 15 % of one core at 24 x 102.4 kS/s.
 
-Run: ``python bench/channels.py [--seconds 10]``.
+Run: ``python benchmarks/channels.py [--seconds 10]``.
 """
 
 from __future__ import annotations

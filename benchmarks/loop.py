@@ -12,7 +12,7 @@ has noise bursts of a second or two in which most cycles of any loop start µs l
 table counts them for both loops and gives, beside the pooled p99, the median over the
 rounds of each round's p99, which one burst in one round does not decide.
 
-Run: ``python bench/loop.py [--seconds 300] [--rounds 30] [--rt-priority 50] [--cpu N]``:
+Run: ``python benchmarks/loop.py [--seconds 300] [--rounds 30] [--rt-priority 50] [--cpu N]``:
 SCHED_FIFO for both loops; ``--cpu`` puts both loops on that CPU alone and everything else of the
 process, the controller process among them, on the others (``runtime.cycle_cpu``);
 ``--cpu -1`` leaves placement to the scheduler.

@@ -21,7 +21,7 @@ every comparison is made of ``--rounds`` interleaved rounds (ours, then the othe
 each round) and reports medians: a burst then slows one round of both rather than all
 of one side.
 
-Run: ``python bench/plant.py [--segment-s 300] [--rounds 3] [--baseline-src DIR]``.
+Run: ``python benchmarks/plant.py [--segment-s 300] [--rounds 3] [--baseline-src DIR]``.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@ beside the same gateway without them, measured in the same run.
 
 Two benches, one after the other: (a) the default profile and (b) the same profile with
 ``acquisition.rcp_sample_rate_hz: 102400`` (24 RCP channels at 102.4 kS/s, written to a
-temporary YAML file as bench/zenoh.py does). Each: ``hilgw run`` holding 6,500 rpm /
+temporary YAML file as benchmarks/zenoh_stream.py does). Each: ``hilgw run`` holding 6,500 rpm /
 12,000 kW (internal controllers, Zenoh on 127.0.0.1 only, no Modbus, no socketcand),
 ``hilgw ui`` connected to it (a Zenoh client, scouting off) and Debian's Chromium driven
 headless by Playwright, two browser contexts (two "browsers") on the overview screen:
@@ -28,14 +28,14 @@ Measured for each bench:
    last, max and the least-squares slope after the first minute in MB per 10 min. The
    forced GCs run on page B only, so they do not pause page A's measurements;
 5. the gateway's cycle lateness p99 with the station attached vs without, interleaved
-   as bench/loop.py does: ``--rounds`` rounds, each one run of ``hilgw run --status-json F
+   as benchmarks/loop.py does: ``--rounds`` rounds, each one run of ``hilgw run --status-json F
    --duration --round-seconds`` without and one with ``hilgw ui`` and one browser page on
    the overview (order alternating per round; the station and the browser start before
    the gateway and the page goes to the overview once the bench is seen, so neither's
    start-up falls into the run), each run's lateness p99 read from its JSON; pooled
    medians and their ratio.
 
-Placement (``--cpu``, default the last CPU, as bench/loop.py): the gateway's cycle thread
+Placement (``--cpu``, default the last CPU, as benchmarks/loop.py): the gateway's cycle thread
 runs alone on that CPU (``hilgw run --cycle-cpu``), and the station and Chromium run on
 the others at nice 10 (``taskset``/``nice``; Chromium through a small wrapper script), as
 on one bench PC that hosts the station beside the gateway; ``--cpu -1`` places nothing.
@@ -44,7 +44,7 @@ This machine has 2 cores: the browser and the station compete for them with the 
 deployment the station and the browsers run on another machine and the gateway only
 pays for one more Zenoh subscriber.
 
-Run: ``python bench/ui.py [--minutes 10] [--heap-every 30] [--rounds 6] [--round-seconds 60]
+Run: ``python benchmarks/ui.py [--minutes 10] [--heap-every 30] [--rounds 6] [--round-seconds 60]
 [--modes default,rcp] [--quick]``. Default runtime ~55 min: per bench 20 s start, 20 s
 station idle, 60 s warm-up, ``--minutes`` (10) of window, then rounds x 2 x
 (``--round-seconds`` + ~10 s) = 14 min. ``--quick``: a ~3 min smoke run of everything.
@@ -86,13 +86,6 @@ CHROMIUM_ARGS = [
 HOLD = ["--start-speed-rpm", "6500", "--start-power-kw", "12000"]
 TICK_S = os.sysconf("SC_CLK_TCK")
 DRAIN_S = 5.0  # page A's latencies are fetched and emptied this often (its array is bounded)
-
-
-def _unshadow() -> None:
-    """``python bench/ui.py`` puts bench/ first on sys.path, where bench/zenoh.py would
-    shadow the zenoh package that hilgw imports (lazily): take it off before anything does."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != here]
 
 
 # -- processes --
@@ -599,5 +592,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    _unshadow()
     main()

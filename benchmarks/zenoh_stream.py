@@ -38,8 +38,8 @@ Bare zenoh-python in the same run, two sessions over loopback TCP like the gatew
 * flat out, for ``--flat-seconds`` per size: puts of 4,128, 2,014 and 24 bytes as fast as
   one Python thread can, messages/s and MB/s received, against what the gateway needs.
 
-Run: ``python bench/zenoh.py [--seconds 60] [--rt-priority 50]`` (SCHED_FIFO for the cycle
-thread and for both bare loops).
+Run: ``python benchmarks/zenoh_stream.py [--seconds 60] [--rt-priority 50]`` (SCHED_FIFO for the
+cycle thread and for both bare loops).
 """
 
 from __future__ import annotations
@@ -380,7 +380,7 @@ def stream_profile(folder: str) -> str:
 
 
 class Window:
-    """Wraps the gateway's Zenoh ``publish`` (as bench/loop.py wraps its endpoints) to mark
+    """Wraps the gateway's Zenoh ``publish`` (as benchmarks/loop.py wraps its endpoints) to mark
     the window ``k0 <= cycle < k1`` on the cycle thread itself: resets the clock's lateness
     statistics, reads the CPU clocks and counts what is published in it, per kind."""
 
@@ -768,15 +768,7 @@ def main() -> None:
     report(args, results)
 
 
-def _unshadow() -> None:
-    """``python bench/zenoh.py`` puts bench/ first on sys.path, where this file would shadow
-    the zenoh package that hilgw imports (lazily): take it off before anything does."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    sys.path[:] = [p for p in sys.path if os.path.abspath(p or os.curdir) != here]
-
-
 if __name__ == "__main__":
-    _unshadow()
     if len(sys.argv) > 1 and sys.argv[1] == "--subscriber":
         root = sys.argv[4] if len(sys.argv) > 4 else "hilgw/gpu12-hb"
         subscriber_main(int(sys.argv[2]), float(sys.argv[3]), root)
