@@ -19,6 +19,7 @@ Every Bench owns its objects; two benches in one process share nothing.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 from hilgw.control.dynamometer import DynamometerController
@@ -29,18 +30,127 @@ from hilgw.errors import ConfigError, OperatingPointError
 from hilgw.plant.ambient import Ambient
 from hilgw.plant.gas_turbine import RPM_TO_RAD_S, GasGenerator
 from hilgw.plant.loads import build_device
+from hilgw.plant.loads.electric import ElectricMachineParams
+from hilgw.plant.loads.hydraulic_brake import HydraulicBrakeParams
 from hilgw.plant.plant import FT, GG, Plant
 from hilgw.profile.schema import Profile
 
+#: explicit Euler needs at least this many steps per time constant to stay stable
 MIN_STEPS_PER_TIME_CONSTANT = 2.0
+
+
+@dataclass(frozen=True, slots=True)
+class StepProblem:
+    """A fixed step too long for the plant: ``field`` is the step's setting (the one that
+    applies where the bench runs), ``time_constant_field`` the constant it fails."""
+
+    field: str
+    message: str
+    time_constant_field: str
+
+
+def build_plant(profile: Profile, ambient: Ambient | None = None) -> Plant:
+    """The profile's plant (gas turbine and loading device), as a bench builds it."""
+    device = build_device(profile.loading_device) if profile.loading_device else None
+    return Plant(profile.engine, device, ambient)
+
+
+def _named_time_constants(profile: Profile) -> list[tuple[str, float]]:
+    """The plant's time constants with their dotted profile fields, so a step problem can
+    name the one to edit (:meth:`Plant.min_time_constant_s` knows only the values)."""
+    engine = profile.engine
+    g = engine.gas_generator
+    named = [
+        ("engine.gas_generator.t_di_s", g.t_di_s),
+        ("engine.gas_generator.t_gf_s", g.t_gf_s),
+        ("engine.gas_generator.t_nt_s", g.t_nt_s),
+    ]
+    if engine.model == "bench":
+        if engine.free_turbine is not None:
+            named.append(("engine.free_turbine.t_n_s", engine.free_turbine.t_n_s))
+        device = profile.loading_device
+        if isinstance(device, HydraulicBrakeParams):
+            named.append(("loading_device.valve_time_constant_s", device.valve_time_constant_s))
+            named.append(("loading_device.thermal_time_constant_s", device.thermal_time_constant_s))
+        elif isinstance(device, ElectricMachineParams):
+            named.append(
+                (
+                    "loading_device.excitation.exciter_time_constant_s",
+                    device.excitation.exciter_time_constant_s,
+                )
+            )
+    return named
+
+
+def smallest_time_constant(profile: Profile, plant: Plant | None = None) -> tuple[str, float]:
+    """(dotted field, value in s) of the plant's smallest time constant.
+
+    The value is the plant's own (:meth:`Plant.min_time_constant_s`, which the step must
+    resolve); the field is the profile setting that holds it, or the plant's section
+    when no named setting matches (a new device kind not listed here yet).
+    """
+    plant = plant or build_plant(profile)
+    t_min_s = plant.min_time_constant_s()
+    for field, value_s in _named_time_constants(profile):
+        if value_s == t_min_s:
+            return field, t_min_s
+    return ("loading_device" if profile.loading_device else "engine"), t_min_s
+
+
+def step_problem(
+    profile: Profile,
+    step_s: float,
+    step_field: str,
+    *,
+    what: str = "solver step",
+    plant: Plant | None = None,
+) -> StepProblem | None:
+    """The problem of integrating ``profile``'s plant with the fixed step ``step_s`` (set
+    by ``step_field``), or None when the step resolves every time constant.
+
+    One check for every place a bench is built or a profile is checked
+    (:class:`Bench`, :mod:`hilgw.profile.validation`), so ``hilgw profile check`` and
+    the bench refuse the same profiles with the same words.
+    """
+    constant_field, t_min_s = smallest_time_constant(profile, plant)
+    if step_s * MIN_STEPS_PER_TIME_CONSTANT <= t_min_s:
+        return None
+    return StepProblem(
+        step_field,
+        f"{what} {step_s} s is too long for the plant's smallest time constant {t_min_s} s, "
+        f"{constant_field} (need at most {t_min_s / MIN_STEPS_PER_TIME_CONSTANT} s)",
+        constant_field,
+    )
+
+
+def check_step(
+    profile: Profile,
+    step_s: float,
+    step_field: str,
+    *,
+    what: str = "solver step",
+    plant: Plant | None = None,
+) -> None:
+    """Raise the :func:`step_problem` of ``step_s``, if any, as a ConfigError."""
+    problem = step_problem(profile, step_s, step_field, what=what, plant=plant)
+    if problem is not None:
+        raise ConfigError(problem.message, field=problem.field)
 
 
 class Bench:
     """One bench in one process."""
 
     def __init__(
-        self, profile: Profile, ambient: Ambient | None = None, solver_step_s: float | None = None
+        self,
+        profile: Profile,
+        ambient: Ambient | None = None,
+        solver_step_s: float | None = None,
+        *,
+        step_field: str | None = None,
     ) -> None:
+        """``solver_step_s`` overrides the profile's ``simulation.solver_step_s``;
+        ``step_field`` names the setting it came from in a refusal (by default
+        ``runtime.plant_step_s`` when it is that value, as in a live gateway)."""
         self.profile = profile
         self.ambient = ambient or Ambient(
             profile.ambient.temperature_c, profile.ambient.pressure_kpa
@@ -48,13 +158,14 @@ class Bench:
         self.device = build_device(profile.loading_device) if profile.loading_device else None
         self.plant = Plant(profile.engine, self.device, self.ambient)
         self.dt_s = solver_step_s or profile.simulation.solver_step_s
-        t_min = self.plant.min_time_constant_s()
-        if self.dt_s * MIN_STEPS_PER_TIME_CONSTANT > t_min:
-            raise ConfigError(
-                f"solver step {self.dt_s} s is too long for the plant's smallest time "
-                f"constant {t_min} s (need at most {t_min / MIN_STEPS_PER_TIME_CONSTANT} s)",
-                field="simulation.solver_step_s",
-            )
+        if step_field is None:
+            if solver_step_s is None or solver_step_s == profile.simulation.solver_step_s:
+                step_field = "simulation.solver_step_s"
+            elif solver_step_s == profile.runtime.plant_step_s:
+                step_field = "runtime.plant_step_s"
+            else:
+                step_field = "solver_step_s"
+        check_step(profile, self.dt_s, step_field, plant=self.plant)
         controllers = profile.controllers
         # the governor carries its own copy of the engine model, never the plant's object
         engine_model = GasGenerator(profile.engine.gas_generator, self.ambient)
