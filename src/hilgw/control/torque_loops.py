@@ -163,9 +163,6 @@ class ExcitationTorqueLoop(TorqueLoop):
 
 
 def torque_loop_for(device: LoadingDevice, params: TorqueLoopParams) -> TorqueLoop:
-    """The inner loop that fits ``device``."""
-    if isinstance(device, HydraulicBrake):
-        return BrakeTorqueLoop(params, device)
-    if isinstance(device, ElectricMachine):
-        return ExcitationTorqueLoop(params, device)
-    raise TypeError(f"no torque loop for {type(device).__name__}")
+    """The inner loop that fits ``device`` (each device declares its own:
+    :meth:`~hilgw.plant.loads.base.LoadingDevice.torque_loop`)."""
+    return device.torque_loop(params)

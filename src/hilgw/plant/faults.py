@@ -1,7 +1,8 @@
 """Plant faults: switches the plant's equations consult, all "healthy" by default.
 
-Two plain dataclasses hold them: :class:`PlantFaults` on the plant (``plant.faults``, the
-gas turbine) and :class:`BrakeFaults` on the hydraulic brake (``device.faults``). A
+Plain dataclasses (:class:`FaultSwitches`) hold them: :class:`PlantFaults` on the plant
+(``plant.faults``, the gas turbine) and, declared by a loading device as its ``faults``,
+:class:`BrakeFaults` on the hydraulic brake (``device.faults``). A
 scenario sets and clears them between cycles; the plant has no clock, so a fault that
 grows over time (load-cell drift) is updated by the caller. Healthy switches leave every
 equation exactly as printed: the checks are a few attribute reads per solver step. The
@@ -66,13 +67,72 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import ClassVar
 
 from hilgw.errors import ConfigError
 
 
 @dataclass(slots=True)
-class PlantFaults:
+class FaultSwitches:
+    """Base of a component's fault switches: named fields, healthy at their defaults.
+
+    A component (the gas turbine, a loading device) declares its switches as a subclass,
+    so the plant and a scenario's plant faults find a switch by name on whichever
+    component has it, without knowing the component's class. The ClassVars say which
+    numeric switches are range-checked by :meth:`set`.
+    """
+
+    #: switches that are fractions in [0, 1)
+    fractions: ClassVar[tuple[str, ...]] = ()
+    #: switches in the closed interval [0, 1]
+    unit_interval: ClassVar[tuple[str, ...]] = ()
+    #: switches that must not be negative
+    non_negative: ClassVar[tuple[str, ...]] = ()
+
+    @property
+    def healthy(self) -> bool:
+        return self == type(self)()
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The switches' names."""
+        return tuple(f.name for f in fields(self))
+
+    def clear(self) -> None:
+        """Back to healthy."""
+        for f in fields(self):
+            setattr(self, f.name, f.default)
+
+    def set(self, name: str, value: bool | float) -> None:
+        """Set one switch by name after checking its type and range; errors name the
+        switch."""
+        if name in self.unit_interval and not 0.0 <= float(value) <= 1.0:
+            raise ConfigError(f"{float(value)} is outside [0, 1]", field=name)
+        kinds = {f.name: f.default for f in fields(self)}
+        if name not in kinds:
+            raise ConfigError(
+                f"no fault '{name}' (known: {', '.join(kinds)})", field=type(self).__name__
+            )
+        if isinstance(kinds[name], bool):
+            setattr(self, name, bool(value))
+            return
+        number = float(value)
+        if not math.isfinite(number):
+            raise ConfigError(f"{number} is not a finite number", field=name)
+        if name in self.fractions and not 0.0 <= number < 1.0:
+            raise ConfigError(f"{number} is outside [0, 1)", field=name)
+        if name in self.non_negative and number < 0.0:
+            raise ConfigError(f"{number} is negative", field=name)
+        setattr(self, name, number)
+
+
+@dataclass(slots=True)
+class PlantFaults(FaultSwitches):
     """Fault switches of the gas turbine (healthy by default)."""
+
+    fractions: ClassVar[tuple[str, ...]] = ("fouling_power_loss", "fouling_speed_loss")
+    unit_interval: ClassVar[tuple[str, ...]] = ("starter_torque_loss",)
+    non_negative: ClassVar[tuple[str, ...]] = ("fuel_metering_excess",)
 
     fuel_valve_stuck: bool = False
     flame_out: bool = False
@@ -82,31 +142,12 @@ class PlantFaults:
     starter_torque_loss: float = 0.0
     fuel_metering_excess: float = 0.0
 
-    @property
-    def healthy(self) -> bool:
-        return self == PlantFaults()
-
-    def clear(self) -> None:
-        """Back to healthy."""
-        _clear(self)
-
-    def set(self, name: str, value: bool | float) -> None:
-        """Set one switch by name, checked (fractions in [0, 1), the starter's loss in
-        [0, 1], the metering excess >= 0)."""
-        if name == "starter_torque_loss" and not 0.0 <= float(value) <= 1.0:
-            raise ConfigError(f"{float(value)} is outside [0, 1]", field=name)
-        _set(
-            self,
-            name,
-            value,
-            fractions=("fouling_power_loss", "fouling_speed_loss"),
-            non_negative=("fuel_metering_excess",),
-        )
-
 
 @dataclass(slots=True)
-class BrakeFaults:
+class BrakeFaults(FaultSwitches):
     """Fault switches of the hydraulic brake (healthy by default)."""
+
+    non_negative: ClassVar[tuple[str, ...]] = ("cavitation_kpa", "air_leak_per_s")
 
     water_supply_lost: bool = False
     inlet_valve_stuck: bool = False
@@ -114,49 +155,3 @@ class BrakeFaults:
     cavitation_kpa: float = 0.0
     air_leak_per_s: float = 0.0
     load_cell_offset_kn: float = 0.0
-
-    @property
-    def healthy(self) -> bool:
-        return self == BrakeFaults()
-
-    def clear(self) -> None:
-        """Back to healthy."""
-        _clear(self)
-
-    def set(self, name: str, value: bool | float) -> None:
-        """Set one switch by name, checked (``cavitation_kpa``, ``air_leak_per_s`` >= 0)."""
-        _set(self, name, value, non_negative=("cavitation_kpa", "air_leak_per_s"))
-
-
-Faults = PlantFaults | BrakeFaults
-
-
-def _clear(faults: Faults) -> None:
-    for f in fields(faults):
-        setattr(faults, f.name, f.default)
-
-
-def _set(
-    faults: Faults,
-    name: str,
-    value: bool | float,
-    fractions: tuple[str, ...] = (),
-    non_negative: tuple[str, ...] = (),
-) -> None:
-    """Set ``name`` after checking its type and range; errors name the switch."""
-    kinds = {f.name: f.default for f in fields(faults)}
-    if name not in kinds:
-        raise ConfigError(
-            f"no fault '{name}' (known: {', '.join(kinds)})", field=type(faults).__name__
-        )
-    if isinstance(kinds[name], bool):
-        setattr(faults, name, bool(value))
-        return
-    number = float(value)
-    if not math.isfinite(number):
-        raise ConfigError(f"{number} is not a finite number", field=name)
-    if name in fractions and not 0.0 <= number < 1.0:
-        raise ConfigError(f"{number} is outside [0, 1)", field=name)
-    if name in non_negative and number < 0.0:
-        raise ConfigError(f"{number} is negative", field=name)
-    setattr(faults, name, number)

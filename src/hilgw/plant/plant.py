@@ -28,7 +28,7 @@ import math
 
 from hilgw.errors import ConfigError, PlantError
 from hilgw.plant.ambient import Ambient
-from hilgw.plant.faults import BrakeFaults, PlantFaults
+from hilgw.plant.faults import FaultSwitches, PlantFaults
 from hilgw.plant.gas_turbine import (
     RPM_TO_RAD_S,
     BenchFreeTurbine,
@@ -126,15 +126,14 @@ class Plant:
         self.gas_generator.faults = faults
 
     @property
-    def device_faults(self) -> BrakeFaults | None:
-        """The loading device's fault switches, if it has any (the hydraulic brake)."""
-        faults = getattr(self.device, "faults", None)
-        return faults if isinstance(faults, BrakeFaults) else None
+    def device_faults(self) -> FaultSwitches | None:
+        """The loading device's fault switches, if it declares any (the hydraulic brake)."""
+        return self.device.faults if self.device is not None else None
 
     def set_fault(self, name: str, value: bool | float) -> None:
         """Set a fault switch of the plant or of its loading device by name (checked)."""
         device_faults = self.device_faults
-        if device_faults is not None and name in BrakeFaults.__dataclass_fields__:
+        if device_faults is not None and name in device_faults.names:
             device_faults.set(name, value)
         else:
             self.faults.set(name, value)

@@ -31,7 +31,6 @@ from hilgw.channels.registry import ChannelRegistry
 from hilgw.control.dynamometer import DynoMode
 from hilgw.control.governor import GovernorMode
 from hilgw.control.torque_loops import TorqueLoop
-from hilgw.plant.loads.hydraulic_brake import HydraulicBrake
 from hilgw.runtime.bench import Bench
 
 GOVERNOR_MODES: tuple[GovernorMode, ...] = get_args(GovernorMode)  # off, angle, n_t, power
@@ -264,15 +263,17 @@ class CommandState:
             self._drive_valves()
 
     def _drive_valves(self) -> None:
-        """Loading mode ``valves``: the controller's valve commands reach the brake."""
+        """Loading mode ``valves``: the controller's direct-drive commands (the brake's valve
+        positions) reach the device, which declares them; a device without any keeps its
+        torque loop."""
         bench = self.bench
-        if not isinstance(bench.device, HydraulicBrake):
+        device = bench.device
+        if device is None or not device.direct_commands:
             return
         if bench.torque_loop is not None:
             self._saved_loop = bench.torque_loop
             bench.torque_loop = None
-        bench.device.commands.inlet_valve = self.values.get("brake_inlet_valve_cmd", 0.0)
-        bench.device.commands.outlet_valve = self.values.get("brake_outlet_valve_cmd", 0.0)
+        device.drive_direct(self.values)
 
     def _restore_torque_loop(self) -> None:
         if self.bench.torque_loop is None and self._saved_loop is not None:

@@ -16,7 +16,6 @@ from typing import Literal
 from xml.sax.saxutils import escape, quoteattr
 
 from hilgw.channels.registry import ChannelRegistry
-from hilgw.plant.loads.synchronous_generator import SynchronousGeneratorParams
 from hilgw.profile.schema import Profile
 
 Band = Literal["top", "bottom", "side"]  # side: the right column (system-wide, no leader)
@@ -290,8 +289,7 @@ def draw_synchronous_generator(profile: Profile, registry: ChannelRegistry) -> D
     """Synchronous generator behind a reducer, feeding a switched star of resistor sections."""
     d = Drawing()
     _generator(d, registry, "sync-generator", "G 3~")
-    device = profile.loading_device
-    total = device.sections_total if isinstance(device, SynchronousGeneratorParams) else 1
+    total = int(getattr(profile.loading_device, "sections_total", 1))  # drawn for its kind
     drawn = min(total, MAX_SECTIONS_DRAWN)
     x0, y = DEVICE_X, SHAFT_Y
     d.parts.append(line_path(f"M{num(x0 + 162)},{num(y)} H{num(x0 + 200)}", "wire", STROKE, 1.5))

@@ -2,21 +2,10 @@
 
 from __future__ import annotations
 
-from hilgw.plant.loads.base import LoadingDevice
-from hilgw.plant.loads.dc_generator import DcGenerator, DcGeneratorParams
-from hilgw.plant.loads.hydraulic_brake import HydraulicBrake, HydraulicBrakeParams
-from hilgw.plant.loads.synchronous_generator import (
-    SynchronousGenerator,
-    SynchronousGeneratorParams,
-)
+from hilgw.plant.loads.base import DeviceParams, LoadingDevice
 
 
-def build_device(
-    params: HydraulicBrakeParams | DcGeneratorParams | SynchronousGeneratorParams,
-) -> LoadingDevice:
-    """A fresh device for the profile's ``loading_device`` section."""
-    if isinstance(params, HydraulicBrakeParams):
-        return HydraulicBrake(params)
-    if isinstance(params, DcGeneratorParams):
-        return DcGenerator(params)
-    return SynchronousGenerator(params)
+def build_device(params: DeviceParams) -> LoadingDevice:
+    """A fresh device for the profile's ``loading_device`` section (each kind's parameters
+    build their own device)."""
+    return params.build()

@@ -3,12 +3,27 @@
 Shaft speed and the device's commands go in; the absorbed torque and the device's own
 measurable quantities come out. A device owns a contiguous slice of the plant's state
 vector, ``x[i:i+len(state_names)]``, and writes the rates of those states.
+
+Everything the runtime needs to know about a device it asks the device, so a new device is
+one subclass (and its parameters one :class:`DeviceParams` subclass), not a branch in the
+plant, the bench or the scenario layer: its inner torque loop (:meth:`LoadingDevice.torque_loop`),
+the commands an external controller may set directly in loading mode ``valves``
+(:attr:`LoadingDevice.direct_commands`) and its fault switches (:attr:`LoadingDevice.faults`,
+which a scenario's device faults look up by name).
 """
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
+from hilgw.plant.params import StrictModel
+
+if TYPE_CHECKING:  # the torque loops import the devices; only their types are needed here
+    from hilgw.control.torque_loops import TorqueLoop, TorqueLoopParams
+    from hilgw.plant.faults import FaultSwitches
 
 RPM_TO_RAD_S = math.pi / 30.0
 
@@ -30,6 +45,17 @@ def first_order(target: float, value: float, time_constant_s: float, rate_limit:
     return rate
 
 
+class DeviceParams(StrictModel):
+    """Base of a loading device's parameters: each kind builds its own device, so
+    :func:`~hilgw.plant.loads.build_device` needs no list of kinds."""
+
+    kind: str
+
+    @abstractmethod
+    def build(self) -> LoadingDevice:
+        """A fresh device with these parameters (standstill, healthy)."""
+
+
 class LoadingDevice(ABC):
     """A loading device on the free-turbine shaft."""
 
@@ -37,6 +63,33 @@ class LoadingDevice(ABC):
     state_names: tuple[str, ...] = ()
     #: names of the commands the device accepts (attributes of ``self.commands``)
     command_names: tuple[str, ...] = ()
+    #: loading mode ``valves`` (direct drive): (command channel, command attribute) pairs
+    #: an external controller sets itself, bypassing the torque loop; empty: the device
+    #: has no direct drive and the mode leaves it to its torque loop
+    direct_commands: tuple[tuple[str, str], ...] = ()
+    #: the device's commands (a dataclass whose fields are :attr:`command_names`)
+    commands: object
+    #: the device's fault switches (None: it has none); plant faults that only this kind of
+    #: device has (a brake's water supply, say) are switches here, found by name
+    faults: FaultSwitches | None = None
+
+    def torque_loop(self, params: TorqueLoopParams) -> TorqueLoop:
+        """The inner loop that turns a torque demand into this device's commands (a bench
+        needs one; a device driven only by its caller, as a replay's prescribed load, may
+        leave this out)."""
+        raise TypeError(f"no torque loop for {type(self).__name__}")
+
+    def drive_direct(self, values: Mapping[str, float]) -> None:
+        """Loading mode ``valves``: copy the :attr:`direct_commands` from a controller's
+        command values (0 for one it has not sent) into the device's commands."""
+        commands = self.commands
+        for channel, attribute in self.direct_commands:
+            setattr(commands, attribute, values.get(channel, 0.0))
+
+    def fault_level(self, switch: str, severity: float) -> float:
+        """The value of fault switch ``switch`` for a scenario's ``severity`` (by default
+        the severity itself; a device maps it where the switch has a physical unit)."""
+        return severity
 
     @property
     @abstractmethod

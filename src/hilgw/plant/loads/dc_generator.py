@@ -34,6 +34,9 @@ class DcGeneratorParams(ElectricMachineParams):
     armature_resistance_ohm: PositiveFloat = 0.02
     load_resistance_ohm: PositiveFloat = Field(0.6, description="R_L at start")
 
+    def build(self) -> DcGenerator:
+        return DcGenerator(self)
+
 
 @dataclass(slots=True)
 class DcGeneratorCommands(ExcitationCommands):

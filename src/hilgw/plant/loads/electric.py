@@ -9,12 +9,16 @@ from __future__ import annotations
 
 from abc import abstractmethod
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from pydantic import Field
 
 from hilgw.errors import OperatingPointError
-from hilgw.plant.loads.base import LoadingDevice, coulomb_friction_nm
+from hilgw.plant.loads.base import DeviceParams, LoadingDevice, coulomb_friction_nm
 from hilgw.plant.params import NonNegativeFloat, PositiveFloat, RisingTableParams, StrictModel
+
+if TYPE_CHECKING:
+    from hilgw.control.torque_loops import TorqueLoop, TorqueLoopParams
 
 DEFAULT_MAGNETISATION = RisingTableParams(x=[0.0, 0.5, 1.0, 1.5, 2.0], y=[0.0, 0.55, 1.0, 1.2, 1.3])
 
@@ -81,7 +85,7 @@ class Excitation:
         return control_v, exciter_v, flux_rel
 
 
-class ElectricMachineParams(StrictModel):
+class ElectricMachineParams(DeviceParams):
     """What every generator load has: reducer, rotor, EMF constant, friction, excitation."""
 
     reducer: ReducerParams
@@ -147,6 +151,12 @@ class ElectricMachine(LoadingDevice):
 
     def clamp(self, x: list[float], i: int) -> None:
         self.excitation.clamp(x, i)
+
+    def torque_loop(self, params: TorqueLoopParams) -> TorqueLoop:
+        # imported here: the torque loops import the devices
+        from hilgw.control.torque_loops import ExcitationTorqueLoop
+
+        return ExcitationTorqueLoop(params, self)
 
     def prepare_steady_load(self) -> None:
         """Make sure a load is connected before the static mode solves for the flux."""

@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from pydantic import Field, model_validator
 
@@ -58,10 +58,14 @@ from hilgw.errors import OperatingPointError
 from hilgw.plant.faults import BrakeFaults
 from hilgw.plant.loads.base import (
     RPM_TO_RAD_S,
+    DeviceParams,
     LoadingDevice,
     coulomb_friction_nm,
 )
 from hilgw.plant.params import Fraction, NonNegativeFloat, PositiveFloat, StrictModel
+
+if TYPE_CHECKING:
+    from hilgw.control.torque_loops import TorqueLoop, TorqueLoopParams
 
 ATMOSPHERE_KPA = 101.325
 WATER_DENSITY_KG_M3 = 998.0
@@ -102,7 +106,7 @@ class HydroaccumulatorParams(StrictModel):
         return self
 
 
-class HydraulicBrakeParams(StrictModel):
+class HydraulicBrakeParams(DeviceParams):
     """Parameters of the water brake; defaults describe a 16 MW, 7,500 rpm machine."""
 
     kind: Literal["hydraulic_brake"] = "hydraulic_brake"
@@ -138,6 +142,9 @@ class HydraulicBrakeParams(StrictModel):
             raise ValueError("cavitation_collapse_kpa must be below cavitation_onset_kpa")
         return self
 
+    def build(self) -> HydraulicBrake:
+        return HydraulicBrake(self)
+
 
 @dataclass(slots=True)
 class BrakeCommands:
@@ -166,6 +173,13 @@ class HydraulicBrake(LoadingDevice):
         "air_mass_rel",
     )
     command_names = ("inlet_valve", "outlet_valve", "water_supply_on")
+    #: loading mode ``valves``: the controller positions both valves itself
+    direct_commands = (
+        ("brake_inlet_valve_cmd", "inlet_valve"),
+        ("brake_outlet_valve_cmd", "outlet_valve"),
+    )
+    commands: BrakeCommands
+    faults: BrakeFaults
 
     def __init__(self, params: HydraulicBrakeParams) -> None:
         self.params = params
@@ -271,6 +285,20 @@ class HydraulicBrake(LoadingDevice):
         return target if target < BOILING_C else BOILING_C
 
     # -- LoadingDevice --
+
+    def torque_loop(self, params: TorqueLoopParams) -> TorqueLoop:
+        # imported here: the brake's torque loop reads this module's constants
+        from hilgw.control.torque_loops import BrakeTorqueLoop
+
+        return BrakeTorqueLoop(params, self)
+
+    def fault_level(self, switch: str, severity: float) -> float:
+        """Cavitation's severity s in 0..1 is s*(regulated pressure - collapse pressure):
+        at s = 1 a brake at its regulated pressure has cavitated completely."""
+        if switch == "cavitation_kpa":
+            p = self.params
+            return severity * (p.accumulator.pressure_set_kpa - p.cavitation_collapse_kpa)
+        return severity
 
     def evaluate(self, x: list[float], i: int, n_fr_rpm: float, dx: list[float]) -> float:
         """The rates and the absorbed torque.

@@ -47,6 +47,9 @@ class SynchronousGeneratorParams(ElectricMachineParams):
             raise ValueError("sections_at_start exceeds sections_total")
         return self
 
+    def build(self) -> SynchronousGenerator:
+        return SynchronousGenerator(self)
+
 
 @dataclass(slots=True)
 class SynchronousGeneratorCommands(ExcitationCommands):
