@@ -92,6 +92,8 @@ def run(args: argparse.Namespace) -> int:
 
         check_output_file(args.output, "--output")
     source = str(resolve(args.profile, "device_profiles", DEFAULT_PROFILE))
+    if args.action == "check":
+        return _check(source)
     profile = load_profile(source)
     if args.action == "import-model":
         return _import_model(args, profile)
@@ -108,23 +110,6 @@ def run(args: argparse.Namespace) -> int:
     from hilgw.profile.artifacts import build_artifacts
 
     artifacts = build_artifacts(profile, source)
-    if args.action == "check":
-        artifacts.raise_problems(source)
-        registry = artifacts.registry
-        counts = {g: len(registry.group(g)) for g in ("scp", "discrete", "rcp", "command")}
-        print(f"{source}: OK")
-        print(
-            f"  bench {profile.bench.id}: {counts['scp']} SCP analog, {counts['discrete']} "
-            f"discrete, {counts['rcp']} RCP channels, {counts['command']} commands"
-        )
-        print(
-            f"  CAN: {len(artifacts.can.frames)} frames, bus load "
-            f"{artifacts.can.bus_load():.1%} of {profile.endpoints.can.bitrate} bit/s"
-        )
-        print(
-            f"  Modbus: {len(artifacts.modbus.entries)} entries; Zenoh: {len(artifacts.zenoh)} keys"
-        )
-        return 0
     artifacts.raise_problems(source)
     if args.action == "export-dbc":
         from hilgw.endpoints.can.dbc import dbc_bytes
@@ -151,6 +136,30 @@ def run(args: argparse.Namespace) -> int:
             f"{e.key}\t{e.kind}\t{e.channel.unit if e.channel else ''}" for e in artifacts.zenoh
         ]
         _emit("\n".join(lines) + "\n", args.output)
+    return 0
+
+
+def _check(source: str) -> int:
+    """``profile check``: the validation pass of every command (``run``, ``simulate``,
+    ``steady``), so a profile checked OK is one they accept; every problem is raised at
+    once as ``file:line: field: message`` lines (exit 2), else a summary is printed."""
+    from hilgw.profile.artifacts import build_artifacts
+    from hilgw.profile.validation import check_profile
+
+    profile = check_profile(source, "check")
+    artifacts = build_artifacts(profile, source)
+    registry = artifacts.registry
+    counts = {g: len(registry.group(g)) for g in ("scp", "discrete", "rcp", "command")}
+    print(f"{source}: OK (for run, simulate and steady)")
+    print(
+        f"  bench {profile.bench.id}: {counts['scp']} SCP analog, {counts['discrete']} "
+        f"discrete, {counts['rcp']} RCP channels, {counts['command']} commands"
+    )
+    print(
+        f"  CAN: {len(artifacts.can.frames)} frames, bus load "
+        f"{artifacts.can.bus_load():.1%} of {profile.endpoints.can.bitrate} bit/s"
+    )
+    print(f"  Modbus: {len(artifacts.modbus.entries)} entries; Zenoh: {len(artifacts.zenoh)} keys")
     return 0
 
 

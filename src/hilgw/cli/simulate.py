@@ -18,7 +18,6 @@ from hilgw.cli.common import (
     add_ambient_argument,
     add_profile_argument,
     add_record_arguments,
-    load_checked_profile,
     positive,
 )
 from hilgw.cli.progress import ProgressBar
@@ -63,11 +62,15 @@ def add_parser(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hilgw.profile.validation import check_profile
     from hilgw.scenarios.loader import load_scenario
     from hilgw.scenarios.runner import run_offline
 
     check_result_paths(args.out, args.junit, args.record)
-    profile = load_checked_profile(args.profile)
+    # the pass ``profile check`` runs, with the steps this run will use
+    profile = check_profile(
+        args.profile, "simulate", solver_step_s=args.solver_step, save_step_s=args.save_step
+    )
     scenario = load_scenario(
         args.scenario, ambient_c=args.ambient_c, parameters=parse_parameters(args.param)
     )

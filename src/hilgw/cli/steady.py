@@ -35,10 +35,10 @@ def add_parser(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hilgw.plant.ambient import Ambient
-    from hilgw.profile.loader import load_profile
+    from hilgw.profile.validation import check_profile
     from hilgw.runtime.bench import Bench
 
-    profile = load_profile(args.profile)
+    profile = check_profile(args.profile, "steady")  # the pass ``profile check`` runs
     ambient = None
     if args.ambient_c is not None:
         ambient = Ambient(args.ambient_c, profile.ambient.pressure_kpa)
