@@ -26,7 +26,6 @@ from hilgw.cli.common import (
     add_record_arguments,
     bench_id,
     integer,
-    load_checked_profile,
     port,
     positive,
 )
@@ -275,9 +274,10 @@ def _check_files(
     """Load the profile and the scenario once before anything starts: a bad file is then
     one error line, not an error after the CAN bus and the servers came up (the gateway
     loads the scenario last, after its endpoints, to check its bus faults against them)."""
+    from hilgw.profile.validation import check_profile
     from hilgw.scenarios.loader import load_scenario
 
-    load_checked_profile(args.profile)
+    check_profile(args.profile, "run")  # the pass ``profile check`` runs, for a live run
     if scenario is not None and args.start_speed_rpm is None:
         load_scenario(scenario, ambient_c=args.ambient_c, parameters=parameters)
 
