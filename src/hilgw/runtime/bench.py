@@ -22,6 +22,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from pydantic import BaseModel
+
 from hilgw.control.dynamometer import DynamometerController
 from hilgw.control.governor import LIMITER_CODES, Governor
 from hilgw.control.start_sequence import StartSequence
@@ -30,8 +32,6 @@ from hilgw.errors import ConfigError, OperatingPointError
 from hilgw.plant.ambient import Ambient
 from hilgw.plant.gas_turbine import RPM_TO_RAD_S, GasGenerator
 from hilgw.plant.loads import build_device
-from hilgw.plant.loads.electric import ElectricMachineParams
-from hilgw.plant.loads.hydraulic_brake import HydraulicBrakeParams
 from hilgw.plant.plant import FT, GG, Plant
 from hilgw.profile.schema import Profile
 
@@ -57,7 +57,12 @@ def build_plant(profile: Profile, ambient: Ambient | None = None) -> Plant:
 
 def _named_time_constants(profile: Profile) -> list[tuple[str, float]]:
     """The plant's time constants with their dotted profile fields, so a step problem can
-    name the one to edit (:meth:`Plant.min_time_constant_s` knows only the values)."""
+    name the one to edit (:meth:`Plant.min_time_constant_s` knows only the values).
+
+    The engine's are listed; a loading device's are found by name (every
+    ``*time_constant_s`` setting of its parameters), so a new device kind needs no entry
+    here (devices declare themselves: :mod:`hilgw.plant.loads.base`).
+    """
     engine = profile.engine
     g = engine.gas_generator
     named = [
@@ -68,18 +73,20 @@ def _named_time_constants(profile: Profile) -> list[tuple[str, float]]:
     if engine.model == "bench":
         if engine.free_turbine is not None:
             named.append(("engine.free_turbine.t_n_s", engine.free_turbine.t_n_s))
-        device = profile.loading_device
-        if isinstance(device, HydraulicBrakeParams):
-            named.append(("loading_device.valve_time_constant_s", device.valve_time_constant_s))
-            named.append(("loading_device.thermal_time_constant_s", device.thermal_time_constant_s))
-        elif isinstance(device, ElectricMachineParams):
-            named.append(
-                (
-                    "loading_device.excitation.exciter_time_constant_s",
-                    device.excitation.exciter_time_constant_s,
-                )
-            )
+        if profile.loading_device is not None:
+            named += _time_constant_fields(profile.loading_device, "loading_device")
     return named
+
+
+def _time_constant_fields(params: BaseModel, where: str) -> list[tuple[str, float]]:
+    """Every ``*time_constant_s`` number in ``params`` and its sections, in field order."""
+    found: list[tuple[str, float]] = []
+    for name, value in params:
+        if isinstance(value, BaseModel):
+            found += _time_constant_fields(value, f"{where}.{name}")
+        elif name.endswith("time_constant_s") and isinstance(value, int | float):
+            found.append((f"{where}.{name}", float(value)))
+    return found
 
 
 def smallest_time_constant(profile: Profile, plant: Plant | None = None) -> tuple[str, float]:
