@@ -22,7 +22,7 @@ import time
 from typing import Any
 
 from hilgw.runtime.gateway import Gateway
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 from hilgw.runtime.scheduling import bare_loop
 from hilgw.scenarios.fault_specs import FaultSpec
 from hilgw.scenarios.injector import FaultInjector

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from hilgw.runtime.gateway import Gateway
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 from hilgw.runtime.timing import DurationStats, LatenessStats
 
 # this script's folder holds benchmarks/zenoh_stream.py, which would shadow the zenoh package

@@ -31,7 +31,7 @@ import can
 
 from hilgw.endpoints.base import CommandUpdate, Endpoint
 from hilgw.runtime.clock import RealtimeClock
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 from hilgw.runtime.scheduling import bare_loop
 from hilgw.runtime.timing import LatenessStats
 

@@ -35,7 +35,7 @@ import time
 
 from hilgw.endpoints.modbus.endpoint import ModbusEndpoint
 from hilgw.runtime.gateway import Gateway
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 from hilgw.runtime.scheduling import bare_loop
 from hilgw.runtime.timing import LatenessStats
 

@@ -77,7 +77,7 @@ from hilgw.endpoints.zenoh.params import ZenohParams
 from hilgw.endpoints.zenoh.session import open_session
 from hilgw.profile.loader import DEFAULT_PROFILE, read_yaml, resolve
 from hilgw.runtime.clock import RealtimeClock
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 from hilgw.runtime.scheduling import bare_loop, set_fifo_priority
 from hilgw.runtime.timing import LatenessStats
 

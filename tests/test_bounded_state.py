@@ -115,7 +115,7 @@ def test_a_reset_held_while_the_heartbeat_is_lost_does_not_flap_the_watchdog() -
 
 @pytest.mark.parametrize("max_rows", [0, 25, None])
 def test_a_live_scenario_keeps_at_most_max_rows(max_rows: int | None) -> None:
-    from hilgw.runtime.launch import build_gateway
+    from hilgw.launch import build_gateway
 
     gateway = build_gateway(
         None,

@@ -57,7 +57,7 @@ from hilgw.endpoints.modbus.register_map import RegisterEntry
 from hilgw.endpoints.zenoh.codec import RcpBlock, ScpSample, decode
 from hilgw.endpoints.zenoh.endpoint import ZenohEndpoint
 from hilgw.runtime.gateway import Gateway
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 from livegateway import Running, free_port, wait_for
 
 ENDPOINTS = ("can", "modbus", "zenoh")

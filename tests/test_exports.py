@@ -388,7 +388,7 @@ def test_every_enumerated_channel_has_a_value_table(
 def test_a_live_frame_decodes_to_value_names(dbc_path: Path) -> None:
     import can
 
-    from hilgw.runtime.launch import build_gateway
+    from hilgw.launch import build_gateway
     from livegateway import Running
 
     channel = f"exports-{os.getpid()}"
@@ -548,7 +548,7 @@ def test_mbpoll_reads_an_entry_with_the_csvs_arguments(
     modbus_rows: list[dict[str, str]],
 ) -> None:
     from hilgw.endpoints.modbus.endpoint import ModbusEndpoint
-    from hilgw.runtime.launch import build_gateway
+    from hilgw.launch import build_gateway
     from livegateway import Running
 
     mbpoll = shutil.which("mbpoll")

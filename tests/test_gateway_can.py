@@ -19,7 +19,7 @@ from hilgw.endpoints.can.dbc import dbc_text
 from hilgw.refcontroller.can_link import CanLink
 from hilgw.refcontroller.controller import MEASURED, ReferenceController, parse_schedule
 from hilgw.runtime.gateway import Gateway
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 from livegateway import Running, free_port, wait_for
 
 CHANNELS = iter(range(10_000))

@@ -31,7 +31,7 @@ from hilgw.profile.icd import Icd, build_icd
 from hilgw.profile.icd_render import render_html, render_markdown
 from hilgw.profile.loader import DEFAULT_PROFILE, resolve
 from hilgw.runtime.gateway import Gateway
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 from livegateway import Running, wait_for
 
 CHANNELS = iter(range(10_000))

@@ -34,7 +34,7 @@ from hilgw.endpoints.modbus.endpoint import ModbusEndpoint
 from hilgw.endpoints.modbus.register_map import RegisterEntry
 from hilgw.errors import ConfigError
 from hilgw.runtime.gateway import Gateway
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 from livegateway import Running, wait_for
 
 HOST = "127.0.0.1"

@@ -48,7 +48,7 @@ from hilgw.endpoints.modbus.params import RtuParams
 from hilgw.endpoints.modbus.register_map import RegisterEntry
 from hilgw.errors import EndpointError
 from hilgw.runtime.gateway import Gateway
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 
 HOST = "127.0.0.1"
 DEVICE_ID = 1

@@ -33,7 +33,7 @@ from hilgw.recording.params import RecordParams
 from hilgw.recording.writer import RCP_WAITING_BATCHES, WAITING_BATCHES, RecordingWriter
 from hilgw.runtime.clock import FastClock
 from hilgw.runtime.gateway import Gateway
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 from livegateway import wait_for
 
 CLI = [sys.executable, "-m", "hilgw.cli"]

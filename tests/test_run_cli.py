@@ -15,7 +15,7 @@ import pytest
 from pymodbus.client import ModbusTcpClient
 
 from hilgw.runtime.gateway import Gateway
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 
 RUN = [
     *(sys.executable, "-m", "hilgw.cli", "run", "--socketcand-port", "0", "--modbus-port", "0"),

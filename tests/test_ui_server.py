@@ -22,7 +22,7 @@ import pytest
 from hilgw.endpoints.zenoh.codec import RcpBlock
 from hilgw.endpoints.zenoh.session import client_session
 from hilgw.errors import ConfigError
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 from hilgw.ui.hall import History
 from hilgw.ui.protocols import ProtocolStore
 from hilgw.ui.security import authorised, check_listen, is_loopback, origin_allowed

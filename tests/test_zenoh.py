@@ -38,7 +38,7 @@ from hilgw.endpoints.zenoh.endpoint import ZenohEndpoint
 from hilgw.endpoints.zenoh.keys import KeyEntry
 from hilgw.errors import CommandRejectedError
 from hilgw.runtime.gateway import Gateway
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 from livegateway import Running, free_port, wait_for
 
 DEFAULT_BENCH = "gpu12-hb"

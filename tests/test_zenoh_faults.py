@@ -31,7 +31,7 @@ from hilgw.endpoints.zenoh.codec import RcpBlock, ScpSample, Snapshot, decode
 from hilgw.endpoints.zenoh.endpoint import ZenohEndpoint
 from hilgw.errors import ConfigError
 from hilgw.runtime.gateway import Gateway
-from hilgw.runtime.launch import build_gateway
+from hilgw.launch import build_gateway
 from livegateway import Running, free_port, wait_for
 
 FAST = "n_fr_fast_rpm"  # an SCP channel sampled every cycle (1 kHz)

@@ -21,10 +21,10 @@ from collections.abc import Callable, Mapping
 
 from hilgw.channels.chain import AnalogChain, DiscreteChain, Reading, SpeedPickupChain
 from hilgw.channels.faults import ChannelFault, FaultStack, channels_by_fault, unknown_channel
+from hilgw.channels.process_image import ProcessImage
 from hilgw.channels.registry import ChannelRegistry
 from hilgw.channels.schema import AnalogChannelParams, DiscreteChannelParams
 from hilgw.channels.sensors import SpeedPickupParams
-from hilgw.channels.status import STATUS_STALE
 
 Chain = AnalogChain | SpeedPickupChain | DiscreteChain
 Sampler = Callable[[float, float], Reading]
@@ -49,17 +49,18 @@ class ScpSystem:
                 self.chains.append(SpeedPickupChain(params, params.sensor.teeth, offset))
             else:
                 self.chains.append(AnalogChain(params, offset, rng))
-        n = len(self.specs)
         self._index = {spec.name: k for k, spec in enumerate(self.specs)}
         self._rcp_names = frozenset(spec.name for spec in registry.group("rcp"))
         #: what ``update`` calls per channel: ``chain.sample``, or its faulted path
         self._samplers: list[Sampler] = [chain.sample for chain in self.chains]
         #: per faulted channel: its (fault id, started fault) in injection order
         self._faults: dict[int, list[tuple[str, ChannelFault]]] = {}
-        self.values = [math.nan] * n
-        self.counts = [0] * n
-        self.status = [STATUS_STALE] * n
-        self.sample_time_s = [math.nan] * n
+        #: what endpoints read: the lists below are the image's own (one copy of the data)
+        self.image = ProcessImage(tuple(spec.name for spec in self.specs))
+        self.values = self.image.values
+        self.counts = self.image.counts
+        self.status = self.image.status
+        self.sample_time_s = self.image.sample_time_s
         self.quantity_of = [spec.quantity or "" for spec in self.specs]
         groups: dict[tuple[float, float], list[int]] = {}
         rank: dict[float, int] = {}
@@ -74,7 +75,7 @@ class ScpSystem:
         self._next_due = [0.0] * len(self._groups)  # everything is sampled at t = 0 first
         self.samples_taken = 0
         #: indices of the channels sampled by the latest update (what is new to publish)
-        self.last_sampled: list[int] = []
+        self.last_sampled: list[int] = self.image.last_sampled
 
     def update(self, t_s: float, quantities: Mapping[str, float]) -> int:
         """Sample every channel that is due at ``t_s``; returns how many were sampled.

@@ -26,9 +26,9 @@ from hilgw.cli.common import (
     add_record_arguments,
     bench_id,
     integer,
-    port,
     positive,
 )
+from hilgw.endpoints.registry import endpoint_kinds
 from hilgw.limits import MAX_POWER_KW, MAX_RUN_S, MAX_SPEED_RPM
 
 
@@ -58,41 +58,9 @@ def add_parser(subparsers: Any) -> None:
     )
     parser.add_argument("--junit", type=Path, default=None, metavar="FILE")
     parser.add_argument("--time-mode", choices=("realtime", "fast", "lockstep"), default=None)
-    parser.add_argument(
-        "--can-interface",
-        default=None,
-        metavar="I",
-        help="python-can interface (default: the profile's)",
-    )
-    parser.add_argument("--can-channel", default=None, metavar="C")
-    parser.add_argument(
-        "--socketcand-port",
-        type=port(0, note=" (0: off)"),
-        default=None,
-        metavar="PORT",
-        help="serve CAN over TCP on 127.0.0.1:PORT (default 29536, 0: off)",
-    )
-    parser.add_argument(
-        "--modbus-port",
-        type=port(-1, note=" (0: any free port, -1: no Modbus)"),
-        default=None,
-        metavar="PORT",
-        help="Modbus TCP port on the profile's bind address (default: the profile's, "
-        "5020; 0: any free port; -1: no Modbus)",
-    )
-    parser.add_argument(
-        "--zenoh-listen",
-        default=None,
-        metavar="ENDPOINT",
-        help="Zenoh listen endpoint (default: the profile's, tcp/127.0.0.1:7447; off: no Zenoh)",
-    )
-    parser.add_argument(
-        "--zenoh-connect",
-        action="append",
-        default=None,
-        metavar="ENDPOINT",
-        help="Zenoh endpoint to connect to, repeatable (a test hall's router: hilgw router)",
-    )
+    for kind in endpoint_kinds():  # each fieldbus adds its own options
+        if kind.add_options is not None:
+            kind.add_options(parser)
     parser.add_argument(
         "--bench-id",
         type=bench_id,
@@ -151,7 +119,7 @@ def add_parser(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from hilgw.cli.simulate import check_result_paths, parse_parameters
     from hilgw.files import check_output_file
-    from hilgw.runtime.launch import build_gateway
+    from hilgw.launch import LaunchOptions, endpoint_option_names, launch
 
     check_result_paths(args.out, args.junit, args.record)
     if args.status_json is not None:
@@ -162,18 +130,11 @@ def run(args: argparse.Namespace) -> int:
     parameters = parse_parameters(args.param)
     _check_files(args, scenario, parameters)
     logging.basicConfig(level=logging.INFO, format="hilgw run: %(message)s")
-    gateway = build_gateway(
-        args.profile,
+    options = LaunchOptions(
         controller=args.controller,
         time_mode=args.time_mode,
-        can_interface=args.can_interface,
-        can_channel=args.can_channel,
-        socketcand_port=args.socketcand_port,
-        modbus_port=args.modbus_port,
         realtime_priority=args.rt_priority,
         cycle_cpu=args.cycle_cpu,
-        zenoh_listen=args.zenoh_listen,
-        zenoh_connect=args.zenoh_connect,
         bench_id=args.bench_id,
         scenario=scenario,
         scenario_parameters=parameters,
@@ -186,7 +147,13 @@ def run(args: argparse.Namespace) -> int:
         # the rows feed run.csv, the summary and the plot of --out only; a live run may
         # last all night, so it keeps the newest hour of them at most (and none otherwise)
         max_rows=LIVE_ROWS if args.out is not None else 0,
+        endpoint_options={
+            name: getattr(args, name)
+            for name in endpoint_option_names()
+            if getattr(args, name, None) is not None
+        },
     )
+    gateway = launch(args.profile, options)
     interactive = sys.stderr.isatty()
     if not args.quiet:
 

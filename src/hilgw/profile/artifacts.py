@@ -1,5 +1,6 @@
-"""Everything generated from one profile: the channel registry, the CAN layout (and so
-the DBC), the Modbus register map and the Zenoh keys, with every problem found.
+"""Everything generated from one profile: the channel registry and each endpoint kind's
+view of it (the CAN layout and so the DBC, the Modbus register map, the Zenoh keys, the
+OPC UA address space), with every problem found.
 
 ``hilgw profile check`` reports these problems; the runtime refuses a profile with any.
 """
@@ -7,12 +8,11 @@ the DBC), the Modbus register map and the Zenoh keys, with every problem found.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 from hilgw.channels.acquisition import GATEWAY_QUANTITIES, rms_quantity
 from hilgw.channels.registry import ChannelRegistry
-from hilgw.endpoints.can.layout import CanLayout, build_layout
-from hilgw.endpoints.modbus.register_map import RegisterMap, build_register_map
-from hilgw.endpoints.zenoh.keys import KeyEntry, build_keys
+from hilgw.endpoints.registry import Artifact, endpoint_kinds
 from hilgw.errors import ConfigError
 from hilgw.plant.ambient import Ambient
 from hilgw.plant.loads import build_device
@@ -39,16 +39,32 @@ def build_registry(profile: Profile, source: str = "") -> ChannelRegistry:
     return ChannelRegistry.build(profile.acquisition, plant_quantities(profile), source)
 
 
+T = TypeVar("T")
+
+
 @dataclass(slots=True)
 class ProfileArtifacts:
-    """The generated views of one profile."""
+    """The generated views of one profile: the channel registry and, per enabled or not
+    endpoint kind, its artifact (``views["can"]``: the CAN layout; also as attributes,
+    ``artifacts.can``), with every problem found."""
 
     profile: Profile
     registry: ChannelRegistry
-    can: CanLayout
-    modbus: RegisterMap
-    zenoh: list[KeyEntry]
+    views: dict[str, Artifact]
     problems: list[tuple[str, str]]
+
+    def view(self, name: str, kind: type[T]) -> T:
+        """The artifact of endpoint kind ``name``, checked to be a ``kind``."""
+        artifact = self.views.get(name)
+        if not isinstance(artifact, kind):
+            raise ConfigError(f"no {kind.__name__} for endpoint kind '{name}'")
+        return artifact
+
+    def __getattr__(self, name: str) -> Any:
+        try:
+            return self.views[name]
+        except KeyError:
+            raise AttributeError(name) from None
 
     def raise_problems(self, source: str = "") -> None:
         """Raise one ConfigError listing every problem, if there are any."""
@@ -58,12 +74,15 @@ class ProfileArtifacts:
 
 
 def build_artifacts(profile: Profile, source: str = "") -> ProfileArtifacts:
-    """Build every view and collect every problem (registry problems raise at once)."""
+    """Build every kind's view and collect every problem (registry problems raise at
+    once). Each kind's artifact is built whether or not the kind is enabled: ``profile
+    check`` reports a bad register map even in a profile that runs without Modbus."""
     registry = build_registry(profile, source)
-    endpoints = profile.endpoints
-    can = build_layout(registry, endpoints.can)
-    modbus = build_register_map(registry, endpoints.modbus)
-    keys, key_problems = build_keys(registry, endpoints.zenoh, profile.bench.id)
-    problems = [*can.problems, *modbus.problems, *key_problems]
+    views: dict[str, Artifact] = {}
+    problems: list[tuple[str, str]] = []
+    for kind in endpoint_kinds():
+        artifact = kind.build_artifact(registry, profile.endpoints.of(kind.name), profile.bench.id)
+        views[kind.name] = artifact
+        problems += artifact.problems
     problems += channel_problems(profile.protection, registry)
-    return ProfileArtifacts(profile, registry, can, modbus, keys, problems)
+    return ProfileArtifacts(profile, registry, views, problems)

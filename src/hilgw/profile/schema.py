@@ -6,7 +6,7 @@ composes them, so a parameter is described once, next to the equation that uses 
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
 from pydantic import Field, model_validator
 
@@ -15,9 +15,7 @@ from hilgw.control.dynamometer import DynamometerParams
 from hilgw.control.governor import GovernorParams
 from hilgw.control.start_sequence import StartSequenceParams
 from hilgw.control.torque_loops import TorqueLoopParams
-from hilgw.endpoints.can.params import CanParams
-from hilgw.endpoints.modbus.params import ModbusParams
-from hilgw.endpoints.zenoh.params import ZenohParams
+from hilgw.endpoints.registry import EndpointsParamsBase, endpoint_kinds, endpoints_model
 from hilgw.limits import BENCH_ID_PATTERN
 from hilgw.plant.gas_turbine import GasTurbineParams
 from hilgw.plant.loads.dc_generator import DcGeneratorParams
@@ -64,12 +62,12 @@ class ControllersParams(StrictModel):
     start_sequence: StartSequenceParams = StartSequenceParams()
 
 
-class EndpointsParams(StrictModel):
-    """The fieldbus endpoints; each is generated from the one channel registry."""
-
-    can: CanParams = CanParams()
-    modbus: ModbusParams = ModbusParams()
-    zenoh: ZenohParams = ZenohParams()
+# The fieldbus endpoints, one section per registered kind (hilgw.endpoints.registry):
+# a new fieldbus adds its section by registering, not by a line here.
+if TYPE_CHECKING:
+    EndpointsParams = EndpointsParamsBase
+else:
+    EndpointsParams = endpoints_model(endpoint_kinds())
 
 
 class Profile(StrictModel):
@@ -83,7 +81,7 @@ class Profile(StrictModel):
     controllers: ControllersParams = ControllersParams()
     simulation: SimulationParams = SimulationParams()
     acquisition: AcquisitionParams = AcquisitionParams()
-    endpoints: EndpointsParams = EndpointsParams()
+    endpoints: EndpointsParams = Field(default_factory=EndpointsParams)
     runtime: RuntimeParams = RuntimeParams()
     protection: ProtectionParams = ProtectionParams()
 

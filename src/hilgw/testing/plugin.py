@@ -48,7 +48,7 @@ def _free_port() -> int:
 def hilgw_bench(request: pytest.FixtureRequest) -> Iterator[LiveBench]:
     """A bench running for one test, stopped afterwards; start it at an operating point
     with ``@pytest.mark.hilgw(start_speed_rpm=..., start_power_kw=...)``."""
-    from hilgw.runtime.launch import build_gateway
+    from hilgw.launch import build_gateway
     from hilgw.testing.bench import LiveBench
 
     config = request.config

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from hilgw.plant.params import PositiveFloat, StrictModel
+from hilgw.endpoints.registry import EndpointParams
+from hilgw.plant.params import PositiveFloat
 
 
-class CanParams(StrictModel):
+class CanParams(EndpointParams):
     """Bus, identifiers and layout rules of the CAN endpoint."""
 
-    enabled: bool = True
     interface: str = "socketcan"
     channel: str = "vcan0"
     bitrate: int = Field(500_000, ge=10_000, le=1_000_000)

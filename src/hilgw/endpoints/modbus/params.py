@@ -16,6 +16,7 @@ from typing import Literal
 
 from pydantic import Field, IPvAnyNetwork, model_validator
 
+from hilgw.endpoints.registry import EndpointParams
 from hilgw.plant.params import StrictModel
 
 
@@ -42,10 +43,9 @@ class RtuParams(StrictModel):
         return 0.00175 if self.baudrate > 19200 else 3.5 * self.char_time_s
 
 
-class ModbusParams(StrictModel):
+class ModbusParams(EndpointParams):
     """Server, device id, value format and where each table's allocation starts."""
 
-    enabled: bool = True
     host: str = Field("127.0.0.1", description="bind address (loopback by default)")
     port: int = Field(5020, ge=0, le=65535, description="TCP port (0: any free port)")
     allowed_clients: list[IPvAnyNetwork] = Field(

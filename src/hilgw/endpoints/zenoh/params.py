@@ -6,10 +6,11 @@ from typing import Any, Literal
 
 from pydantic import Field
 
-from hilgw.plant.params import PositiveFloat, StrictModel
+from hilgw.endpoints.registry import EndpointParams
+from hilgw.plant.params import PositiveFloat
 
 
-class ZenohParams(StrictModel):
+class ZenohParams(EndpointParams):
     """Session mode, endpoints and the key prefix (scouting off unless asked for).
 
     ``tls``, ``access_control`` and ``config`` are passed to Zenoh as they are (its own
@@ -17,7 +18,6 @@ class ZenohParams(StrictModel):
     ``path: value``), so a deployment across machines is a profile change.
     """
 
-    enabled: bool = True
     prefix: str = Field("hilgw", pattern=r"^[A-Za-z0-9_-]+(/[A-Za-z0-9_-]+)*$")
     mode: Literal["peer", "client", "router"] = "peer"
     listen: list[str] = Field(default_factory=lambda: ["tcp/127.0.0.1:7447"])
