@@ -21,8 +21,8 @@ import statistics
 import time
 from typing import Any
 
-from hilgw.runtime.gateway import Gateway
 from hilgw.launch import build_gateway
+from hilgw.runtime.gateway import Gateway
 from hilgw.runtime.scheduling import bare_loop
 from hilgw.scenarios.fault_specs import FaultSpec
 from hilgw.scenarios.injector import FaultInjector

@@ -28,8 +28,8 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from hilgw.runtime.gateway import Gateway
 from hilgw.launch import build_gateway
+from hilgw.runtime.gateway import Gateway
 from hilgw.runtime.timing import DurationStats, LatenessStats
 
 # this script's folder holds benchmarks/zenoh_stream.py, which would shadow the zenoh package

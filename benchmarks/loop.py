@@ -30,8 +30,8 @@ import time
 import can
 
 from hilgw.endpoints.base import CommandUpdate, Endpoint
-from hilgw.runtime.clock import RealtimeClock
 from hilgw.launch import build_gateway
+from hilgw.runtime.clock import RealtimeClock
 from hilgw.runtime.scheduling import bare_loop
 from hilgw.runtime.timing import LatenessStats
 

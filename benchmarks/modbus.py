@@ -34,8 +34,8 @@ import threading
 import time
 
 from hilgw.endpoints.modbus.endpoint import ModbusEndpoint
-from hilgw.runtime.gateway import Gateway
 from hilgw.launch import build_gateway
+from hilgw.runtime.gateway import Gateway
 from hilgw.runtime.scheduling import bare_loop
 from hilgw.runtime.timing import LatenessStats
 

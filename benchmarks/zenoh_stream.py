@@ -75,9 +75,9 @@ from hilgw.endpoints.zenoh.codec import (
 )
 from hilgw.endpoints.zenoh.params import ZenohParams
 from hilgw.endpoints.zenoh.session import open_session
+from hilgw.launch import build_gateway
 from hilgw.profile.loader import DEFAULT_PROFILE, read_yaml, resolve
 from hilgw.runtime.clock import RealtimeClock
-from hilgw.launch import build_gateway
 from hilgw.runtime.scheduling import bare_loop, set_fifo_priority
 from hilgw.runtime.timing import LatenessStats
 

@@ -31,9 +31,9 @@ from hilgw.endpoints.can.layout import CanLayout
 from hilgw.endpoints.can.socketcand import SocketcandServer
 from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.errors import ConfigError
+from hilgw.launch import build_gateway
 from hilgw.profile.artifacts import build_artifacts
 from hilgw.profile.schema import Profile
-from hilgw.launch import build_gateway
 from livegateway import Running, free_port, wait_for
 
 STEP_S = 0.001  # the bench-time grid of the tests: a 1 kHz runtime

@@ -56,8 +56,8 @@ from hilgw.endpoints.modbus.endpoint import ModbusEndpoint
 from hilgw.endpoints.modbus.register_map import RegisterEntry
 from hilgw.endpoints.zenoh.codec import RcpBlock, ScpSample, decode
 from hilgw.endpoints.zenoh.endpoint import ZenohEndpoint
-from hilgw.runtime.gateway import Gateway
 from hilgw.launch import build_gateway
+from hilgw.runtime.gateway import Gateway
 from livegateway import Running, free_port, wait_for
 
 ENDPOINTS = ("can", "modbus", "zenoh")

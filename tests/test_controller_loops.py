@@ -17,9 +17,9 @@ import yaml
 
 from hilgw.endpoints.can.dbc import dbc_text
 from hilgw.endpoints.modbus.register_map import register_map_csv
+from hilgw.launch import build_gateway
 from hilgw.profile.artifacts import build_artifacts
 from hilgw.profile.loader import load_profile, read_yaml, resolve
-from hilgw.launch import build_gateway
 from livegateway import Running, free_port
 
 GOVERNOR = ("governor_mode", "a_diz_deg", "n_t_setpoint_rpm", "power_setpoint_kw")

@@ -16,10 +16,10 @@ import pytest
 
 from hilgw.endpoints.can.codec import FrameCodec
 from hilgw.endpoints.can.dbc import dbc_text
+from hilgw.launch import build_gateway
 from hilgw.refcontroller.can_link import CanLink
 from hilgw.refcontroller.controller import MEASURED, ReferenceController, parse_schedule
 from hilgw.runtime.gateway import Gateway
-from hilgw.launch import build_gateway
 from livegateway import Running, free_port, wait_for
 
 CHANNELS = iter(range(10_000))

@@ -26,12 +26,12 @@ from hilgw.endpoints.base import OperatorRequest
 from hilgw.endpoints.can.codec import crc8_sae_j1850
 from hilgw.endpoints.can.dbc import dbc_text
 from hilgw.endpoints.can.layout import SYNC_DONE_DLC
+from hilgw.launch import build_gateway
 from hilgw.profile.artifacts import build_artifacts
 from hilgw.profile.icd import Icd, build_icd
 from hilgw.profile.icd_render import render_html, render_markdown
 from hilgw.profile.loader import DEFAULT_PROFILE, resolve
 from hilgw.runtime.gateway import Gateway
-from hilgw.launch import build_gateway
 from livegateway import Running, wait_for
 
 CHANNELS = iter(range(10_000))

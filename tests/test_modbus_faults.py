@@ -33,8 +33,8 @@ from hilgw.endpoints.faults import BusFault
 from hilgw.endpoints.modbus.endpoint import ModbusEndpoint
 from hilgw.endpoints.modbus.register_map import RegisterEntry
 from hilgw.errors import ConfigError
-from hilgw.runtime.gateway import Gateway
 from hilgw.launch import build_gateway
+from hilgw.runtime.gateway import Gateway
 from livegateway import Running, wait_for
 
 HOST = "127.0.0.1"

@@ -39,9 +39,9 @@ from hilgw.endpoints.modbus.params import ModbusParams
 from hilgw.endpoints.modbus.pdu import EXCEPTION_REASONS
 from hilgw.endpoints.modbus.writes import MAX_WRITES_PER_POLL, WRITE_QUEUE_SLOTS
 from hilgw.errors import ConfigError
+from hilgw.launch import build_gateway
 from hilgw.profile.loader import bundled_dir, load_profile
 from hilgw.runtime.gateway import Gateway
-from hilgw.launch import build_gateway
 from livegateway import Running, wait_for
 
 HOST = "127.0.0.1"

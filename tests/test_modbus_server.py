@@ -47,8 +47,8 @@ from hilgw.endpoints.modbus.framing import crc16_modbus, encode_rtu
 from hilgw.endpoints.modbus.params import RtuParams
 from hilgw.endpoints.modbus.register_map import RegisterEntry
 from hilgw.errors import EndpointError
-from hilgw.runtime.gateway import Gateway
 from hilgw.launch import build_gateway
+from hilgw.runtime.gateway import Gateway
 
 HOST = "127.0.0.1"
 DEVICE_ID = 1

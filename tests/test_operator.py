@@ -21,9 +21,9 @@ import pytest
 
 from hilgw.endpoints.zenoh.endpoint import MAX_COMMAND_BYTES, ZenohEndpoint
 from hilgw.endpoints.zenoh.session import client_session
+from hilgw.launch import build_gateway
 from hilgw.profile.loader import load_profile
 from hilgw.runtime.gateway import Gateway
-from hilgw.launch import build_gateway
 from hilgw.scenarios.driver import ScenarioDriver
 from hilgw.scenarios.loader import load_scenario
 from hilgw.scenarios.runner import offline_gateway

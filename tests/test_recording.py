@@ -24,6 +24,7 @@ from nptdms import TdmsFile  # type: ignore[import-untyped]
 from hilgw.channels.acquisition import RCP_BUFFER_S
 from hilgw.endpoints.can.dbc import dbc_text
 from hilgw.errors import ConfigError
+from hilgw.launch import build_gateway
 from hilgw.profile.artifacts import build_artifacts
 from hilgw.profile.loader import DEFAULT_PROFILE, load_profile, resolve
 from hilgw.recording.batch import Batch, RcpBlock
@@ -33,7 +34,6 @@ from hilgw.recording.params import RecordParams
 from hilgw.recording.writer import RCP_WAITING_BATCHES, WAITING_BATCHES, RecordingWriter
 from hilgw.runtime.clock import FastClock
 from hilgw.runtime.gateway import Gateway
-from hilgw.launch import build_gateway
 from livegateway import wait_for
 
 CLI = [sys.executable, "-m", "hilgw.cli"]

@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 from pymodbus.client import ModbusTcpClient
 
-from hilgw.runtime.gateway import Gateway
 from hilgw.launch import build_gateway
+from hilgw.runtime.gateway import Gateway
 
 RUN = [
     *(sys.executable, "-m", "hilgw.cli", "run", "--socketcand-port", "0", "--modbus-port", "0"),

@@ -33,10 +33,10 @@ from hilgw.endpoints.can.socketcand import (
     SocketcandServer,
 )
 from hilgw.errors import ConfigError, EndpointError
+from hilgw.launch import build_gateway
 from hilgw.profile.artifacts import build_artifacts
 from hilgw.profile.schema import Profile
 from hilgw.runtime.gateway import Gateway
-from hilgw.launch import build_gateway
 from livegateway import Running, free_port, wait_for
 
 MARKER_ID = 0x7F0  # a valid standard ID that is no command frame: relayed, then unknown_id

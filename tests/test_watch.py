@@ -46,8 +46,8 @@ from hilgw.cli.watch_view import (
     render,
 )
 from hilgw.endpoints.zenoh.codec import RcpBlock, decode, encode_rcp, encode_scp, encode_snapshot
-from hilgw.runtime.gateway import Gateway
 from hilgw.launch import build_gateway
+from hilgw.runtime.gateway import Gateway
 from livegateway import Running, free_port
 
 POWER_KEY = "hilgw/b1/scp/power_kw"

@@ -37,8 +37,8 @@ from hilgw.endpoints.zenoh.codec import RcpBlock, ScpSample, decode
 from hilgw.endpoints.zenoh.endpoint import ZenohEndpoint
 from hilgw.endpoints.zenoh.keys import KeyEntry
 from hilgw.errors import CommandRejectedError
-from hilgw.runtime.gateway import Gateway
 from hilgw.launch import build_gateway
+from hilgw.runtime.gateway import Gateway
 from livegateway import Running, free_port, wait_for
 
 DEFAULT_BENCH = "gpu12-hb"

@@ -30,8 +30,8 @@ from hilgw.endpoints.faults import BusFault
 from hilgw.endpoints.zenoh.codec import RcpBlock, ScpSample, Snapshot, decode
 from hilgw.endpoints.zenoh.endpoint import ZenohEndpoint
 from hilgw.errors import ConfigError
-from hilgw.runtime.gateway import Gateway
 from hilgw.launch import build_gateway
+from hilgw.runtime.gateway import Gateway
 from livegateway import Running, free_port, wait_for
 
 FAST = "n_fr_fast_rpm"  # an SCP channel sampled every cycle (1 kHz)

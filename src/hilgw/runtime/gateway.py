@@ -30,10 +30,7 @@ The cycle's own work (from its start to the end of publishing) is measured every
 
 from __future__ import annotations
 
-import gc
 import logging
-import os
-import signal
 import threading
 import time
 from collections import deque
@@ -56,8 +53,8 @@ from hilgw.runtime.commands import CommandState
 from hilgw.runtime.events import EventLog, GatewayEvent
 from hilgw.runtime.health import EVENTS_IN_HEALTH, GatewayStatus, HealthSnapshot
 from hilgw.runtime.operator import Operators, program_status
+from hilgw.runtime.os_setup import CycleEnvironment
 from hilgw.runtime.protection import Protection
-from hilgw.runtime.scheduling import CpuPlacement, set_fifo_priority
 from hilgw.runtime.timing import DurationStats
 
 __all__ = ["Driver", "Gateway", "GatewayEvent", "GatewayStatus"]
@@ -346,71 +343,59 @@ class Gateway:
     # -- running --
 
     def run(self, duration_s: float | None = None, handle_signals: bool = False) -> GatewayStatus:
-        """Run until ``duration_s`` of bench time, a stop request or SIGINT/SIGTERM."""
-        previous: dict[signal.Signals, Any] = {}
-        if handle_signals:
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                previous[sig] = signal.signal(sig, lambda *_: self.stop_event.set())
+        """Run until ``duration_s`` of bench time, a stop request or SIGINT/SIGTERM.
+
+        What the loop asks of the operating system (signal handlers, CPU placement,
+        SCHED_FIFO, the garbage collector) is set up and undone by
+        :class:`~hilgw.runtime.os_setup.CycleEnvironment`; this method is the loop."""
+        runtime = self.profile.runtime
+        environment = CycleEnvironment(
+            stop=self.stop_event.set,
+            handle_signals=handle_signals,
+            realtime=isinstance(self.clock, RealtimeClock),
+            cycle_cpu=runtime.cycle_cpu,
+            realtime_priority=runtime.realtime_priority,
+        )
+        environment.install_signals()
+        try:
+            self._start_endpoints()
+            try:
+                with environment:  # after the endpoints: their processes keep normal scheduling
+                    self._loop(duration_s, environment)
+            finally:
+                for endpoint in self.endpoints:
+                    endpoint.stop()
+        finally:
+            environment.restore_signals()
+        return self.status()
+
+    def _start_endpoints(self) -> None:
         try:
             for endpoint in self.endpoints:
                 endpoint.start()
         except BaseException:  # one could not start (a port in use): close those that did
             for endpoint in self.endpoints:
                 endpoint.stop()
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
             raise
+
+    def _loop(self, duration_s: float | None, environment: CycleEnvironment) -> None:
         next_status = 0.0
-        # The cyclic garbage collector pauses for milliseconds at random; the cycle's
-        # garbage is freed by reference counting, so in real time it runs only between
-        # status lines, where a pause costs the least. Everything alive at the start is
-        # frozen out of it, so a full collection there walks only what was made since
-        # (tens of µs), and a cycle that outlived one collection is still freed by the next
-        # (collecting the youngest generation alone would keep it forever).
-        realtime = isinstance(self.clock, RealtimeClock)
-        restore_policy = None
-        placement = None
-        if realtime and self.profile.runtime.cycle_cpu is not None:
-            placement = CpuPlacement(self.profile.runtime.cycle_cpu)
-            placement.apply()
-        if realtime and self.profile.runtime.realtime_priority is not None:
-            restore_policy = set_fifo_priority(self.profile.runtime.realtime_priority)
-        if realtime:
-            gc.collect()
-            gc.freeze()
-            gc.disable()
-        try:
-            while not self.stop_event.is_set():
-                if duration_s is not None and self.clock.bench_time_s >= duration_s - 1e-9:
-                    break
-                periods = self.clock.wait(self.stop_event)
-                if periods == 0:
-                    break
-                started, started_cpu = time.perf_counter(), time.thread_time()
-                self.cycle(periods)
-                self.work.add(time.perf_counter() - started)
-                self.work_cpu.add(time.thread_time() - started_cpu)
-                if time.monotonic() >= next_status:
-                    next_status = time.monotonic() + self.profile.runtime.status_line_s
-                    if realtime:
-                        gc.collect()
-                    if placement is not None:
-                        placement.refresh()
-                    if self.on_status is not None:
-                        self.on_status(self.status())
-        finally:
-            if restore_policy is not None:
-                os.sched_setscheduler(0, *restore_policy)
-            if placement is not None:
-                placement.restore()
-            if realtime:
-                gc.enable()
-                gc.unfreeze()
-            for endpoint in self.endpoints:
-                endpoint.stop()
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
-        return self.status()
+        status_line_s = self.profile.runtime.status_line_s
+        while not self.stop_event.is_set():
+            if duration_s is not None and self.clock.bench_time_s >= duration_s - 1e-9:
+                break
+            periods = self.clock.wait(self.stop_event)
+            if periods == 0:
+                break
+            started, started_cpu = time.perf_counter(), time.thread_time()
+            self.cycle(periods)
+            self.work.add(time.perf_counter() - started)
+            self.work_cpu.add(time.thread_time() - started_cpu)
+            if time.monotonic() >= next_status:
+                next_status = time.monotonic() + status_line_s
+                environment.between_cycles()
+                if self.on_status is not None:
+                    self.on_status(self.status())
 
     def drift_s(self) -> float:
         return self.clock.drift_s() if isinstance(self.clock, RealtimeClock) else 0.0
