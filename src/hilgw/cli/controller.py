@@ -20,7 +20,7 @@ from typing import Any
 from hilgw.cli.common import add_profile_argument, integer, port, positive
 from hilgw.limits import MAX_RUN_S
 
-TRANSPORTS = ("can", "modbus", "zenoh")
+TRANSPORTS = ("can", "modbus", "zenoh", "opcua")
 
 
 def add_parser(subparsers: Any) -> None:
@@ -31,7 +31,7 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument(
         "--transport",
         default="can",
-        help="can, modbus, zenoh, or several in order of preference (e.g. modbus,can)",
+        help="can, modbus, zenoh, opcua, or several in order of preference (e.g. modbus,can)",
     )
     parser.add_argument("--dbc", type=Path, default=None, help="DBC file (default: exported)")
     parser.add_argument("--interface", default="socketcand")
@@ -57,6 +57,9 @@ def add_parser(subparsers: Any) -> None:
         "--zenoh-root",
         default=None,
         help="the bench's key prefix, e.g. hilgw/gpu12-hb (default: from PROFILE)",
+    )
+    parser.add_argument(
+        "--opcua-url", default="opc.tcp://127.0.0.1:4840", help="the OPC UA server's endpoint"
     )
     parser.add_argument("--schedule", default="0:nominal", help='e.g. "0:minimum,60:nominal"')
     parser.add_argument("--duration", type=positive(MAX_RUN_S), default=60.0, metavar="S")
@@ -160,7 +163,14 @@ def _zenoh_link(args: argparse.Namespace) -> Any:
     return ZenohLink(session, root, MEASURED)
 
 
-LINKS = {"can": _can_link, "modbus": _modbus_link, "zenoh": _zenoh_link}
+def _opcua_link(args: argparse.Namespace) -> Any:
+    from hilgw.refcontroller.controller import MEASURED
+    from hilgw.refcontroller.opcua_link import OpcUaLink
+
+    return OpcUaLink(args.opcua_url, MEASURED, args.period)
+
+
+LINKS = {"can": _can_link, "modbus": _modbus_link, "zenoh": _zenoh_link, "opcua": _opcua_link}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -170,7 +180,7 @@ def run(args: argparse.Namespace) -> int:
     unknown = [t for t in transports if t not in TRANSPORTS]
     if unknown or not transports:
         print(
-            f"hilgw controller: --transport {args.transport}: use can, modbus and/or zenoh",
+            f"hilgw controller: --transport {args.transport}: use can, modbus, zenoh and/or opcua",
             file=sys.stderr,
         )
         return 2

@@ -7,7 +7,7 @@
 Runs only in its own process (:mod:`hilgw.endpoints.opcua.serve`): asyncua costs
 hundreds of microseconds per request and must never hold the gateway's GIL. Every
 ``refresh_period_s`` it copies the block (one consistent cycle) and writes the variables
-whose sample count, status bits or value changed (so a subscription's data changes are
+whose sample time or status bits changed (so a subscription's data changes are
 the channels' samples), the RCP arrays when a block completed, and the status variables
 when the record changed.
 
@@ -35,6 +35,7 @@ import ipaddress
 import json
 import logging
 import socket
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -155,36 +156,54 @@ class Gate:
             return True
         return self.writable_from_remote or is_loopback(_peer_host(session.name))
 
-    async def write(
+    def check(
         self, session: InternalSession, node_id: ua.NodeId, value: ua.DataValue
-    ) -> ua.StatusCode:
-        variable, spec = self.commands[node_id]
+    ) -> tuple[int, str, float]:
+        """(status code, command name, checked value) of one write to a command."""
+        _, spec = self.commands[node_id]
         block = self.block
         if not self.trusted(session):
             block.count("rejected_access_denied")
-            return ua.StatusCode(quality.BAD_USER_ACCESS_DENIED)
+            return quality.BAD_USER_ACCESS_DENIED, spec.name, 0.0
         raw = value.Value.Value if value.Value is not None else None
-        if isinstance(raw, bool | int | float) and not isinstance(raw, complex):
-            number = float(raw)
-        else:
+        if not isinstance(raw, bool | int | float):
             block.count("rejected_type")
-            return ua.StatusCode(quality.BAD_TYPE_MISMATCH)
+            return quality.BAD_TYPE_MISMATCH, spec.name, 0.0
         try:
-            checked = check_command(spec, number)
+            return quality.GOOD, spec.name, check_command(spec, float(raw))
         except CommandRejectedError:
             block.count("rejected_out_of_range")
-            return ua.StatusCode(quality.BAD_OUT_OF_RANGE)
-        if not block.writes.put({spec.name: checked}):
-            block.count("writes_busy")
-            return ua.StatusCode(quality.BAD_RESOURCE_UNAVAILABLE)
-        block.count("writes_queued")
-        shown = ua.DataValue(
-            ua.Variant(_typed(variable.data_type, checked), VARIANTS[variable.data_type]),
-            SourceTimestamp=datetime.now(timezone.utc),
-            ServerTimestamp=datetime.now(timezone.utc),
-        )
-        await self.server.write_attribute_value(node_id, shown)
-        return ua.StatusCode()
+            return quality.BAD_OUT_OF_RANGE, spec.name, 0.0
+
+    async def write(
+        self, session: InternalSession, items: list[ua.WriteValue]
+    ) -> list[ua.StatusCode]:
+        """The writes of one request to commands: the accepted ones become one record
+        (applied at one cycle boundary, as a multi-register Modbus write), then the nodes
+        show the checked values."""
+        checked = [self.check(session, item.NodeId, item.Value) for item in items]
+        record = {name: value for code, name, value in checked if code == quality.GOOD}
+        if record:
+            if not self.block.writes.put(record):
+                self.block.count("writes_busy")
+                checked = [
+                    (quality.BAD_RESOURCE_UNAVAILABLE if c == quality.GOOD else c, n, v)
+                    for c, n, v in checked
+                ]
+                record = {}
+            else:
+                self.block.count("writes_queued")
+        now = datetime.now(timezone.utc)
+        for item, (code, _, value) in zip(items, checked, strict=True):
+            if code == quality.GOOD:
+                variable, _ = self.commands[item.NodeId]
+                shown = ua.DataValue(
+                    ua.Variant(_typed(variable.data_type, value), VARIANTS[variable.data_type]),
+                    SourceTimestamp=now,
+                    ServerTimestamp=now,
+                )
+                await self.server.write_attribute_value(item.NodeId, shown)
+        return [ua.StatusCode(code) for code, _, _ in checked]
 
 
 def session_factory(gate: Gate, iserver: InternalServer) -> Callable[..., InternalSession]:
@@ -194,18 +213,17 @@ def session_factory(gate: Gate, iserver: InternalServer) -> Callable[..., Intern
         """A session whose writes to commands and TripReset calls pass the gate."""
 
         async def write(self, params: ua.WriteParameters) -> list[ua.StatusCode]:
-            results: list[ua.StatusCode | None] = []
-            rest: list[ua.WriteValue] = []
-            for item in params.NodesToWrite:
-                if item.NodeId in gate.commands and item.AttributeId == ua.AttributeIds.Value:
-                    results.append(await gate.write(self, item.NodeId, item.Value))
-                else:
-                    results.append(None)
-                    rest.append(item)
-            if rest:  # everything else: asyncua's own checks (read-only: access denied)
-                answers = iter(await super().write(ua.WriteParameters(NodesToWrite=rest)))
-                results = [r if r is not None else next(answers) for r in results]
-            return [r if r is not None else ua.StatusCode() for r in results]
+            ours = [
+                item.NodeId in gate.commands and item.AttributeId == ua.AttributeIds.Value
+                for item in params.NodesToWrite
+            ]
+            mine = [item for item, o in zip(params.NodesToWrite, ours, strict=True) if o]
+            rest = [item for item, o in zip(params.NodesToWrite, ours, strict=True) if not o]
+            answers = iter(await gate.write(self, mine) if mine else [])
+            others = iter(  # everything else: asyncua's own checks (read-only: denied)
+                await super().write(ua.WriteParameters(NodesToWrite=rest)) if rest else []
+            )
+            return [next(answers) if o else next(others) for o in ours]
 
         async def call(self, params: list[ua.CallMethodRequest]) -> list[ua.CallMethodResult]:
             if any(p.MethodId == gate.trip_reset for p in params) and not gate.trusted(self):
@@ -242,7 +260,8 @@ class Served:
         self.rcp = space.of("rcp")
         self.status = space.of("status")
         n = config.layout.n_channels
-        self.counts = np.full(n, -1, np.int64)
+        self.times = np.full(n, -1.0, np.float64)
+        self.values = np.full(n, np.nan, np.float64)
         self.bits = np.full(n, 255, np.uint8)
         self.rcp_seen = 0
         self.status_text = b""
@@ -331,24 +350,34 @@ class Served:
     async def refresh(self, block: SharedBlock) -> int:
         """Copy the block and write what changed; returns how many values were written."""
         snap = block.read(self.rcp_seen)
+        if snap is None:
+            block.count("refresh_torn")
+            return 0
         server = self.server
         now = datetime.now(timezone.utc)
         epoch_s = float(block.epoch[0])
         if epoch_s != epoch_s:  # before the first cycle: bench time from now
             epoch_s = now.timestamp()
         written = 0
-        changed = np.flatnonzero((snap.counts != self.counts) | (snap.status != self.bits))
+        # a new sample (its time moved: NaN never equals, so compare as "not equal and
+        # not both NaN") or new status bits
+        times = snap.sample_time_s
+        moved = (times != self.times) & ~(np.isnan(times) & np.isnan(self.times))
+        # a sample that repeats the value and status is not written (its source time stays
+        # the first one's, Part 4 §7.7.3): no notification would follow it anyway
+        values = snap.values
+        new = (values != self.values) & ~(np.isnan(values) & np.isnan(self.values))
+        changed = np.flatnonzero((moved & new) | (snap.status != self.bits))
         for k in changed.tolist():
             variable = self.scp[k]
-            count = int(snap.counts[k])
             bits = int(snap.status[k])
-            t_s = float(snap.sample_time_s[k])
+            t_s = float(times[k])
             source = datetime.fromtimestamp(epoch_s + t_s, timezone.utc) if t_s == t_s else now
             value = ua.DataValue(
                 ua.Variant(
                     _typed(variable.data_type, float(snap.values[k])), VARIANTS[variable.data_type]
                 ),
-                StatusCode=ua.StatusCode(quality.status_code(bits, count > 0)),
+                StatusCode=ua.StatusCode(quality.status_code(bits, t_s == t_s)),
                 SourceTimestamp=source,
                 ServerTimestamp=now,
             )
@@ -356,7 +385,7 @@ class Served:
                 ua.NodeId(variable.identifier, NAMESPACE_INDEX), value
             )
             written += 1
-        self.counts, self.bits = snap.counts, snap.status
+        self.times, self.bits, self.values = times, snap.status, values
         if snap.rcp is not None:
             self.rcp_seen = snap.rcp_blocks
             source = datetime.fromtimestamp(epoch_s + snap.rcp_block_start_s, timezone.utc)
@@ -485,7 +514,9 @@ async def _serve(served: Served, block: SharedBlock, conn: Connection, period_s:
                     return
         except (EOFError, OSError):
             return  # the gateway is gone
+        started_s = time.perf_counter()
         written = await served.refresh(block)
+        block.count("refresh_us", int((time.perf_counter() - started_s) * 1e6))
         block.count("refreshes")
         block.count("values_written", written)
         next_s = max(next_s + period_s, loop.time())

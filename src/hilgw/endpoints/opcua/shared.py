@@ -40,7 +40,9 @@ STATS = (
     "sessions",  # sessions activated
     "refreshes",  # copies of the block taken into the address space
     "values_written",  # variable values changed by those copies
+    "refresh_us",  # time those copies took, microseconds in all
     "status_truncated",  # status records too long for the block (the old one kept)
+    "refresh_torn",  # refreshes skipped: the gateway was writing through every retry
 )
 STAT_INDEX = {name: k for k, name in enumerate(STATS)}
 #: bytes for the status record's JSON (a record is about 700 bytes)
@@ -48,7 +50,7 @@ STATUS_BYTES = 8192
 #: write records the ring holds, and the most the cycle takes per poll
 WRITE_SLOTS = 256
 MAX_WRITES_PER_POLL = 4
-READ_RETRIES = 10_000
+READ_RETRIES = 1_000
 
 
 def _aligned(size: int, to: int = 8) -> int:
@@ -205,8 +207,11 @@ class SharedBlock:
 
     # -- the server's side --
 
-    def read(self, rcp_seen: int) -> Snapshot:
-        """A consistent copy; the RCP block only when it is not block ``rcp_seen``."""
+    def read(self, rcp_seen: int) -> Snapshot | None:
+        """A consistent copy (the RCP block only when it is not block ``rcp_seen``), or
+        None when the writer held the lock through every retry (the gateway's cycle
+        thread can lose the GIL mid-write for a switch interval): the caller tries again
+        at its next refresh rather than take a torn copy."""
         sequence = self.sequence
         for _ in range(READ_RETRIES):
             before = int(sequence[0])
@@ -215,7 +220,7 @@ class SharedBlock:
             snapshot = self._copy(rcp_seen)
             if int(sequence[0]) == before:
                 return snapshot
-        return self._copy(rcp_seen)  # the writer is gone mid-write: the newest values
+        return None
 
     def _copy(self, rcp_seen: int) -> Snapshot:
         blocks = int(self.rcp_blocks[0])
