@@ -13,23 +13,21 @@ Command frames are checked by :class:`~hilgw.endpoints.can.codec.CommandDecoder`
 bench time of the last publish, the clock of its rolling-counter rule (a silence of 16
 command cycles resynchronises; in lockstep a paused bench is not a lost controller).
 
-Bus faults (:mod:`hilgw.endpoints.faults`) act on this path while they are active. Targets
-are DBC message names: ``direction: tx`` faults act on the measurement frames the gateway
-sends, ``direction: rx`` ones on the command frames it receives (``SYNC``, the lockstep
-clock of the test harness, and ``SYNC_DONE``, its acknowledgement, are not bench traffic
-and are never affected). ``error_frames``
-and ``bus_off`` act on the whole node. What a fault suppresses or alters is also what the
-taps (the socketcand relay) see, and every action is counted under a ``fault_*`` counter.
-With no fault active and nothing delayed, publish is the plain loop behind one check.
+Bus faults (:mod:`hilgw.endpoints.faults`): the frame faults (drop, stop, corrupt,
+duplicate, delay) are the base class's :mod:`~hilgw.endpoints.fault_pipeline`; this
+endpoint names each frame by its DBC message name (``direction: tx``: the measurement
+frames it sends; ``direction: rx``: the command frames it receives, from the bus or a
+socketcand client; ``SYNC``, the lockstep clock of the test harness, and ``SYNC_DONE``,
+its acknowledgement, are not bench traffic and are never affected). ``corrupt`` flips a
+bit of the data bytes (a command frame then fails its CRC). ``error_frames`` and
+``bus_off`` act on the whole node, here (:meth:`CanEndpoint._node_faults`). What a fault
+suppresses or alters is also what the taps (the socketcand relay) see, and every action
+is counted under a ``fault_*`` counter.
 """
 
 from __future__ import annotations
 
-import heapq
-import itertools
 import logging
-import math
-import random
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
@@ -37,6 +35,7 @@ from hilgw.channels.scp import next_slot
 from hilgw.endpoints.base import CommandUpdate, Endpoint
 from hilgw.endpoints.can.codec import CommandDecoder, FrameCodec
 from hilgw.endpoints.can.layout import SYNC_DLC, CanLayout, sync_done_payload
+from hilgw.endpoints.fault_pipeline import FRAME_FAULT_KINDS, BusMessage, frame_fault_problem
 from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.errors import CommandRejectedError, ConfigError
 
@@ -46,14 +45,8 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 SYNC_SIGNAL_BYTES = SYNC_DLC
 
-#: faults that act frame by frame on the named messages, either direction
-FRAME_FAULT_KINDS: frozenset[BusFaultKind] = frozenset(
-    {"drop", "delay", "duplicate", "corrupt", "stop"}
-)
 #: faults that act on the whole CAN node (no targets, no direction)
 NODE_FAULT_KINDS: frozenset[BusFaultKind] = frozenset({"error_frames", "bus_off"})
-#: the order frame faults are applied in: a frame lost is not also altered or delayed
-FAULT_ORDER: tuple[BusFaultKind, ...] = ("stop", "drop", "corrupt", "duplicate", "delay")
 
 # SocketCAN error-frame classes (linux/can/error.h), the class in the error frame's ID
 CAN_ERR_CRTL = 0x004  # controller problem, details in data[1]
@@ -100,21 +93,12 @@ def bus_off_burst() -> tuple[tuple[int, bytes], ...]:
 BUS_OFF_BURST = bus_off_burst()
 
 
-def flip_bit(payload: bytes, rng: random.Random) -> bytes:
-    """``payload`` with one bit, drawn from ``rng``, inverted (an empty payload as is)."""
-    if not payload:
-        return payload
-    bit = rng.randrange(len(payload) * 8)
-    data = bytearray(payload)
-    data[bit // 8] ^= 1 << (bit % 8)
-    return bytes(data)
-
-
 class CanEndpoint(Endpoint):
     """Measurement frames from the SCP readings; command frames to command updates."""
 
     kind = "can"
     fault_kinds: frozenset[BusFaultKind] = FRAME_FAULT_KINDS | NODE_FAULT_KINDS
+    pipeline_fault_kinds = FRAME_FAULT_KINDS
 
     def __init__(
         self,
@@ -151,25 +135,18 @@ class CanEndpoint(Endpoint):
         self._readers = [codec.compile_reader(positions) for _, codec, positions, _ in self._tx]
         self._offsets = stagger(self._tx_periods(), stagger_s)
         self._next_due = list(self._offsets)  # each frame on its own staggered grid
-        self._messages: list[can.Message] = []
-        self._sending: list[tuple[can.Message, Callable[[list[float]], bytes], float]] = []
+        #: per sent frame: (its record, refilled every cycle, the encoder, the period)
+        self._sending: list[tuple[BusMessage[bytes], Callable[[list[float]], bytes], float]] = []
         self.bus: can.BusABC | None = None
         #: called with every frame this endpoint sends or receives (the socketcand relay)
         self.taps: list[Callable[[can.Message], None]] = []
         # bus faults: DBC names of the frames sent (in _tx order) and received (by ID)
         self._tx_names = [codec.frame.name for _, codec, _, _ in self._tx]
         self._rx_names = {f.frame_id: f.name for f in layout.frames if f.direction == "rx"}
-        #: frames held back by a delay fault: (due bench time, order, is_rx, frame), a heap
-        self._delayed: list[tuple[float, int, bool, can.Message]] = []
-        self._delay_order = itertools.count()
-        #: received frames whose delay is over, decoded at the next poll
-        self._rx_due: list[can.Message] = []
-        #: bench time of the last publish with faults active (rx delays count from it)
-        self._fault_time_s = 0.0
         #: ids of bus_off faults whose burst of error frames is still to be sent
         self._bus_off_pending: list[str] = []
-        #: bench time of the last publish: when received frames are checked (the counter)
-        self._bench_time_s = 0.0
+        #: a bus_off fault is active: the node neither sends nor receives
+        self._off_bus = False
 
     def _tx_periods(self) -> list[float]:
         return [period for _, _, _, period in self._tx]
@@ -178,16 +155,22 @@ class CanEndpoint(Endpoint):
         import can
 
         # one Message object per frame, its data replaced at every send (the bus copies it)
-        self._messages = [
-            can.Message(
-                arbitration_id=frame_id, data=bytes(codec.dlc), is_extended_id=self.extended
-            )
-            for frame_id, codec, _, _ in self._tx
-        ]
         self._sending = [
-            (message, reader, period)
-            for message, reader, (_, _, _, period) in zip(
-                self._messages, self._readers, self._tx, strict=True
+            (
+                BusMessage(
+                    name,
+                    b"",
+                    can.Message(
+                        arbitration_id=frame_id,
+                        data=bytes(codec.dlc),
+                        is_extended_id=self.extended,
+                    ),
+                ),
+                reader,
+                period,
+            )
+            for name, reader, (frame_id, codec, _, period) in zip(
+                self._tx_names, self._readers, self._tx, strict=True
             )
         ]
         kwargs = dict(self.bus_kwargs)
@@ -207,15 +190,12 @@ class CanEndpoint(Endpoint):
         harness's clock, not bench traffic: no bus fault acts on it."""
         import can
 
-        bus = self.bus
-        if bus is None:
-            return
         message = can.Message(
             arbitration_id=self.sync_done_id,
             data=sync_done_payload(cycles, cycle),
             is_extended_id=self.extended,
         )
-        if self._send(bus, message):
+        if self.bus is not None and self._put(message):
             self.counters["sync_done_sent"] += 1
 
     def _poll_internal(self, timeout_s: float) -> list[CommandUpdate | CommandRejectedError]:
@@ -230,72 +210,93 @@ class CanEndpoint(Endpoint):
                 tap(message)
             out.extend(self.handle(message))
             message = bus.recv(timeout=0.0)
-        if self._rx_due:
-            out.extend(self._release_rx())
         return out
 
     def handle(self, message: can.Message) -> list[CommandUpdate | CommandRejectedError]:
-        """Check one received frame: a command update, a rejection, or nothing."""
-        if self.faults:
-            return self._handle_with_faults(message)
-        return self._check(message)
+        """Check one received frame (through the received faults): a command update, a
+        rejection, or nothing."""
+        target = None  # SYNC, error and remote frames, unknown IDs: no frame fault acts
+        if not (message.is_error_frame or message.is_remote_frame):
+            name = self._rx_names.get(message.arbitration_id)
+            if name is not None and message.is_extended_id == self.extended:
+                target = name
+        return self._receive(BusMessage(target, bytes(message.data), message))
 
-    def _check(self, message: can.Message) -> list[CommandUpdate | CommandRejectedError]:
-        """The checks of :meth:`handle`, without bus faults."""
-        if message.is_error_frame or message.is_remote_frame:
+    def _decode(self, message: BusMessage[bytes]) -> list[CommandUpdate | CommandRejectedError]:
+        """A frame the received faults let through (its data: the record's payload, which
+        a corrupt fault altered); a node gone bus-off ignores every frame but SYNC."""
+        frame: can.Message = message.handle
+        is_data = not (frame.is_error_frame or frame.is_remote_frame)
+        if self._off_bus and not (is_data and frame.arbitration_id == self.sync_id):
+            self.counters["fault_bus_off_ignored"] += 1
+            return []
+        return self._check(frame, message.payload)
+
+    def _check(self, frame: can.Message, data: bytes) -> list[CommandUpdate | CommandRejectedError]:
+        """The checks of :meth:`handle`: SYNC, or a command frame for the decoder."""
+        if frame.is_error_frame or frame.is_remote_frame:
             self.counters["error_or_remote_frames"] += 1
             return []
-        if message.is_extended_id != self.extended:
+        if frame.is_extended_id != self.extended:
             return [
-                CommandRejectedError("unknown_id", f"0x{message.arbitration_id:X}: wrong ID width")
+                CommandRejectedError("unknown_id", f"0x{frame.arbitration_id:X}: wrong ID width")
             ]
-        if message.arbitration_id == self.sync_id:
-            if len(message.data) != SYNC_SIGNAL_BYTES:
-                return [
-                    CommandRejectedError("wrong_dlc", f"sync frame with {len(message.data)} bytes")
-                ]
+        if frame.arbitration_id == self.sync_id:
+            if len(data) != SYNC_SIGNAL_BYTES:
+                return [CommandRejectedError("wrong_dlc", f"sync frame with {len(data)} bytes")]
             self.counters["sync_frames"] += 1
             if self.on_sync is not None:
-                self.on_sync(int.from_bytes(message.data, "little"))
+                self.on_sync(int.from_bytes(data, "little"))
             return []
         try:
-            decoded = self.decoder.decode(
-                message.arbitration_id, bytes(message.data), self._bench_time_s
-            )
+            decoded = self.decoder.decode(frame.arbitration_id, data, self._bench_time_s)
         except CommandRejectedError as rejected:
             return [rejected]
         return [CommandUpdate("can", decoded.values)]
 
     def _publish_internal(self, t_s: float) -> int:
-        self._bench_time_s = t_s
-        if self.faults or self._delayed:  # no fault, nothing delayed: the plain loop
-            return self._publish_with_faults(t_s)
+        """Every frame due at ``t_s`` to ``_emit`` (a frame the faults suppress still
+        takes its slot, so the frames resume on their grids when a fault ends)."""
+        if self.bus is None:
+            return 0
+        sent = 0
+        emit = self._emit
+        readings = self.readings
+        next_due = self._next_due
+        offsets = self._offsets
+        for k, (record, reader, period) in enumerate(self._sending):
+            due = next_due[k]
+            if t_s + 1e-9 < due:
+                continue
+            record.payload = reader(readings)
+            sent += emit(record)
+            due += period
+            if due <= t_s:  # a stall: once, then the next point of its grid (no burst)
+                due = next_slot(t_s, period, offsets[k])
+            next_due[k] = due
+        return sent
+
+    def _send(self, message: BusMessage[bytes]) -> int:
+        """Put one measurement frame on the bus and show it to the taps; 1 if it went out."""
+        frame: can.Message = message.handle
+        frame.data = bytearray(message.payload)
+        return self._put(frame)
+
+    def _put(self, frame: can.Message) -> int:
+        """Put one frame on the bus and show it to the taps; 1 if it went out."""
         import can
 
         bus = self.bus
         if bus is None:
             return 0
         sent = 0
-        readings = self.readings
-        next_due = self._next_due
-        offsets = self._offsets
-        taps = self.taps
-        for k, (message, reader, period) in enumerate(self._sending):
-            due = next_due[k]
-            if t_s + 1e-9 < due:
-                continue
-            message.data = bytearray(reader(readings))
-            try:
-                bus.send(message, timeout=0.0)
-                sent += 1
-            except can.CanError:
-                self.counters["send_errors"] += 1
-            for tap in taps:
-                tap(message)
-            due += period
-            if due <= t_s:  # a stall: once, then the next point of its grid (no burst)
-                due = next_slot(t_s, period, offsets[k])
-            next_due[k] = due
+        try:
+            bus.send(frame, timeout=0.0)
+            sent = 1
+        except can.CanError:
+            self.counters["send_errors"] += 1
+        for tap in self.taps:
+            tap(frame)
         return sent
 
     # -- bus faults --
@@ -321,10 +322,8 @@ class CanEndpoint(Endpoint):
                     f"(got {', '.join(sorted(fault.targets))})"
                 )
             return
-        if fault.direction not in ("tx", "rx"):
-            raise ConfigError(f"fault direction '{fault.direction}': it is tx or rx")
-        if kind == "delay" and not (math.isfinite(fault.delay_s) and fault.delay_s >= 0.0):
-            raise ConfigError(f"delay_s {fault.delay_s!r}: a delay is a finite time >= 0 s")
+        if (problem := frame_fault_problem(fault)) is not None:
+            raise ConfigError(problem)
         tx_names, rx_names = set(self._tx_names), set(self._rx_names.values())
         known, other = (tx_names, rx_names) if fault.direction == "tx" else (rx_names, tx_names)
         unknown = sorted(fault.targets - known)
@@ -349,143 +348,31 @@ class CanEndpoint(Endpoint):
             for fault_id in self._bus_off_pending
             if (fault := self.faults.get(fault_id)) is not None and fault.kind == "bus_off"
         ]
+        self._off_bus = any(fault.kind == "bus_off" for fault in self.faults.values())
 
-    def _bus_off(self) -> bool:
-        return any(fault.kind == "bus_off" for fault in self.faults.values())
-
-    def _publish_with_faults(self, t_s: float) -> int:
-        """:meth:`_publish_internal` while faults are active or delayed frames are due.
-
-        The same grids as the plain loop (a suppressed frame still takes its slot, so the
-        frames resume on their grids when a fault ends); then the delayed frames now due.
-        """
-        import can
-
-        bus = self.bus
-        if bus is None:
-            return 0
-        self._fault_time_s = t_s
+    def _node_faults(self, t_s: float) -> str | None:
+        """Going bus-off: the node's last error frames; ``error_frames``: one per publish
+        (suppressed while bus-off). While bus-off nothing else goes out either."""
+        if self.bus is None:
+            return None
         counters = self.counters
-        faults = list(self.faults.values())
-        bus_off = any(fault.kind == "bus_off" for fault in faults)
-        for _ in self._bus_off_pending:  # going bus-off: the node's last error frames
-            self._send_error_frames(bus, BUS_OFF_BURST)
+        for _ in self._bus_off_pending:
+            self._send_error_frames(BUS_OFF_BURST)
             counters["fault_bus_off"] += 1
         self._bus_off_pending.clear()
-        for fault in faults:
+        off_bus = self._off_bus
+        for fault in self.faults.values():
             if fault.kind == "error_frames" and fault.hits():
-                if bus_off:
+                if off_bus:
                     counters["fault_bus_off_suppressed"] += 1
                 else:
-                    self._send_error_frames(bus, (ERROR_FRAME,))
-        frame_faults = sorted(
-            (f for f in faults if f.direction == "tx" and f.kind in FRAME_FAULT_KINDS),
-            key=lambda f: FAULT_ORDER.index(f.kind),
-        )
-        sent = 0
-        readings = self.readings
-        next_due = self._next_due
-        offsets = self._offsets
-        names = self._tx_names
-        for k, (message, reader, period) in enumerate(self._sending):
-            due = next_due[k]
-            if t_s + 1e-9 < due:
-                continue
-            due += period
-            if due <= t_s:  # a stall: once, then the next point of its grid (no burst)
-                due = next_slot(t_s, period, offsets[k])
-            next_due[k] = due
-            if bus_off:
-                counters["fault_bus_off_suppressed"] += 1
-                continue
-            payload = reader(readings)
-            copies, delay_s = 1, None
-            if frame_faults:
-                copies, payload, delay_s = self._frame_faults(
-                    names[k], payload, frame_faults, "fault_"
-                )
-            if delay_s is not None:
-                for _ in range(copies):
-                    held = can.Message(
-                        arbitration_id=message.arbitration_id,
-                        data=payload,
-                        is_extended_id=message.is_extended_id,
-                    )
-                    heapq.heappush(
-                        self._delayed, (t_s + delay_s, next(self._delay_order), False, held)
-                    )
-                continue
-            if copies:
-                message.data = bytearray(payload)
-            for _ in range(copies):
-                sent += self._send(bus, message)
-        return sent + self._release_due(bus, t_s, bus_off)
+                    self._send_error_frames((ERROR_FRAME,))
+        return "fault_bus_off_suppressed" if off_bus else None
 
-    def _frame_faults(
-        self, name: str, payload: bytes, faults: list[BusFault], prefix: str
-    ) -> tuple[int, bytes, float | None]:
-        """(copies, payload, delay or None) of one frame under ``faults`` (sorted by
-        :data:`FAULT_ORDER`); counts what it does as ``prefix`` + dropped, stopped, ...
+    def _rx_suppressed(self) -> str | None:
+        return "fault_bus_off_ignored" if self._off_bus else None
 
-        0 copies: the frame is lost. Several delay faults: the longest delay.
-        """
-        counters = self.counters
-        copies, delay_s = 1, None
-        for fault in faults:
-            if not fault.affects(name):
-                continue
-            kind = fault.kind
-            if kind == "stop":
-                counters[prefix + "stopped"] += 1
-                return 0, payload, None
-            if not fault.hits():
-                continue
-            if kind == "drop":
-                counters[prefix + "dropped"] += 1
-                return 0, payload, None
-            if kind == "corrupt":
-                payload = flip_bit(payload, fault.rng)
-                counters[prefix + "corrupted"] += 1
-            elif kind == "duplicate":
-                copies += 1
-                counters[prefix + "duplicated"] += 1
-            elif kind == "delay":
-                delay_s = max(delay_s or 0.0, fault.delay_s)
-        if delay_s is not None:
-            counters[prefix + "delayed"] += copies
-        return copies, payload, delay_s
-
-    def _release_due(self, bus: can.BusABC, t_s: float, bus_off: bool) -> int:
-        """Send the delayed frames due at ``t_s`` in due order (received ones: to decode at
-        the next poll); a node gone bus-off loses its queued frames."""
-        sent = 0
-        delayed = self._delayed
-        while delayed and delayed[0][0] <= t_s + 1e-9:
-            _, _, is_rx, message = heapq.heappop(delayed)
-            if is_rx:
-                self._rx_due.append(message)
-            elif bus_off:
-                self.counters["fault_bus_off_suppressed"] += 1
-            else:
-                self.counters["fault_delayed_released"] += 1
-                sent += self._send(bus, message)
-        return sent
-
-    def _send(self, bus: can.BusABC, message: can.Message) -> int:
-        """Put one frame on the bus and show it to the taps; 1 if it went out."""
-        import can
-
-        sent = 0
-        try:
-            bus.send(message, timeout=0.0)
-            sent = 1
-        except can.CanError:
-            self.counters["send_errors"] += 1
-        for tap in self.taps:
-            tap(message)
-        return sent
-
-    def _send_error_frames(self, bus: can.BusABC, frames: tuple[tuple[int, bytes], ...]) -> None:
+    def _send_error_frames(self, frames: tuple[tuple[int, bytes], ...]) -> None:
         """Put error frames (class ID, data) on the bus (not counted as sent messages)."""
         import can
 
@@ -493,70 +380,7 @@ class CanEndpoint(Endpoint):
             error = can.Message(
                 arbitration_id=class_id, data=data, is_error_frame=True, is_extended_id=False
             )
-            self.counters["fault_error_frames"] += self._send(bus, error)
-
-    def _handle_with_faults(
-        self, message: can.Message
-    ) -> list[CommandUpdate | CommandRejectedError]:
-        """:meth:`handle` while faults are active: bus-off ignores every frame; rx faults
-        act on the command frames they name (SYNC, the harness's clock, is exempt)."""
-        is_data = not (message.is_error_frame or message.is_remote_frame)
-        if is_data and message.arbitration_id == self.sync_id:
-            return self._check(message)
-        if self._bus_off():
-            self.counters["fault_bus_off_ignored"] += 1
-            return []
-        name = self._rx_names.get(message.arbitration_id)
-        if not is_data or name is None or message.is_extended_id != self.extended:
-            return self._check(message)  # not a command frame: rejected or counted as usual
-        faults = sorted(
-            (
-                f
-                for f in self.faults.values()
-                if f.direction == "rx" and f.kind in FRAME_FAULT_KINDS
-            ),
-            key=lambda f: FAULT_ORDER.index(f.kind),
-        )
-        if not faults:
-            return self._check(message)
-        original = bytes(message.data)
-        copies, data, delay_s = self._frame_faults(name, original, faults, "fault_rx_")
-        if data != original:
-            message = self._with_data(message, data)
-        if delay_s is not None:
-            due_s = self._fault_time_s + delay_s
-            for _ in range(copies):
-                heapq.heappush(self._delayed, (due_s, next(self._delay_order), True, message))
-            return []
-        out: list[CommandUpdate | CommandRejectedError] = []
-        for _ in range(copies):
-            out.extend(self._check(message))
-        return out
-
-    @staticmethod
-    def _with_data(message: can.Message, data: bytes) -> can.Message:
-        """A copy of a received frame with other data (the original went to the taps)."""
-        import can
-
-        return can.Message(
-            timestamp=message.timestamp,
-            arbitration_id=message.arbitration_id,
-            data=data,
-            is_extended_id=message.is_extended_id,
-            channel=message.channel,
-        )
-
-    def _release_rx(self) -> list[CommandUpdate | CommandRejectedError]:
-        """Decode the received frames whose delay is over (ignored by a node bus-off)."""
-        due, self._rx_due = self._rx_due, []
-        if self._bus_off():
-            self.counters["fault_bus_off_ignored"] += len(due)
-            return []
-        out: list[CommandUpdate | CommandRejectedError] = []
-        for message in due:
-            self.counters["fault_rx_delayed_released"] += 1
-            out.extend(self._check(message))
-        return out
+            self.counters["fault_error_frames"] += self._put(error)
 
 
 def stagger(periods: list[float], slot_s: float) -> list[float]:

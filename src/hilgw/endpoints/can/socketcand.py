@@ -310,9 +310,11 @@ class SocketcandServer(Endpoint):
         if name is None or name.group(1) != "send":
             self._protocol_error(client, "unknown_command")
             return []
-        return self._send(client, line)
+        return self._client_send(client, line)
 
-    def _send(self, client: _Client, line: str) -> list[CommandUpdate | CommandRejectedError]:
+    def _client_send(
+        self, client: _Client, line: str
+    ) -> list[CommandUpdate | CommandRejectedError]:
         """A ``< send >`` of a client in raw mode: a CAN frame, or refused before the bus
         and the other clients see it."""
         import can

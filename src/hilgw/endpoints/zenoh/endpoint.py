@@ -37,26 +37,25 @@ thread, so the cycle may be late by up to the interpreter's switch interval (5 m
 it runs. ``heartbeat`` (the external controller's alive counter) and ``trip_reset`` (a
 pulse: the action ``trip_reset``) are no command values an operator may hold.
 
-Bus faults (``drop``, ``delay``) act on the publications of their target channels (SCP
-samples, RCP blocks); a fault without targets acts on every publication but the events
-(which report the faults themselves). Each affecting fault draws once per publication: a
-hit drop wins, the hit delays add up; a delayed publication waits in a queue and is put
-by the first ``publish`` at or after its bench time (``fault_dropped`` and
-``fault_delayed`` count them). Without an active fault or a waiting publication the
-publish path pays one check.
+Bus faults (``drop``, ``delay``) are the base class's
+:mod:`~hilgw.endpoints.fault_pipeline`: every publication is a
+:class:`~hilgw.endpoints.fault_pipeline.BusMessage` named by its channel (SCP samples, RCP
+blocks); the snapshot and the status carry names no target can match, so only a fault
+without targets acts on them, and the events (which report the faults themselves) are
+never faulted. A delayed publication is put by the first ``publish`` at or after its bench
+time (``fault_dropped``, ``fault_delayed``, ``fault_delay_overflow`` count them); when no
+delay fault is left, what still waits goes out at the next publish, in due order and
+before anything new, so a key's samples never overtake each other.
 """
 
 from __future__ import annotations
 
-import heapq
-import itertools
 import json
 import logging
 import math
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -73,6 +72,7 @@ from hilgw.endpoints.base import (
     OperatorReply,
     OperatorRequest,
 )
+from hilgw.endpoints.fault_pipeline import BusMessage, FaultPipeline
 from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.endpoints.offload import Offload
 from hilgw.endpoints.zenoh.codec import (
@@ -106,7 +106,9 @@ MAX_PREPARED_PER_POLL = 1
 HEALTH_MAX_AGE_S = 0.5
 #: publications a delay fault may hold at once; beyond, they are dropped and counted
 MAX_DELAYED_PUTS = 100_000
-DUE_TOLERANCE_S = 1e-9
+#: the fault targets of the snapshot and the status: no channel's name, so only faults
+#: without targets act on them
+SNAPSHOT_TARGET, STATUS_TARGET = "<snapshot>", "<status>"
 #: the queryables, in the order a poll answers them (operator requests first)
 QUERYABLES = ("op", "meta/channels", "meta/profile", "meta/health", "latest/**")
 #: command channels an operator request may not set, and why
@@ -115,8 +117,6 @@ NOT_FOR_OPERATORS = {
     "trip_reset": 'trip_reset is a pulse: send the action "trip_reset", not a held value',
 }
 
-Faults = tuple[BusFault, ...]
-
 
 class JsonSnapshot(Protocol):
     """What ``meta/health`` answers with: captured on the cycle thread, formatted later."""
@@ -124,21 +124,14 @@ class JsonSnapshot(Protocol):
     def to_json(self) -> str: ...
 
 
-@dataclass(frozen=True, slots=True)
-class _FaultPlan:
-    """The active faults that affect each publication, resolved once per change of the set."""
-
-    scp: list[Faults]  # per SCP channel
-    rcp: list[Faults]  # per RCP channel
-    every: Faults  # the snapshot and the status: faults without targets
-    active: bool  # False: only delayed publications are still waiting
-
-
 class ZenohEndpoint(Endpoint):
     """One bench on Zenoh, under ``<prefix>/<bench>``."""
 
     kind = "zenoh"
     fault_kinds: frozenset[BusFaultKind] = frozenset({"drop", "delay"})
+    pipeline_fault_kinds = fault_kinds
+    release_delayed_on_clear = True
+    max_delayed_messages = MAX_DELAYED_PUTS
 
     def __init__(
         self,
@@ -183,7 +176,10 @@ class ZenohEndpoint(Endpoint):
         self.session: Any = None
         self._publishers: list[Any] = []
         self._rcp_publishers: list[Any] = []
-        self._snapshot: Any = None
+        #: one record per SCP publication, its payload refilled at every put
+        self._scp_records: list[BusMessage[bytes] | None] = []
+        self._snapshot_record: BusMessage[bytes] = BusMessage(SNAPSHOT_TARGET, b"")
+        self._status_record: BusMessage[bytes | str] = BusMessage(STATUS_TARGET, "")
         self._status: Any = None
         self._events: Any = None
         self._commands_sub: Any = None
@@ -202,11 +198,6 @@ class ZenohEndpoint(Endpoint):
         self._next_snapshot_s = 0.0
         self._next_status_s = 0.0
         self._pending_events: list[dict[str, Any]] = []
-        #: None unless a fault is active or a delayed publication waits (the hot path's check)
-        self._plan: _FaultPlan | None = None
-        #: delayed publications: (bench time due, order, publisher, payload)
-        self._delayed: list[tuple[float, int, Any, bytes | str]] = []
-        self._delay_order = itertools.count()
         #: formats and answers health and latest-value queries off the cycle thread
         self._worker = Offload("zenoh_query_worker", self.counters)
         #: (monotonic time formatted, JSON) of the newest health record; None: none yet
@@ -269,8 +260,13 @@ class ZenohEndpoint(Endpoint):
         self._rcp_publishers = [
             session.declare_publisher(key) if key else None for key in self.rcp_keys
         ]
-        self._snapshot = session.declare_publisher(f"{self.root}/scp/snapshot")
+        self._scp_records = [
+            None if pub is None else BusMessage(spec.name, b"", pub)
+            for spec, pub in zip(self.acquisition.scp.specs, self._publishers, strict=True)
+        ]
+        self._snapshot_record.handle = session.declare_publisher(f"{self.root}/scp/snapshot")
         self._status = session.declare_publisher(f"{self.root}/status")
+        self._status_record.handle = self._status
         self._events = session.declare_publisher(f"{self.root}/events")
         self._commands_sub = session.declare_subscriber(
             f"{self.root}/cmd/**", zenoh.handlers.FifoChannel(QUEUE)
@@ -292,10 +288,8 @@ class ZenohEndpoint(Endpoint):
             self.session.close()
         self.session = None
         self._publishers, self._rcp_publishers, self._queryables = [], [], []
-        if self._delayed:  # their publishers are gone with the session
-            self.counters["fault_delayed_lost"] += len(self._delayed)
-            self._delayed.clear()
-            self._faults_changed()
+        self._scp_records = []
+        self._snapshot_record.handle = self._status_record.handle = None
 
     # -- bus faults --
 
@@ -326,66 +320,11 @@ class ZenohEndpoint(Endpoint):
         if problem is not None:
             raise ConfigError(f"zenoh {fault.kind} fault: {problem}")
 
-    def _faults_changed(self) -> None:
-        """Resolve which faults affect each publication (None: no fault, nothing waits).
-
-        When no delay fault is left, the publications still waiting go out at the next
-        publish, in the order they were due and before anything new (so a key's samples
-        never overtake each other and service is back at once)."""
-        faults = list(self.faults.values())
-        if self._delayed and not any(fault.kind == "delay" for fault in faults):
-            waiting = sorted(self._delayed, key=lambda item: item[:2])
-            self._delayed = [
-                (-math.inf, k, pub, payload) for k, (_, _, pub, payload) in enumerate(waiting)
-            ]
-        if not faults and not self._delayed:
-            self._plan = None
-            return
-
-        def affecting(name: str) -> Faults:
-            return tuple(fault for fault in faults if fault.affects(name))
-
-        self._plan = _FaultPlan(
-            [affecting(spec.name) for spec in self.acquisition.scp.specs],
-            [affecting(spec.name) for spec in self.acquisition.rcp.specs],
-            tuple(fault for fault in faults if not fault.targets),
-            bool(faults),
-        )
-
-    def _put(self, faults: Faults, publisher: Any, payload: bytes | str, t_s: float) -> int:
-        """Put one publication unless the faults drop or delay it; 1 when it went out."""
-        if faults:
-            drop = False
-            delay_s = 0.0
-            for fault in faults:
-                if fault.hits():  # every affecting fault draws
-                    if fault.kind == "drop":
-                        drop = True
-                    else:
-                        delay_s += fault.delay_s
-            if drop:
-                self.counters["fault_dropped"] += 1
-                return 0
-            if delay_s > 0.0:
-                if len(self._delayed) >= MAX_DELAYED_PUTS:
-                    self.counters["fault_delay_overflow"] += 1
-                    return 0
-                item = (t_s + delay_s, next(self._delay_order), publisher, payload)
-                heapq.heappush(self._delayed, item)
-                self.counters["fault_delayed"] += 1
-                return 0
-        publisher.put(payload)
-        return 1
-
-    def _release_delayed(self, t_s: float) -> int:
-        """Put the delayed publications that are due at ``t_s``, oldest due first."""
-        delayed = self._delayed
-        sent = 0
-        while delayed and delayed[0][0] <= t_s + DUE_TOLERANCE_S:
-            _, _, publisher, payload = heapq.heappop(delayed)
-            publisher.put(payload)
-            sent += 1
-        return sent
+    @property
+    def _plan(self) -> FaultPipeline | None:
+        """The fault pipeline while it acts (a fault is active or a publication waits),
+        None while publish is the plain path."""
+        return self._pipeline if self._faulted else None
 
     def event(self, kind: str, text: str, t_s: float) -> None:
         """Published on ``.../events`` in the next cycle."""
@@ -647,47 +586,30 @@ class ZenohEndpoint(Endpoint):
     def _publish_internal(self, t_s: float) -> int:
         if self.session is None:
             return 0
-        if self._plan is not None:
-            return self._publish_faulted(t_s, self._plan)
+        emit = self._emit
         sent = 0
         scp = self.acquisition.scp
-        publishers = self._publishers
+        records = self._scp_records
         for k in scp.last_sampled:
-            publisher = publishers[k]
-            if publisher is not None:
-                publisher.put(encode_scp(t_s, scp.values[k], scp.counts[k], scp.status[k]))
-                sent += 1
+            record = records[k]
+            if record is not None:
+                record.payload = encode_scp(t_s, scp.values[k], scp.counts[k], scp.status[k])
+                sent += emit(record)
         snapshot = self._snapshot_due(t_s)
         if snapshot is not None:
-            self._snapshot.put(snapshot)
-            sent += 1
-        sent += self._publish_rcp()
+            self._snapshot_record.payload = snapshot
+            sent += emit(self._snapshot_record)
+        sent += self._publish_rcp(emit)
         status = self._status_due(t_s)
         if status is not None:
-            self._status.put(status)
-            sent += 1
+            self._status_record.payload = status
+            sent += emit(self._status_record)
         return sent + self._publish_events()
 
-    def _publish_faulted(self, t_s: float, plan: _FaultPlan) -> int:
-        """The same publications, through the active faults; due delayed ones go first."""
-        sent = self._release_delayed(t_s)
-        scp = self.acquisition.scp
-        publishers = self._publishers
-        for k in scp.last_sampled:
-            publisher = publishers[k]
-            if publisher is not None:
-                payload = encode_scp(t_s, scp.values[k], scp.counts[k], scp.status[k])
-                sent += self._put(plan.scp[k], publisher, payload, t_s)
-        snapshot = self._snapshot_due(t_s)
-        if snapshot is not None:
-            sent += self._put(plan.every, self._snapshot, snapshot, t_s)
-        sent += self._publish_rcp(plan, t_s)
-        status = self._status_due(t_s)
-        if status is not None:
-            sent += self._put(plan.every, self._status, status, t_s)
-        if not plan.active and not self._delayed:
-            self._plan = None  # cleared, and the last delayed publication is out
-        return sent + self._publish_events()
+    def _send(self, message: BusMessage[Any]) -> int:
+        """Put one publication on its publisher."""
+        message.handle.put(message.payload)
+        return 1
 
     def _snapshot_due(self, t_s: float) -> bytes | None:
         """The all-SCP snapshot when one is due at ``t_s``."""
@@ -714,7 +636,7 @@ class ZenohEndpoint(Endpoint):
         self._pending_events.clear()
         return sent
 
-    def _publish_rcp(self, plan: _FaultPlan | None = None, t_s: float = 0.0) -> int:
+    def _publish_rcp(self, emit: Callable[[BusMessage[Any]], int]) -> int:
         """Queue each completed block's channels; put a few per cycle (oldest first).
 
         A block completes at most once per cycle (even while the RCP system catches up
@@ -742,14 +664,8 @@ class ZenohEndpoint(Endpoint):
         if len(self._rcp_pending) > len(self._rcp_publishers):  # a backlog: drain it faster
             puts *= 2
         pending, publishers = self._rcp_pending, self._rcp_publishers
-        count = min(puts, len(pending))
-        if plan is None:
-            for _ in range(count):
-                k, samples, sequence, start = pending.popleft()
-                publishers[k].put(encode_rcp(sequence, start, period, specs[k].unit, samples[k]))
-            return count
-        for _ in range(count):
+        for _ in range(min(puts, len(pending))):
             k, samples, sequence, start = pending.popleft()
             payload = encode_rcp(sequence, start, period, specs[k].unit, samples[k])
-            sent += self._put(plan.rcp[k], publishers[k], payload, t_s)
+            sent += emit(BusMessage(specs[k].name, payload, publishers[k]))
         return sent
