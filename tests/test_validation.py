@@ -11,7 +11,8 @@ import pytest
 from hilgw.cli import main
 from hilgw.errors import ConfigError
 from hilgw.profile.loader import DEFAULT_PROFILE, bundled_dir, load_profile
-from hilgw.profile.validation import (
+from hilgw.runtime.bench import Bench, build_plant, smallest_time_constant
+from hilgw.validation import (
     EMBEDDED,
     ProfileError,
     Purpose,
@@ -19,7 +20,6 @@ from hilgw.profile.validation import (
     check_profile,
     validate_file,
 )
-from hilgw.runtime.bench import Bench, build_plant, smallest_time_constant
 
 BUNDLED = sorted(p.stem for p in bundled_dir("device_profiles").glob("*.yaml"))
 DEFAULT_TEXT = (bundled_dir("device_profiles") / f"{DEFAULT_PROFILE}.yaml").read_text("utf-8")

@@ -144,7 +144,7 @@ def _check(source: str) -> int:
     ``steady``), so a profile checked OK is one they accept; every problem is raised at
     once as ``file:line: field: message`` lines (exit 2), else a summary is printed."""
     from hilgw.profile.artifacts import build_artifacts
-    from hilgw.profile.validation import check_profile
+    from hilgw.validation import check_profile
 
     profile = check_profile(source, "check")
     artifacts = build_artifacts(profile, source)

@@ -241,8 +241,8 @@ def _check_files(
     """Load the profile and the scenario once before anything starts: a bad file is then
     one error line, not an error after the CAN bus and the servers came up (the gateway
     loads the scenario last, after its endpoints, to check its bus faults against them)."""
-    from hilgw.profile.validation import check_profile
     from hilgw.scenarios.loader import load_scenario
+    from hilgw.validation import check_profile
 
     check_profile(args.profile, "run")  # the pass ``profile check`` runs, for a live run
     if scenario is not None and args.start_speed_rpm is None:

@@ -62,9 +62,9 @@ def add_parser(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hilgw.profile.validation import check_profile
     from hilgw.scenarios.loader import load_scenario
     from hilgw.scenarios.runner import run_offline
+    from hilgw.validation import check_profile
 
     check_result_paths(args.out, args.junit, args.record)
     # the pass ``profile check`` runs, with the steps this run will use

@@ -35,8 +35,8 @@ def add_parser(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hilgw.plant.ambient import Ambient
-    from hilgw.profile.validation import check_profile
     from hilgw.runtime.bench import Bench
+    from hilgw.validation import check_profile
 
     profile = check_profile(args.profile, "steady")  # the pass ``profile check`` runs
     ambient = None

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from hilgw.channels.acquisition import GATEWAY_QUANTITIES, rms_quantity
+from hilgw.channels.command_record import command_problems
 from hilgw.channels.registry import ChannelRegistry
 from hilgw.endpoints.registry import Artifact, endpoint_kinds
 from hilgw.errors import ConfigError
@@ -18,7 +19,7 @@ from hilgw.plant.ambient import Ambient
 from hilgw.plant.loads import build_device
 from hilgw.plant.plant import Plant
 from hilgw.profile.schema import Profile
-from hilgw.runtime.protection import channel_problems
+from hilgw.protection.params import channel_problems
 
 
 def plant_quantities(profile: Profile) -> set[str]:
@@ -85,4 +86,7 @@ def build_artifacts(profile: Profile, source: str = "") -> ProfileArtifacts:
         views[kind.name] = artifact
         problems += artifact.problems
     problems += channel_problems(profile.protection, registry)
+    device = build_device(profile.loading_device) if profile.loading_device else None
+    direct = [channel for channel, _ in device.direct_commands] if device else []
+    problems += command_problems((spec.name for spec in registry.group("command")), direct)
     return ProfileArtifacts(profile, registry, views, problems)

@@ -149,12 +149,12 @@ def validate(model: type[ModelT], data: dict[str, Any], source: str) -> ModelT:
 
 def load_profile(name_or_path: str | Path | None = None) -> Profile:
     """Load and validate a profile (the default bench when none is named); schema errors
-    name the file, the line and the field (:class:`hilgw.profile.validation.ProfileError`).
+    name the file, the line and the field (:class:`hilgw.validation.ProfileError`).
 
-    Only the schema is checked here; :func:`hilgw.profile.validation.check_profile`
+    Only the schema is checked here; :func:`hilgw.validation.check_profile`
     also checks what is generated from the profile and the solver step of a purpose.
     """
-    from hilgw.profile.validation import Problem, ProfileError
+    from hilgw.profile.problems import Problem, ProfileError
 
     path = resolve(name_or_path, "device_profiles", DEFAULT_PROFILE)
     source = str(path)

@@ -22,8 +22,8 @@ from hilgw.plant.loads.dc_generator import DcGeneratorParams
 from hilgw.plant.loads.hydraulic_brake import HydraulicBrakeParams
 from hilgw.plant.loads.synchronous_generator import SynchronousGeneratorParams
 from hilgw.plant.params import PositiveFloat, StrictModel
-from hilgw.runtime.params import RuntimeParams
-from hilgw.runtime.protection import ProtectionParams
+from hilgw.profile.runtime_params import RuntimeParams
+from hilgw.protection.params import ProtectionParams
 
 LoadingDeviceParams = Annotated[
     HydraulicBrakeParams | DcGeneratorParams | SynchronousGeneratorParams,

@@ -116,7 +116,7 @@ def step_problem(
     by ``step_field``), or None when the step resolves every time constant.
 
     One check for every place a bench is built or a profile is checked
-    (:class:`Bench`, :mod:`hilgw.profile.validation`), so ``hilgw profile check`` and
+    (:class:`Bench`, :mod:`hilgw.validation`), so ``hilgw profile check`` and
     the bench refuse the same profiles with the same words.
     """
     constant_field, t_min_s = smallest_time_constant(profile, plant)

@@ -27,6 +27,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import get_args
 
+from hilgw.channels.command_record import ControllerCommands
 from hilgw.channels.registry import ChannelRegistry
 from hilgw.control.dynamometer import DynoMode
 from hilgw.control.governor import GovernorMode
@@ -84,7 +85,12 @@ class CommandState:
         self.reaction = reaction
         self.idle_power_kw = idle_power_kw
         commands = registry.group("command")
+        #: every command channel's newest accepted value, by name (what recording and the
+        #: loading device's direct drive read)
         self.values: dict[str, float] = {c.name: _default(c.params) for c in commands}
+        #: the commands the runtime itself reads, typed (declared once there)
+        self.record = ControllerCommands()
+        self.record.update(self.values)
         heartbeat = next((c for c in commands if c.name == "heartbeat"), None)
         timeout = getattr(heartbeat.params, "timeout_s", None) if heartbeat else None
         self.watchdog = WatchdogState(timeout)
@@ -112,9 +118,10 @@ class CommandState:
         """Apply the pending values and the watchdog's verdict to the bench."""
         if self.pending:
             self.values.update(self.pending)
+            self.record.update(self.pending)
             self.pending.clear()
         if self.supervised:
-            self._reset_watchdog(t_s, self.values.get("trip_reset", 0.0) >= 0.5)
+            self._reset_watchdog(t_s, self.record.trip_reset_on)
             self._check_watchdog(t_s)
         if not self.controller_seen:
             return
@@ -134,14 +141,15 @@ class CommandState:
         drive the bench, unsupervised (the start and stop levels follow them: no edge)."""
         self.pending.clear()
         self.values.update({name: value for name, value in values.items() if name in self.values})
+        self.record.update(self.values)
         if self.supervised:  # the first takeover (not one operator after another)
             self._seen_before_operator = self.controller_seen
         self.controller_seen = True
         self.supervised = False
         self.watchdog.fired = False
         self._applied = ()
-        self._start_level = self.values.get("start", 0.0) >= 0.5
-        self._stop_level = self.values.get("stop", 0.0) >= 0.5
+        self._start_level = self.record.start_on
+        self._stop_level = self.record.stop_on
 
     def release_operator(self) -> None:
         """End manual control (undo :meth:`hand_to_operator`): anything pending is
@@ -211,7 +219,7 @@ class CommandState:
     def _sequence_requests(self, stopping: bool) -> None:
         """Rising edges of ``start`` and ``stop`` go to the start sequence."""
         bench = self.bench
-        starting = self.values.get("start", 0.0) >= 0.5
+        starting = self.record.start_on
         if stopping and not self._stop_level:
             bench.sequence.stop(bench.time_s)
         elif starting and not self._start_level and not stopping:
@@ -220,24 +228,24 @@ class CommandState:
         self._stop_level = stopping
 
     def _apply_modes(self) -> None:
-        v = self.values
+        c = self.record
         bench = self.bench
-        stopping = v.get("stop", 0.0) >= 0.5
+        stopping = c.stop_on
         self._sequence_requests(stopping)
         g_mode: GovernorMode = "off"
         loading_code = 1  # speed
         if not stopping:
-            g_mode = GOVERNOR_MODES[int(min(max(v.get("governor_mode", 0.0), 0), 3))]
-            loading_code = int(min(max(v.get("loading_mode", 0.0), 0), VALVES))
+            g_mode = GOVERNOR_MODES[int(min(max(c.governor_mode, 0), 3))]
+            loading_code = int(min(max(c.loading_mode, 0), VALVES))
         setpoint = {
             "off": 0.0,
-            "angle": v.get("a_diz_deg", 0.0),
-            "n_t": v.get("n_t_setpoint_rpm", 0.0),
-            "power": v.get("power_setpoint_kw", 0.0),
+            "angle": c.a_diz_deg,
+            "n_t": c.n_t_setpoint_rpm,
+            "power": c.power_setpoint_kw,
         }[g_mode]
-        speed = 0.0 if stopping else v.get("speed_setpoint_rpm", 0.0)
-        torque_nm = v.get("torque_setpoint_knm", 0.0) * 1000.0
-        power_w = v.get("load_power_setpoint_kw", 0.0) * 1000.0
+        speed = 0.0 if stopping else c.speed_setpoint_rpm
+        torque_nm = c.torque_setpoint_knm * 1000.0
+        power_w = c.load_power_setpoint_kw * 1000.0
         if g_mode == "angle":  # the angle follows every frame: it is the control output
             bench.governor.set_mode("angle", setpoint)
         key = (
