@@ -1,9 +1,11 @@
 """The fault injector: arms a scenario's faults, starts them when their trigger fires,
 ends them after their duration or when a step clears them, and keeps their windows.
 
-It only decides *when*; *what* a fault does lives in its layer: sensor faults in the
-channels (:mod:`hilgw.channels.faults`), bus faults in the endpoints
-(:mod:`hilgw.endpoints.faults`), plant faults in the plant (:mod:`hilgw.plant.faults`).
+It only decides *when*; *what* a fault does is its spec's (:mod:`hilgw.scenarios.fault_specs`:
+one class per kind, which starts, follows and stops itself on its layer through this
+injector's view of the gateway) and its layer's: sensor faults in the channels
+(:mod:`hilgw.channels.faults`), bus faults in the endpoints (:mod:`hilgw.endpoints.faults`),
+plant faults on the plant's fault switches (:mod:`hilgw.plant.faults`).
 Everything runs on the gateway's cycle thread.
 """
 
@@ -14,14 +16,12 @@ import random
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from hilgw.channels import faults as channel_faults
 from hilgw.channels.rcp import RcpSystem
 from hilgw.channels.scp import ScpSystem
 from hilgw.endpoints.base import Endpoint
-from hilgw.endpoints.faults import BusFault
-from hilgw.errors import ConfigError, ScenarioError
+from hilgw.errors import ScenarioError
 from hilgw.scenarios.conditions import CompiledCondition, Resolver
-from hilgw.scenarios.fault_specs import FaultSpec
+from hilgw.scenarios.fault_specs import ChannelFaultSpec, FaultSpec
 from hilgw.scenarios.plant_switch import PlantFaultSwitch
 
 if TYPE_CHECKING:
@@ -77,38 +77,17 @@ class FaultInjector:
         self._channels = [spec.name for spec in acquisition.scp.specs] + sorted(self._rcp_names)
         self._plant = PlantFaultSwitch(gateway.bench)
 
-    # -- checks before the run --
+    # -- what faults act on (:class:`~hilgw.scenarios.fault_specs.FaultSites`) --
+
+    @property
+    def plant(self) -> PlantFaultSwitch:
+        return self._plant
 
     def check(self, spec: FaultSpec, field: str) -> None:
         """Raise a ScenarioError naming ``field`` when ``spec`` cannot act on this gateway."""
-        if spec.layer == "sensor":
-            for name in self.channels_of(spec, field):
-                system = self._system_of(name)
-                try:  # a dry run: the channel layer says whether the fault fits the sensor
-                    system.inject(name, spec.id, _channel_fault(spec, 0.0, seed=spec.seed))
-                except ConfigError as exc:
-                    raise ScenarioError(exc.reason, field=field) from exc
-                finally:
-                    system.clear(spec.id)
-        elif spec.layer == "bus":
-            endpoint = self._endpoint(spec.endpoint or "")
-            if endpoint is None:
-                have = ", ".join(e.kind for e in self.gateway.endpoints) or "none (offline run)"
-                raise ScenarioError(
-                    f"a '{spec.kind}' fault needs the {spec.endpoint} endpoint; "
-                    f"this run has {have}",
-                    field=field,
-                )
-            try:
-                endpoint.check_fault(_bus_fault(spec))
-            except ConfigError as exc:
-                raise ScenarioError(exc.reason, field=field) from exc
-        else:
-            problem = self._plant.problem(spec.kind)
-            if problem:
-                raise ScenarioError(problem, field=field)
+        spec.check(self, field)
 
-    def channels_of(self, spec: FaultSpec, field: str = "") -> list[str]:
+    def channels_of(self, spec: ChannelFaultSpec, field: str = "") -> list[str]:
         """The SCP and RCP channels a sensor fault's names and patterns select."""
         chosen: list[str] = []
         for pattern in spec.channels:
@@ -120,13 +99,20 @@ class FaultInjector:
             chosen += [name for name in matches if name not in chosen]
         return chosen
 
-    def _system_of(self, name: str) -> ScpSystem | RcpSystem:
+    def channel_system(self, name: str) -> ScpSystem | RcpSystem:
         """The channel system (SCP or RCP) a channel belongs to."""
         acquisition = self.gateway.acquisition
         return acquisition.rcp if name in self._rcp_names else acquisition.scp
 
-    def _endpoint(self, kind: str) -> Endpoint | None:
+    def clear_channels(self, fault_id: str) -> None:
+        self.gateway.acquisition.scp.clear(fault_id)
+        self.gateway.acquisition.rcp.clear(fault_id)
+
+    def endpoint(self, kind: str) -> Endpoint | None:
         return next((e for e in self.gateway.endpoints if e.kind == kind), None)
+
+    def endpoint_kinds(self) -> list[str]:
+        return [e.kind for e in self.gateway.endpoints]
 
     # -- during the run --
 
@@ -155,7 +141,7 @@ class FaultInjector:
                     self._stop(armed, t_s, f"ended after {duration:g} s")
                     armed.state = "over"
                     continue
-                self._plant.follow(armed.spec, t_s)
+                armed.spec.follow(self, t_s)
 
     def finish(self, t_s: float) -> None:
         """The run is over: end every active fault so the bench is left healthy."""
@@ -168,7 +154,7 @@ class FaultInjector:
 
     def _start(self, armed: ArmedFault, t_s: float) -> None:
         spec = armed.spec
-        target = self._apply(spec, t_s)
+        target = spec.apply(self, t_s)
         armed.state = "active"
         armed.window = FaultWindow(spec.id, spec.kind, spec.layer, target, t_s)
         self.windows.append(armed.window)
@@ -177,68 +163,8 @@ class FaultInjector:
 
     def _stop(self, armed: ArmedFault, t_s: float, why: str) -> None:
         spec = armed.spec
-        if spec.layer == "sensor":
-            self.gateway.acquisition.scp.clear(spec.id)
-            self.gateway.acquisition.rcp.clear(spec.id)
-        elif spec.layer == "bus":
-            endpoint = self._endpoint(spec.endpoint or "")
-            if endpoint is not None:
-                endpoint.clear_fault(spec.id)
-        else:
-            self._plant.clear(spec)
+        spec.stop(self)
         if armed.window is not None:
             armed.window.end_s = t_s
         self.gateway.active_faults.pop(spec.id, None)
         self.gateway.emit("fault", f"{spec.id}: {spec.kind} {why}", t_s)
-
-    def _apply(self, spec: FaultSpec, t_s: float) -> str:
-        """Start ``spec`` in its layer; returns what it acts on, for events and reports."""
-        if spec.layer == "sensor":
-            names = self.channels_of(spec)
-            for k, name in enumerate(names):
-                fault = _channel_fault(spec, t_s, seed=spec.seed + k)
-                self._system_of(name).inject(name, spec.id, fault)
-            return ", ".join(names)
-        if spec.layer == "bus":
-            endpoint = self._endpoint(spec.endpoint or "")
-            if endpoint is None:  # checked before the run; an endpoint cannot vanish
-                raise ScenarioError(f"no {spec.endpoint} endpoint", field=spec.id)
-            endpoint.inject_fault(spec.id, _bus_fault(spec))
-            targets = ", ".join(spec.targets) or "all traffic"
-            return f"{spec.endpoint} {targets}"
-        return self._plant.apply(spec, t_s)
-
-
-def _bus_fault(spec: FaultSpec) -> BusFault:
-    """The endpoint-layer object of a bus fault."""
-    return BusFault(
-        spec.kind,  # type: ignore[arg-type]  # a bus kind, by its layer
-        targets=frozenset(spec.targets),
-        direction=spec.direction,
-        probability=spec.probability or 1.0,
-        delay_s=spec.delay_s or 0.0,
-        exception_code=spec.exception_code or 4,
-        seed=spec.seed,
-    )
-
-
-def _channel_fault(spec: FaultSpec, t_s: float, seed: int) -> channel_faults.ChannelFault:
-    """The channel-layer object of a sensor fault."""
-    kind = spec.kind
-    if kind == "stuck_at":
-        return channel_faults.StuckAt(spec.value)
-    if kind in ("offset", "disagreement"):
-        return channel_faults.Offset(spec.delta or 0.0)
-    if kind == "drift":
-        return channel_faults.Drift(spec.rate_per_s or 0.0, start_s=t_s)
-    if kind == "noise":
-        return channel_faults.Noise(spec.sigma or 0.0, seed=seed)
-    if kind == "spikes":
-        return channel_faults.Spikes(spec.amplitude or 0.0, spec.probability or 0.01, seed=seed)
-    if kind == "dropout":
-        return channel_faults.Dropout(hold_last=spec.hold_last)
-    if kind == "open_circuit":
-        return channel_faults.OpenCircuit()
-    if kind == "saturation":
-        return channel_faults.Saturation(high=spec.high)
-    raise ScenarioError(f"'{kind}' is not a sensor fault", field=spec.id)

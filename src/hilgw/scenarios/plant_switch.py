@@ -1,33 +1,25 @@
-"""A scenario's plant faults, switched on the plant's fault flags (:mod:`hilgw.plant.faults`).
+"""A scenario's plant faults, switched on the plant's fault switches (:mod:`hilgw.plant.faults`).
 
-The gas-turbine faults act on ``plant.faults``, the brake faults on the hydraulic brake's
-``device.faults``; a load-cell drift is a ramp of the load cell's offset that this switch
-advances every cycle, because the plant has no clock. Severities: ``compressor_fouling``
-is the fraction of available power lost; ``cavitation`` is the share (0..1) of complete
-cavitation at the accumulator's regulated pressure; ``hung_start`` is the fraction of the
-starter's torque lost; ``hot_start`` is the fraction of extra fuel the metering valve
-delivers (G_FS = (1 + severity)*f1(A_DI)).
+A plant fault kind (:class:`~hilgw.scenarios.fault_specs.PlantFaultSpec`) names one
+switch; this finds it by name on the loading device's own switches (``device.faults``,
+declared by the device: the hydraulic brake's water supply, valves, cavitation and load
+cell) or on the gas turbine's (``plant.faults``), so neither side names a device class.
+A fault whose switch this bench's device lacks is refused before the run. Severities map
+to a switch's value through the device (:meth:`~hilgw.plant.loads.base.LoadingDevice.fault_level`:
+the brake turns a cavitation share into kPa); a load-cell drift is a ramp that the fault
+advances every cycle, because the plant has no clock.
 """
 
 from __future__ import annotations
 
-from hilgw.plant.loads.hydraulic_brake import HydraulicBrake
-from hilgw.runtime.bench import Bench
-from hilgw.scenarios.fault_specs import FaultSpec
+from dataclasses import fields
+from typing import TYPE_CHECKING
 
-ENGINE_KINDS = (
-    "fuel_valve_stuck",
-    "flame_out",
-    "compressor_fouling",
-    "no_light_off",
-    "hung_start",
-    "hot_start",
-)
-BRAKE_FLAGS = {
-    "water_supply_loss": "water_supply_lost",
-    "inlet_valve_stuck": "inlet_valve_stuck",
-    "outlet_valve_stuck": "outlet_valve_stuck",
-}
+from hilgw.plant.faults import FaultSwitches
+from hilgw.runtime.bench import Bench
+
+if TYPE_CHECKING:
+    from hilgw.scenarios.fault_specs import PlantFaultSpec
 
 
 class PlantFaultSwitch:
@@ -35,88 +27,62 @@ class PlantFaultSwitch:
 
     def __init__(self, bench: Bench) -> None:
         self.bench = bench
-        self._drift_start_s: dict[str, float] = {}
+        self._start_s: dict[str, float] = {}
 
-    @property
-    def brake(self) -> HydraulicBrake | None:
-        device = self.bench.device
-        return device if isinstance(device, HydraulicBrake) else None
+    def switches(self, switch: str) -> FaultSwitches | None:
+        """The switch set that has ``switch`` (the device's first), or None."""
+        plant = self.bench.plant
+        device_faults = plant.device_faults
+        if device_faults is not None and switch in device_faults.names:
+            return device_faults
+        return plant.faults if switch in plant.faults.names else None
 
-    def problem(self, kind: str) -> str | None:
-        """Why ``kind`` cannot act on this bench (None: it can)."""
-        if kind not in ENGINE_KINDS and self.brake is None:
-            device = type(self.bench.device).__name__ if self.bench.device else "no device"
-            return f"a '{kind}' fault needs a hydraulic brake (this bench has {device})"
-        return None
+    def problem(self, spec: PlantFaultSpec) -> str | None:
+        """Why ``spec`` cannot act on this bench (None: it can)."""
+        if self.switches(spec.switch) is not None:
+            return None
+        device = self.bench.plant.device
+        if device is None:
+            return f"a '{spec.kind}' fault needs a loading device with a {spec.switch} switch"
+        own = ", ".join(device.faults.names) if device.faults is not None else "none"
+        return (
+            f"a '{spec.kind}' fault needs a loading device with a {spec.switch} switch "
+            f"(this bench has {type(device).__name__}, whose fault switches are: {own})"
+        )
 
-    def apply(self, spec: FaultSpec, t_s: float) -> str:
-        """Start ``spec``; returns what it acts on."""
-        kind = spec.kind
-        engine = self.bench.plant.faults
-        if kind == "fuel_valve_stuck":
-            engine.fuel_valve_stuck = True
-            return "gas regulator"
-        if kind == "flame_out":
-            engine.flame_out = True
-            return "combustor"
-        if kind == "compressor_fouling":
-            engine.set("fouling_power_loss", spec.severity or 0.0)
-            return f"compressor ({100 * (spec.severity or 0.0):g} % power lost)"
-        if kind == "no_light_off":
-            engine.no_light_off = True
-            return "ignition system (no light-off)"
-        if kind == "hung_start":
-            engine.set("starter_torque_loss", spec.severity or 0.0)
-            return f"starter ({100 * (spec.severity or 0.0):g} % torque lost)"
-        if kind == "hot_start":
-            engine.set("fuel_metering_excess", spec.severity or 0.0)
-            return f"fuel metering valve ({100 * (spec.severity or 0.0):g} % over-delivery)"
-        brake = self._brake()
-        if kind in BRAKE_FLAGS:
-            setattr(brake.faults, BRAKE_FLAGS[kind], True)
-            return "brake " + kind.replace("_", " ").removesuffix(" loss").removesuffix(" stuck")
-        if kind == "cavitation":
-            p = brake.params
-            span = p.accumulator.pressure_set_kpa - p.cavitation_collapse_kpa
-            brake.faults.set("cavitation_kpa", (spec.severity or 0.0) * span)
-            return f"brake inlet (cavitation {spec.severity:g})"
-        if kind == "load_cell_drift":
-            self._drift_start_s[spec.id] = t_s
-            return f"torque-arm load cell ({spec.rate_per_s:g} kN/s)"
-        raise ValueError(f"'{kind}' is not a plant fault")
+    def level(self, switch: str, severity: float) -> float:
+        """The value of ``switch`` for ``severity`` (the device's mapping, if it has it)."""
+        device = self.bench.plant.device
+        if device is not None and device.faults is not None and switch in device.faults.names:
+            return device.fault_level(switch, severity)
+        return severity
 
-    def follow(self, spec: FaultSpec, t_s: float) -> None:
-        """Advance faults that grow with time (the load-cell drift)."""
-        start = self._drift_start_s.get(spec.id)
-        if start is not None:
-            self._brake().faults.load_cell_offset_kn = (spec.rate_per_s or 0.0) * (t_s - start)
+    def turn_on(self, spec: PlantFaultSpec, t_s: float) -> None:
+        """Start ``spec``: its switch to the fault's value (checked)."""
+        self._owner(spec.switch).set(spec.switch, spec.level(self))
+        self.note_start(spec, t_s)
 
-    def clear(self, spec: FaultSpec) -> None:
+    def note_start(self, spec: PlantFaultSpec, t_s: float) -> None:
+        """Remember when ``spec`` started (a ramp grows from then)."""
+        self._start_s[spec.id] = t_s
+
+    def started_s(self, spec: PlantFaultSpec, default_s: float) -> float:
+        """When ``spec`` started (``default_s`` if it has not)."""
+        return self._start_s.get(spec.id, default_s)
+
+    def hold(self, switch: str, value: float) -> None:
+        """Set a numeric switch every cycle (a ramp), unchecked: the fault computed it."""
+        setattr(self._owner(switch), switch, value)
+
+    def turn_off(self, spec: PlantFaultSpec) -> None:
         """End ``spec``: its switch back to healthy."""
-        kind = spec.kind
-        engine = self.bench.plant.faults
-        if kind == "fuel_valve_stuck":
-            engine.fuel_valve_stuck = False
-        elif kind == "flame_out":
-            engine.flame_out = False
-        elif kind == "compressor_fouling":
-            engine.fouling_power_loss = 0.0
-        elif kind == "no_light_off":
-            engine.no_light_off = False
-        elif kind == "hung_start":
-            engine.starter_torque_loss = 0.0
-        elif kind == "hot_start":
-            engine.fuel_metering_excess = 0.0
-        elif kind in BRAKE_FLAGS:
-            setattr(self._brake().faults, BRAKE_FLAGS[kind], False)
-        elif kind == "cavitation":
-            self._brake().faults.cavitation_kpa = 0.0
-        elif kind == "load_cell_drift":
-            self._drift_start_s.pop(spec.id, None)
-            self._brake().faults.load_cell_offset_kn = 0.0
+        self._start_s.pop(spec.id, None)
+        owner = self._owner(spec.switch)
+        default = next(f.default for f in fields(owner) if f.name == spec.switch)
+        setattr(owner, spec.switch, default)
 
-    def _brake(self) -> HydraulicBrake:
-        brake = self.brake
-        if brake is None:  # checked before the run
-            raise ValueError("this bench has no hydraulic brake")
-        return brake
+    def _owner(self, switch: str) -> FaultSwitches:
+        owner = self.switches(switch)
+        if owner is None:  # checked before the run
+            raise ValueError(f"this bench has no fault switch {switch}")
+        return owner
