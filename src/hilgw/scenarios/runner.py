@@ -106,12 +106,14 @@ def offline_gateway(
 def needs_lower_level(profile: Profile, scenario: Scenario) -> bool:
     """True when the scenario injects a fault or reads anything but plant quantities."""
     from hilgw.profile.artifacts import build_registry
-    from hilgw.runtime.bench import Bench
+    from hilgw.runtime.bench import build_plant
 
     if scenario.faults or any(step.inject for step in scenario.steps):
         return True
     channels = {spec.name for spec in build_registry(profile)}
-    plant = set(Bench(profile).plant.snapshot())
+    # the plant's quantities only: a bench would check the profile's own solver step,
+    # which a run's --solver-step may replace
+    plant = set(build_plant(profile).snapshot())
     for name in scenario_value_names(scenario):
         if name.startswith("scp.") or (name in channels and not name.startswith("plant.")):
             return True
