@@ -264,3 +264,15 @@ def test_a_scenario_error_is_raised_for_a_bus_fault_without_its_endpoint() -> No
     spec = FaultSpec.model_validate({"id": "b", "kind": "stale", "endpoint": "modbus"})
     with pytest.raises(ScenarioError, match="needs the modbus endpoint; this run has none"):
         spec.check(NoEndpoints(), "faults.0")  # type: ignore[arg-type]
+
+
+def test_a_scenario_brake_fault_on_a_generator_bench_names_its_field(dc_bench: Bench) -> None:
+    class Sites:
+        plant = PlantFaultSwitch(dc_bench)
+
+    spec = FaultSpec.model_validate({"id": "w", "kind": "water_supply_loss"})
+    with pytest.raises(
+        ScenarioError, match="needs a loading device with a water_supply_lost"
+    ) as caught:
+        spec.check(Sites(), "steps.2.inject.0")  # type: ignore[arg-type]
+    assert caught.value.field == "steps.2.inject.0"
