@@ -139,13 +139,10 @@ def replay(
         raise ConfigError(
             "a speed-dependent load needs the recorded n_fr_rpm", source=record.source
         )
+    from hilgw.runtime.bench import check_step  # the one step check every command runs
+
     dt = solver_step_s or profile.simulation.solver_step_s
-    if dt * 2.0 > plant.min_time_constant_s():
-        raise ConfigError(
-            f"solver step {dt} s is too long for the smallest time constant "
-            f"{plant.min_time_constant_s()} s",
-            field="simulation.solver_step_s",
-        )
+    check_step(profile, dt, "simulation.solver_step_s", plant=plant)
     _start_steady(plant, device, record, float(a_diz[0]), float(load_kw[0]), n_fr0_rpm)
     if device is not None:
         device.speed_exponent = speed_exponent
