@@ -78,6 +78,7 @@ def gateway_run(seconds: float, faults: bool, priority: int | None) -> dict[str,
         realtime_priority=priority,
         start_speed_rpm=6500,
         start_power_kw=12000,
+        opcua_port=-1,
     )
     timed = Timed(gateway)
     if faults:

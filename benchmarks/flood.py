@@ -151,6 +151,7 @@ def main() -> None:
         zenoh_listen=f"tcp/127.0.0.1:{ports['zenoh']}",
         start_speed_rpm=6500,
         start_power_kw=12000,
+        opcua_port=-1,
     )
     phases = Phases(gateway, ports, args)
     driver = threading.Thread(target=phases.run, daemon=True)

@@ -84,6 +84,7 @@ def gateway_loop(
         start_power_kw=12000,
         realtime_priority=priority,
         cycle_cpu=cpu,
+        opcua_port=-1,
     )
     gateway.clock.stats = LatenessStats(trace_capacity=round(seconds * 1000) + 1)
     stamped = Stamped(gateway.endpoints[1])  # the socketcand server carries the commands
@@ -134,6 +135,7 @@ def frame_rate(seconds: float) -> tuple[float, float]:
         socketcand_port=0,
         modbus_port=-1,
         zenoh_listen="off",
+        opcua_port=-1,
     )
     endpoint = gateway.endpoints[0]
     with can.Bus(interface="virtual", channel=f"rate-{os.getpid()}") as receiver:

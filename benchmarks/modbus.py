@@ -210,6 +210,7 @@ def main() -> None:
         start_speed_rpm=6500,
         start_power_kw=12000,
         realtime_priority=args.rt_priority or None,
+        opcua_port=-1,
     )
     runner = threading.Thread(target=gateway.run, daemon=True)
     runner.start()

@@ -439,6 +439,7 @@ def gateway_stream(
             start_speed_rpm=6500,
             start_power_kw=12000,
             realtime_priority=priority,
+            opcua_port=-1,
         )
     endpoint = next(e for e in gateway.endpoints if e.kind == "zenoh")
     clock = gateway.clock

@@ -127,6 +127,7 @@ def test_a_live_scenario_keeps_at_most_max_rows(max_rows: int | None) -> None:
         zenoh_listen="off",
         scenario="table2-acceptance",
         max_rows=max_rows,
+        opcua_port=-1,
     )
     gateway.run(6.0)
     record = gateway.program.record  # type: ignore[union-attr]

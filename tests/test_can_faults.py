@@ -453,6 +453,7 @@ def test_a_live_gateway_stops_a_message_on_a_fault_and_resumes_on_clear() -> Non
         modbus_port=-1,
         zenoh_listen="off",
         socketcand_port=0,
+        opcua_port=-1,
     )
     endpoint = gateway.endpoints[0]
     assert isinstance(endpoint, CanEndpoint)

@@ -159,6 +159,7 @@ class Live:
             socketcand_port=0,
             start_speed_rpm=6500,
             start_power_kw=12000,
+            opcua_port=-1,
         )
         artifacts = self.gateway.artifacts
         self.db = cantools.database.load_string(dbc_text(artifacts.can), "dbc")

@@ -49,6 +49,7 @@ def test_controller_over_modbus_holds_nominal_after_a_mode_change() -> None:
         zenoh_listen="off",
         start_speed_rpm=6200,
         start_power_kw=10343,
+        opcua_port=-1,
     )
     running = Running(gateway, start_timeout_s=60.0).start()
     modbus = next(e for e in gateway.endpoints if e.kind == "modbus")
@@ -109,6 +110,7 @@ def test_one_loop_on_can_the_other_on_modbus(tmp_path: Path) -> None:
         zenoh_listen="off",
         start_speed_rpm=6500,
         start_power_kw=12000,
+        opcua_port=-1,
     )
     running = Running(gateway, start_timeout_s=60.0).start()
     can_server = next(e for e in gateway.endpoints if e.kind == "socketcand")
@@ -166,6 +168,7 @@ def test_controller_over_zenoh_holds_nominal() -> None:
         zenoh_listen=f"tcp/127.0.0.1:{port}",
         start_speed_rpm=6500,
         start_power_kw=12000,
+        opcua_port=-1,
     )
     running = Running(gateway, start_timeout_s=60.0).start()
     zenoh_endpoint = next(e for e in gateway.endpoints if e.kind == "zenoh")

@@ -401,6 +401,7 @@ def test_a_live_frame_decodes_to_value_names(dbc_path: Path) -> None:
         socketcand_port=0,
         modbus_port=-1,
         zenoh_listen="off",
+        opcua_port=-1,
     )
     db = cantools.database.load_file(str(dbc_path))
     mode_frame = next(m for m in db.messages if "gateway_time_mode" in m.signal_tree)
@@ -565,6 +566,7 @@ def test_mbpoll_reads_an_entry_with_the_csvs_arguments(
         socketcand_port=0,
         modbus_port=0,
         zenoh_listen="off",
+        opcua_port=-1,
     )
     modbus = next(e for e in gateway.endpoints if isinstance(e, ModbusEndpoint))
     row = next(r for r in modbus_rows if r["name"] == "gateway_time_mode")

@@ -36,6 +36,7 @@ def _gateway(**kwargs: object) -> tuple[Gateway, str]:
         modbus_port=-1,
         zenoh_listen="off",
         **kwargs,  # type: ignore[arg-type]
+        opcua_port=-1,
     )
     return gateway, channel
 

@@ -61,6 +61,7 @@ def _gateway(profile: str | None = None, **kwargs: object) -> tuple[Gateway, str
         modbus_port=-1,
         zenoh_listen="off",
         **kwargs,  # type: ignore[arg-type]
+        opcua_port=-1,
     )
     return gateway, channel
 

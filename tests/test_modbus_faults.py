@@ -92,6 +92,7 @@ def bench() -> Iterator[Bench]:
         zenoh_listen="off",
         start_speed_rpm=6500,
         start_power_kw=12000,
+        opcua_port=-1,
     )
     modbus = next(e for e in gateway.endpoints if isinstance(e, ModbusEndpoint))
     with Running(gateway):

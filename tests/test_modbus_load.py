@@ -185,6 +185,7 @@ def _bench(directory: Path, **modbus: Any) -> Iterator[Bench]:
         zenoh_listen="off",
         start_speed_rpm=6500,
         start_power_kw=12000,
+        opcua_port=-1,
     )
     modbus_endpoint = next(e for e in gateway.endpoints if isinstance(e, ModbusEndpoint))
     bench = Bench(gateway, modbus_endpoint)

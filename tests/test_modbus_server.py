@@ -139,6 +139,7 @@ def _build(modbus_port: int = 0, **updates: Any) -> tuple[Gateway, ModbusEndpoin
         zenoh_listen="off",
         start_speed_rpm=6500,
         start_power_kw=12000,
+        opcua_port=-1,
     )
     modbus = next(e for e in gateway.endpoints if isinstance(e, ModbusEndpoint))
     if updates:

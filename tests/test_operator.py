@@ -50,6 +50,7 @@ def make_gateway(controller: str = "internal", **kwargs: Any) -> tuple[Gateway, 
         modbus_port=-1,
         zenoh_listen=f"tcp/127.0.0.1:{port}",
         **kwargs,
+        opcua_port=-1,
     )
     return gateway, port
 

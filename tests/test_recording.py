@@ -56,6 +56,7 @@ def _gateway(name: str, record_dir: Path | None = None, **kwargs: float) -> Gate
         zenoh_listen="off",
         record_dir=record_dir,
         **kwargs,  # type: ignore[arg-type]
+        opcua_port=-1,
     )
 
 

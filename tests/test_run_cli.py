@@ -98,6 +98,7 @@ def realtime_gateway(name: str, **options: int) -> Gateway:
         modbus_port=-1,
         zenoh_listen="off",
         **options,  # type: ignore[arg-type]
+        opcua_port=-1,
     )
 
 
@@ -170,7 +171,14 @@ def test_cycle_cpu_gives_the_cycle_a_cpu_of_its_own_and_moves_the_rest() -> None
     mask = os.sched_getaffinity(0)
     cpu = max(mask)
     process, _ = start_run("--duration", "8", "--quiet", "--cycle-cpu", str(cpu))
-    time.sleep(1.0)  # the Modbus server is up: the run has started
+    # the Modbus server is up; the loop (and so the placement) starts once every endpoint
+    # has (the OPC UA server process takes a second or two more)
+    deadline = time.monotonic() + 30
+    threads = _affinities(process.pid)
+    while {cpu} not in threads.values() and time.monotonic() < deadline and len(mask) > 1:
+        time.sleep(0.2)
+        threads = _affinities(process.pid)
+    time.sleep(0.5)  # threads started since are placed at the next status line
     threads = _affinities(process.pid)
     children = [
         int(pid)

@@ -66,6 +66,7 @@ def _live_gateway() -> Live:
         socketcand_port=free_port(),
         modbus_port=-1,
         zenoh_listen="off",
+        opcua_port=-1,
     )
     server = next(e for e in gateway.endpoints if isinstance(e, SocketcandServer))
     return Live(gateway, server, channel)
@@ -417,6 +418,7 @@ def test_a_port_outside_the_tcp_range_is_a_config_error(port: int) -> None:
             socketcand_port=port,
             modbus_port=-1,
             zenoh_listen="off",
+            opcua_port=-1,
         )
 
 

@@ -203,6 +203,7 @@ def bench() -> Iterator[int]:
         zenoh_listen=f"tcp/127.0.0.1:{zenoh_port}",
         start_speed_rpm=5000,
         start_power_kw=6000,
+        opcua_port=-1,
     )
     with Running(gateway):
         yield zenoh_port

@@ -506,6 +506,7 @@ def live() -> Iterator[LiveGateway]:
         zenoh_listen=f"tcp/127.0.0.1:{port}",
         start_speed_rpm=6500,
         start_power_kw=12000,
+        opcua_port=-1,
     )
     running = Running(gateway, start_timeout_s=20.0).start()
     deadline = time.monotonic() + 20

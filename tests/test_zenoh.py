@@ -83,6 +83,7 @@ def make_gateway(
         bench_id=bench_id,
         start_speed_rpm=START_RPM,
         start_power_kw=12000,
+        opcua_port=-1,
     )
 
 

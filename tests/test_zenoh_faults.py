@@ -143,6 +143,7 @@ def link() -> Iterator[Link]:
         zenoh_listen=f"tcp/127.0.0.1:{port}",
         start_speed_rpm=6500,
         start_power_kw=12000,
+        opcua_port=-1,
     )
     endpoint = next(e for e in gateway.endpoints if isinstance(e, ZenohEndpoint))
     with Running(gateway):

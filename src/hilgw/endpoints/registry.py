@@ -41,7 +41,7 @@ BUILTIN_KINDS: tuple[str, ...] = (
     "hilgw.endpoints.can.kind:KIND",
     "hilgw.endpoints.modbus.kind:KIND",
     "hilgw.endpoints.zenoh.kind:KIND",
-    # "hilgw.endpoints.opcua.kind:KIND": listed once its kind module exists
+    "hilgw.endpoints.opcua.kind:KIND",
 )
 ENTRY_POINT_GROUP = "hilgw.endpoints"
 

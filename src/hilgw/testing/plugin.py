@@ -63,6 +63,7 @@ def hilgw_bench(request: pytest.FixtureRequest) -> Iterator[LiveBench]:
         socketcand_port=options.pop("socketcand_port", _free_port()),
         modbus_port=options.pop("modbus_port", 0),
         zenoh_listen=options.pop("zenoh_listen", f"tcp/127.0.0.1:{_free_port()}"),
+        opcua_port=options.pop("opcua_port", -1),
         **options,
     )
     with LiveBench(gateway) as bench:
