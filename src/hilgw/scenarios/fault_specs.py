@@ -14,9 +14,10 @@ and how one is started, followed and stopped there:
 * sensor/channel (:class:`ChannelFaultSpec`; ``channels``: names or shell patterns of
   SCP or RCP channels): the kind builds the channel-layer object
   (:mod:`hilgw.channels.faults`) that the channels apply;
-* bus (:class:`BusFaultSpec`; ``endpoint``: can, modbus or zenoh; ``targets``: message or
-  channel names, all when empty; ``direction``; ``probability`` applies it to a share of
-  the messages): the kind builds the endpoint-layer :class:`~hilgw.endpoints.faults.BusFault`;
+* bus (:class:`BusFaultSpec`; ``endpoint``: an endpoint kind, can, modbus, zenoh ...;
+  ``targets``: message or channel names, all when empty; ``direction``; ``probability``
+  applies it to a share of the messages): the kind builds the endpoint-layer
+  :class:`~hilgw.endpoints.faults.BusFault`;
 * plant (:class:`PlantFaultSpec`): the kind names the fault switch it sets
   (:mod:`hilgw.plant.faults`), on the gas turbine or on the loading device, which
   declares its own switches (a brake's water supply), and what value it sets.
@@ -33,11 +34,18 @@ from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol, get_args
 
-from pydantic import Field, GetCoreSchemaHandler, ValidationError, model_validator
+from pydantic import (
+    Field,
+    GetCoreSchemaHandler,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 from pydantic_core import CoreSchema, InitErrorDetails, PydanticCustomError, core_schema
 
 from hilgw.channels import faults as channel_faults
 from hilgw.endpoints.faults import BusFault, BusFaultKind
+from hilgw.endpoints.registry import endpoint_kinds
 from hilgw.errors import ConfigError, ScenarioError
 from hilgw.plant.params import NonNegativeFloat, PositiveFloat, StrictModel
 from hilgw.scenarios.conditions import Condition
@@ -145,7 +153,8 @@ class FaultSpec(StrictModel):
         if "channels" in fields and not data.get("channels"):
             raise ValueError(f"a '{kind}' fault needs channels (names or patterns)")
         if "endpoint" in fields and data.get("endpoint") is None:
-            raise ValueError(f"a '{kind}' fault needs endpoint: can, modbus or zenoh")
+            known = ", ".join(k.name for k in endpoint_kinds())
+            raise ValueError(f"a '{kind}' fault needs endpoint: one of {known}")
         missing = [name for name in cls.required_parameters() if data.get(name) is None]
         if missing:
             raise ValueError(f"a '{kind}' fault needs {', '.join(missing)}")
@@ -360,10 +369,18 @@ class BusFaultSpec(FaultSpec):
     layer_fields: ClassVar[tuple[str, ...]] = ("endpoint", "targets", "direction", "probability")
 
     kind: BusFaultKind
-    endpoint: Literal["can", "modbus", "zenoh"]
+    endpoint: str = Field(description="an endpoint kind of the registry: can, modbus, zenoh, ...")
     targets: list[str] = Field(default_factory=list, description="all traffic when empty")
     direction: Literal["tx", "rx"] = "tx"
     probability: float = Field(1.0, gt=0.0, le=1.0, description="share of the messages hit")
+
+    @field_validator("endpoint")
+    @classmethod
+    def _known_endpoint(cls, name: str) -> str:
+        known = [kind.name for kind in endpoint_kinds()]
+        if name not in known:
+            raise ValueError(f"no endpoint kind '{name}' (known: {', '.join(known)})")
+        return name
 
     def bus_fault(self) -> BusFault:
         """The endpoint-layer object of this fault."""
