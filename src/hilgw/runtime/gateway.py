@@ -38,6 +38,7 @@ from collections.abc import Callable
 from typing import Any, Literal, Protocol
 
 from hilgw.channels.acquisition import Acquisition
+from hilgw.channels.value_tables import TIME_MODE_CODES
 from hilgw.endpoints.base import Endpoint
 from hilgw.profile.artifacts import ProfileArtifacts, build_artifacts, plant_quantities
 from hilgw.profile.schema import Profile
@@ -61,7 +62,7 @@ __all__ = ["Driver", "Gateway", "GatewayEvent", "GatewayStatus"]
 
 log = logging.getLogger(__name__)
 ControllerKind = Literal["internal", "external"]
-MODE_CODES = {"fast": 0, "realtime": 1, "lockstep": 2}
+MODE_CODES = TIME_MODE_CODES
 
 
 class Driver(Protocol):

@@ -38,6 +38,7 @@ from cantools.database.namedsignalvalue import NamedSignalValue
 
 from hilgw.channels.registry import ChannelSpec
 from hilgw.channels.schema import CommandParams, DiscreteChannelParams
+from hilgw.channels.value_tables import value_table, wrap_note
 from hilgw.endpoints.can.layout import (
     CHECKSUM_BITS,
     CHECKSUM_START_BIT,
@@ -95,16 +96,9 @@ SEND_TYPES = [
     "IfActive",
     "NoMsgSendType",
 ]
+
+
 #: the gateway's status quantities that count up and wrap at their channel's width
-WRAPPING_COUNTERS = {
-    "gateway_cycle": "+1 per runtime cycle",
-    "gateway_overruns": "+1 per runtime deadline missed",
-    "gateway_rejected_commands": "+1 per command rejected on any endpoint",
-}
-DISCRETE_CHOICES = {0: "inactive", 1: "active"}
-DISCRETE_COMMAND_CHOICES = {0: "idle", 1: "request"}
-
-
 def cp1252_text(text: str) -> str:
     """``text`` with every character cp1252 lacks replaced (ASCII, or ``?``)."""
     out = []
@@ -129,40 +123,6 @@ def dbc_unit(unit: str) -> str:
     except UnicodeEncodeError:
         return cp1252_text(unit)
     return symbol
-
-
-def value_table(spec: ChannelSpec) -> dict[int, str]:
-    """The names of an enumerated channel's raw values ({} when it is not enumerated):
-    a command's choices, the gateway's time mode, 0/1 of a discrete channel or command."""
-    if isinstance(spec.params, CommandParams):
-        if spec.params.choices:
-            return dict(sorted(spec.params.choices.items()))
-        if spec.params.kind == "discrete":
-            return dict(DISCRETE_COMMAND_CHOICES)
-        return {}
-    if spec.group == "discrete":
-        return dict(DISCRETE_CHOICES)
-    if spec.quantity == "gateway_time_mode":
-        from hilgw.runtime.gateway import MODE_CODES
-
-        return {code: mode for mode, code in sorted(MODE_CODES.items(), key=lambda m: m[1])}
-    return {}
-
-
-def wrap_note(spec: ChannelSpec) -> str:
-    """How a counter channel counts and wraps ("" for other channels)."""
-    conv = spec.conversion
-    if spec.quantity in WRAPPING_COUNTERS:
-        how = WRAPPING_COUNTERS[spec.quantity]
-    elif isinstance(spec.params, CommandParams) and spec.params.kind == "counter":
-        how = "the controller counts +1 per frame"
-    else:
-        return ""
-    return (
-        f"Wrapping counter, {conv.bits}-bit {'signed' if conv.signed else 'unsigned'}: "
-        f"{how}, {spec.high:.0f} + 1 wraps to {spec.low:.0f} (take differences modulo "
-        f"{spec.high - spec.low + 1:.0f})."
-    )
 
 
 def _rate(spec: ChannelSpec) -> str:

@@ -188,7 +188,7 @@ def mbpoll_arguments(entry: RegisterEntry, params: ModbusParams) -> str:
 
 
 def _row(entry: RegisterEntry, params: ModbusParams) -> list[str]:
-    from hilgw.endpoints.can.dbc import value_table, wrap_note  # the DBC's own tables
+    from hilgw.channels.value_tables import value_table, wrap_note  # as the DBC's
 
     spec = entry.channel
     conv = spec.conversion

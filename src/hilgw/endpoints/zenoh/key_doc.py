@@ -114,7 +114,8 @@ FIXED = {
 
 
 def _channel_entry(spec: ChannelSpec, snapshot_index: dict[str, int]) -> dict[str, Any]:
-    from hilgw.endpoints.can.dbc import UNIT_SYMBOLS, value_table, wrap_note  # the DBC's
+    from hilgw.channels.value_tables import value_table, wrap_note
+    from hilgw.endpoints.can.dbc import UNIT_SYMBOLS  # the DBC's
 
     payload = {"scp": "scp_sample", "discrete": "scp_sample", "rcp": "rcp_block"}.get(
         spec.group, "command_text"
@@ -142,7 +143,7 @@ def _channel_entry(spec: ChannelSpec, snapshot_index: dict[str, int]) -> dict[st
 
 def key_doc(profile: Profile, artifacts: ProfileArtifacts) -> dict[str, Any]:
     """The description of every key (see the module's text)."""
-    from hilgw.runtime.gateway import MODE_CODES
+    from hilgw.channels.value_tables import TIME_MODE_CODES as MODE_CODES
     from hilgw.runtime.health import GatewayStatus
 
     params = profile.endpoints.zenoh

@@ -1,0 +1,54 @@
+"""What a channel's raw values mean, for every fieldbus's documentation: the names of an
+enumerated channel's values and how a counter wraps.
+
+The DBC's ``VAL_`` tables and comments, the Modbus map's value column and the Zenoh key
+document all say the same, because they all read it here (the channel registry's
+neutral middle), not from one another.
+"""
+
+from __future__ import annotations
+
+from hilgw.channels.registry import ChannelSpec
+from hilgw.channels.schema import CommandParams
+
+#: the gateway status channel ``gateway_time_mode``'s codes
+TIME_MODE_CODES: dict[str, int] = {"fast": 0, "realtime": 1, "lockstep": 2}
+WRAPPING_COUNTERS = {
+    "gateway_cycle": "+1 per runtime cycle",
+    "gateway_overruns": "+1 per runtime deadline missed",
+    "gateway_rejected_commands": "+1 per command rejected on any endpoint",
+}
+DISCRETE_CHOICES = {0: "inactive", 1: "active"}
+DISCRETE_COMMAND_CHOICES = {0: "idle", 1: "request"}
+
+
+def value_table(spec: ChannelSpec) -> dict[int, str]:
+    """The names of an enumerated channel's raw values ({} when it is not enumerated):
+    a command's choices, the gateway's time mode, 0/1 of a discrete channel or command."""
+    if isinstance(spec.params, CommandParams):
+        if spec.params.choices:
+            return dict(sorted(spec.params.choices.items()))
+        if spec.params.kind == "discrete":
+            return dict(DISCRETE_COMMAND_CHOICES)
+        return {}
+    if spec.group == "discrete":
+        return dict(DISCRETE_CHOICES)
+    if spec.quantity == "gateway_time_mode":
+        return {code: mode for mode, code in sorted(TIME_MODE_CODES.items(), key=lambda m: m[1])}
+    return {}
+
+
+def wrap_note(spec: ChannelSpec) -> str:
+    """How a counter channel counts and wraps ("" for other channels)."""
+    conv = spec.conversion
+    if spec.quantity in WRAPPING_COUNTERS:
+        how = WRAPPING_COUNTERS[spec.quantity]
+    elif isinstance(spec.params, CommandParams) and spec.params.kind == "counter":
+        how = "the controller counts +1 per frame"
+    else:
+        return ""
+    return (
+        f"Wrapping counter, {conv.bits}-bit {'signed' if conv.signed else 'unsigned'}: "
+        f"{how}, {spec.high:.0f} + 1 wraps to {spec.low:.0f} (take differences modulo "
+        f"{spec.high - spec.low + 1:.0f})."
+    )
