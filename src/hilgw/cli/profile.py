@@ -21,6 +21,9 @@ from typing import Any
 import yaml
 
 from hilgw.cli.common import add_profile_argument
+from hilgw.endpoints.can.layout import CanLayout
+from hilgw.endpoints.modbus.register_map import RegisterMap
+from hilgw.endpoints.zenoh.kind import ZenohKeys
 
 
 def add_parser(subparsers: Any) -> None:
@@ -114,15 +117,15 @@ def run(args: argparse.Namespace) -> int:
     if args.action == "export-dbc":
         from hilgw.endpoints.can.dbc import dbc_bytes
 
-        _emit(dbc_bytes(artifacts.can, profile.bench.id), args.output)
+        _emit(dbc_bytes(artifacts.view("can", CanLayout), profile.bench.id), args.output)
     elif args.action == "export-modbus-map":
         from hilgw.endpoints.modbus.register_map import register_map_csv, register_map_markdown
 
         markdown = args.output is not None and args.output.suffix.lower() == ".md"
         text = (
-            register_map_markdown(artifacts.modbus, profile.bench.name)
+            register_map_markdown(artifacts.view("modbus", RegisterMap), profile.bench.name)
             if markdown
-            else register_map_csv(artifacts.modbus)
+            else register_map_csv(artifacts.view("modbus", RegisterMap))
         )
         _emit(text, args.output)
     elif args.action == "export-icd":
@@ -133,7 +136,8 @@ def run(args: argparse.Namespace) -> int:
         _emit(key_doc_json(profile, artifacts), args.output)
     else:  # export-zenoh-keys as text
         lines = [
-            f"{e.key}\t{e.kind}\t{e.channel.unit if e.channel else ''}" for e in artifacts.zenoh
+            f"{e.key}\t{e.kind}\t{e.channel.unit if e.channel else ''}"
+            for e in artifacts.view("zenoh", ZenohKeys)
         ]
         _emit("\n".join(lines) + "\n", args.output)
     return 0
@@ -155,11 +159,14 @@ def _check(source: str) -> int:
         f"  bench {profile.bench.id}: {counts['scp']} SCP analog, {counts['discrete']} "
         f"discrete, {counts['rcp']} RCP channels, {counts['command']} commands"
     )
+    can = artifacts.view("can", CanLayout)
+    modbus = artifacts.view("modbus", RegisterMap)
+    zenoh = artifacts.view("zenoh", ZenohKeys)
     print(
-        f"  CAN: {len(artifacts.can.frames)} frames, bus load "
-        f"{artifacts.can.bus_load():.1%} of {profile.endpoints.can.bitrate} bit/s"
+        f"  CAN: {len(can.frames)} frames, bus load "
+        f"{can.bus_load():.1%} of {profile.endpoints.can.bitrate} bit/s"
     )
-    print(f"  Modbus: {len(artifacts.modbus.entries)} entries; Zenoh: {len(artifacts.zenoh)} keys")
+    print(f"  Modbus: {len(modbus.entries)} entries; Zenoh: {len(zenoh)} keys")
     return 0
 
 

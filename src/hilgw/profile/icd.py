@@ -44,7 +44,10 @@ from hilgw.endpoints.can.layout import (
     SYNC_DONE_CYCLE_BITS,
     SYNC_DONE_CYCLES_BITS,
     SYNC_DONE_DLC,
+    CanLayout,
 )
+from hilgw.endpoints.modbus.register_map import RegisterMap
+from hilgw.endpoints.zenoh.kind import ZenohKeys
 from hilgw.profile.artifacts import ProfileArtifacts
 from hilgw.profile.schema import Profile
 
@@ -236,7 +239,7 @@ REACTIONS = {
 
 def build_icd(profile: Profile, artifacts: ProfileArtifacts) -> Icd:
     """The document's claims for ``profile`` and its generated views."""
-    can = artifacts.can
+    can = artifacts.view("can", CanLayout)
     p = can.params
     cycle_s = profile.runtime.cycle_s
     command_cycle_s = p.command_cycle_ms / 1e3
@@ -351,11 +354,25 @@ def build_icd(profile: Profile, artifacts: ProfileArtifacts) -> Icd:
 
 def _row(spec: ChannelSpec, artifacts: ProfileArtifacts, command_cycle_s: float) -> ChannelRow:
     frame = next(
-        (f for f in artifacts.can.frames if any(s.channel.name == spec.name for s in f.signals)),
+        (
+            f
+            for f in artifacts.view("can", CanLayout).frames
+            if any(s.channel.name == spec.name for s in f.signals)
+        ),
         None,
     )
-    entry = next((e for e in artifacts.modbus.entries if e.channel.name == spec.name), None)
-    key = next((k.key for k in artifacts.zenoh if k.channel and k.channel.name == spec.name), None)
+    entry = next(
+        (e for e in artifacts.view("modbus", RegisterMap).entries if e.channel.name == spec.name),
+        None,
+    )
+    key = next(
+        (
+            k.key
+            for k in artifacts.view("zenoh", ZenohKeys)
+            if k.channel and k.channel.name == spec.name
+        ),
+        None,
+    )
     command = spec.group == "command"
     modbus_resolution = None
     if entry is not None:
@@ -491,7 +508,11 @@ def _watchdog(profile: Profile, artifacts: ProfileArtifacts) -> WatchdogClaim | 
     timeout = params.timeout_s if isinstance(params, CommandParams) else None
     if timeout is None:
         return None
-    frame = next(f for f in artifacts.can.frames if any(s.channel is spec for s in f.signals))
+    frame = next(
+        f
+        for f in artifacts.view("can", CanLayout).frames
+        if any(s.channel is spec for s in f.signals)
+    )
     fired = next(
         (
             s.name

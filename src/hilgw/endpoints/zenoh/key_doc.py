@@ -25,6 +25,7 @@ from hilgw.endpoints.zenoh.codec import (
     VERSION,
 )
 from hilgw.endpoints.zenoh.keys import KeyEntry, bench_root
+from hilgw.endpoints.zenoh.kind import ZenohKeys
 from hilgw.profile.artifacts import ProfileArtifacts
 from hilgw.profile.schema import Profile
 
@@ -151,7 +152,7 @@ def key_doc(profile: Profile, artifacts: ProfileArtifacts) -> dict[str, Any]:
     registry = artifacts.registry
     snapshot_index = {s.name: k for k, s in enumerate(registry.group("scp", "discrete"))}
     keys: list[dict[str, Any]] = []
-    entries: list[KeyEntry] = list(artifacts.zenoh)
+    entries: list[KeyEntry] = list(artifacts.view("zenoh", ZenohKeys))
     for entry in entries:
         row: dict[str, Any] = {"key": entry.key, "kind": entry.kind}
         if entry.channel is not None:
