@@ -1,17 +1,20 @@
 """OPC UA benchmark: our server beside a bare asyncua server, and what a subscriber costs
 the 1 kHz loop.
 
-1. Throughput: a client in another process reads the 200-odd SCP and discrete variables
+1. Throughput, while the gateway runs (so both servers share the machine with its 1 kHz
+   loop): a client in another process reads the 200-odd SCP and discrete variables
    (one Read request of all of them, back to back) for ``--seconds``, then subscribes to
    them (publishing interval 100 ms) for as long; the same client against a bare asyncua
    server (another process) with the same variables, node ids and channel rates, updated
-   from a 10 ms timer with nothing behind it. Goal: ours >= 0.9x the bare server's.
+   from a 10 ms timer (at most 100 Hz each, as our server's 10 ms refresh) with nothing
+   behind it. Goal: ours >= 0.9x the bare server's.
 2. Loop cost: the gateway at 1 kHz (real time) with its OPC UA endpoint, in interleaved
-   rounds with and without a subscriber (another process: the 200 variables at 100 ms);
+   rounds with and without a subscription (another process, connected throughout,
+   subscribes to the 200 variables at 100 ms in every second round);
    the cycle lateness p99 (``gateway.clock.stats``, fresh each round) of the two.
    Goal: with <= 1.25x without.
 
-Run: ``python benchmarks/opcua.py [--seconds 3] [--rounds 6] [--round-seconds 5]``
+Run: ``python benchmarks/opcua.py [--seconds 3] [--rounds 5] [--round-seconds 5]``
 (about 2 minutes). Internal modes (``--bare-server``, ``--client``, ``--subscriber``) are
 the helper processes.
 """
@@ -21,6 +24,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import os
 import random
 import statistics
 import subprocess
@@ -42,6 +46,9 @@ async def bare_server(port: int, spec_file: str) -> None:
     """A bare asyncua server: the same variables, updated at their rates, nothing else."""
     from asyncua import Server, ua
 
+    from hilgw.endpoints.opcua.serve import SERVER_NICE
+
+    os.nice(SERVER_NICE)  # as our server process: like for like
     specs: list[tuple[str, float]] = json.loads(Path(spec_file).read_text())
     server = Server()
     await server.init()
@@ -103,22 +110,29 @@ async def client(url: str, node_file: str, seconds: float) -> None:
 
 
 async def subscriber(url: str, node_file: str) -> None:
-    """Subscribes and stays until its stdin closes."""
+    """One session for the whole run: ``on`` on stdin subscribes (answers ``ready``),
+    ``off`` deletes the subscription (answers ``ready``), end of input ends it."""
     from asyncua import Client
 
     ids: list[str] = json.loads(Path(node_file).read_text())
-    seen = [0]
 
     class Handler:
         def datachange_notification(self, node: Any, value: Any, data: Any) -> None:
-            seen[0] += 1
+            pass
 
+    loop = asyncio.get_running_loop()
     async with Client(url) as c:
-        sub = await c.create_subscription(PUBLISHING_INTERVAL_MS, Handler())
-        await sub.subscribe_data_change([c.get_node(i) for i in ids], queuesize=50)
+        nodes = [c.get_node(i) for i in ids]
+        sub = None
         print("ready", flush=True)
-        await asyncio.get_running_loop().run_in_executor(None, sys.stdin.read)
-    print(json.dumps({"notes": seen[0]}), flush=True)
+        while line := await loop.run_in_executor(None, sys.stdin.readline):
+            if line.strip() == "on" and sub is None:
+                sub = await c.create_subscription(PUBLISHING_INTERVAL_MS, Handler())
+                await sub.subscribe_data_change(nodes, queuesize=50)
+            elif line.strip() == "off" and sub is not None:
+                await sub.delete()
+                sub = None
+            print("ready", flush=True)
 
 
 # -- the benchmark --
@@ -137,6 +151,16 @@ def _spawn(*args: str) -> subprocess.Popen[str]:
         process.kill()
         raise SystemExit(f"helper {args[0]} did not start: {line!r}")
     return process
+
+
+def _toggle(helper: subprocess.Popen[str], command: str) -> None:
+    """Tell the subscriber to subscribe or unsubscribe, and wait until it has."""
+    if helper.stdin is None or helper.stdout is None:
+        raise SystemExit("the subscriber has no pipes")
+    helper.stdin.write(command + "\n")
+    helper.stdin.flush()
+    if not helper.stdout.readline().startswith("ready"):
+        raise SystemExit(f"the subscriber did not answer {command}")
 
 
 def _measure(url: str, node_file: str, seconds: float) -> dict[str, float]:
@@ -188,7 +212,7 @@ def _gateway() -> Any:
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=3.0)
-    parser.add_argument("--rounds", type=int, default=6)
+    parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--round-seconds", type=float, default=5.0)
     args = parser.parse_args(argv)
 
@@ -206,20 +230,22 @@ def main(argv: Sequence[str] | None = None) -> None:
         Path(spec_file).write_text(
             json.dumps([[v.identifier, rates[v.browse_name]] for v in variables])
         )
-        port = free_port()
-        bare = _spawn("--bare-server", str(port), spec_file)
-        try:
-            bare_result = _measure(f"opc.tcp://127.0.0.1:{port}", node_file, args.seconds)
-        finally:
-            bare.kill()
-            bare.wait()
         with Running(gateway, start_timeout_s=60.0):
+            # both servers measured while the gateway runs (the same load on the machine)
+            port = free_port()
+            bare = _spawn("--bare-server", str(port), spec_file)
+            try:
+                bare_result = _measure(f"opc.tcp://127.0.0.1:{port}", node_file, args.seconds)
+            finally:
+                bare.kill()
+                bare.wait()
             ours = _measure(endpoint.url, node_file, args.seconds)
             per_round: dict[bool, list[float]] = {False: [], True: []}
             pooled = {False: LatenessStats(), True: LatenessStats()}
+            helper = _spawn("--subscriber", endpoint.url, node_file)
             for index in range(2 * args.rounds):
                 with_client = index % 2 == 1
-                helper = _spawn("--subscriber", endpoint.url, node_file) if with_client else None
+                _toggle(helper, "on" if with_client else "off")
                 fresh = LatenessStats()
                 gateway.run_on_cycle(
                     lambda fresh=fresh: setattr(gateway.clock, "stats", fresh), 5.0
@@ -228,10 +254,9 @@ def main(argv: Sequence[str] | None = None) -> None:
                 part = gateway.clock.stats
                 per_round[with_client].append(part.percentile(99.0))
                 pooled[with_client].merge(part)
-                if helper is not None:
-                    if helper.stdin is not None:
-                        helper.stdin.close()
-                    helper.wait(30.0)
+            if helper.stdin is not None:
+                helper.stdin.close()
+            helper.wait(30.0)
     n = len(variables)
     print(
         f"| measure ({n} variables, publishing {PUBLISHING_INTERVAL_MS:g} ms) | bare asyncua "

@@ -8,6 +8,7 @@ loopback port; every wait is bounded.
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import math
 import os
@@ -19,6 +20,7 @@ import time
 from collections import Counter
 from collections.abc import Iterator
 from dataclasses import asdict
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -34,9 +36,11 @@ from hilgw.channels.status import (
 )
 from hilgw.endpoints.opcua import quality
 from hilgw.endpoints.opcua.endpoint import OpcUaEndpoint
+from hilgw.endpoints.opcua.kind import KIND
 from hilgw.endpoints.opcua.params import OpcUaParams
-from hilgw.endpoints.opcua.server import is_loopback
+from hilgw.endpoints.opcua.server import is_loopback, may_write
 from hilgw.endpoints.opcua.space import STATUS_FIELDS, build_address_space, unit_id
+from hilgw.endpoints.registry import EndpointContext, GatewayServices
 from hilgw.errors import EndpointError
 from hilgw.launch import build_gateway
 from hilgw.runtime.gateway import Gateway
@@ -62,20 +66,28 @@ def _gateway() -> Gateway:
 
 
 def _endpoint(gateway: Gateway, params: OpcUaParams | None = None) -> OpcUaEndpoint:
-    """The OPC UA endpoint of ``gateway``, built as the registry's factory builds it."""
-    space = build_address_space(
-        gateway.artifacts.registry,
-        params or OpcUaParams(port=0),
-        gateway.profile.bench.id,
-        gateway.acquisition.block_samples,
+    """The OPC UA endpoint of ``gateway``, made by the kind's factory from the context
+    ``hilgw.launch`` gives it."""
+    params = params or OpcUaParams(port=0)
+    profile = gateway.profile
+    context = EndpointContext(
+        bench_id=profile.bench.id,
+        bench_name=profile.bench.name,
+        params=params,
+        artifact=KIND.build_artifact(gateway.artifacts.registry, params, profile.bench.id),
+        registry=gateway.artifacts.registry,
+        image=gateway.acquisition.scp.image,
+        acquisition=gateway.acquisition,
+        cycle_s=profile.runtime.cycle_s,
+        services=GatewayServices(
+            status_record=lambda: asdict(gateway.status()),
+            health=gateway.health_snapshot,
+            operators=gateway.operators,
+        ),
     )
-    return OpcUaEndpoint(
-        space,
-        gateway.acquisition.scp.image,
-        gateway.acquisition,
-        lambda: asdict(gateway.status()),
-        gateway.profile.bench.name,
-    )
+    (endpoint,) = KIND.build(context)
+    assert isinstance(endpoint, OpcUaEndpoint)
+    return endpoint
 
 
 class Live:
@@ -228,6 +240,40 @@ def test_only_loopback_peers_count_as_local(host: str, loopback: bool) -> None:
     assert is_loopback(host) is loopback
 
 
+@pytest.mark.parametrize(
+    ("user", "host", "remote", "allowed"),
+    [
+        (None, "127.0.0.1", False, True),
+        (None, "10.0.0.7", False, False),
+        (None, "10.0.0.7", True, True),
+        ("operator", "10.0.0.7", False, True),
+    ],
+)
+def test_who_may_write(user: str | None, host: str, remote: bool, allowed: bool) -> None:
+    assert may_write(user, host, remote) is allowed
+
+
+@pytest.mark.parametrize(
+    ("argv", "params"),
+    [([], {}), (["--opcua-port", "0"], {"port": 0}), (["--opcua-port", "-1"], {"enabled": False})],
+)
+def test_opcua_port_option(argv: list[str], params: dict[str, Any]) -> None:
+    parser = argparse.ArgumentParser()
+    assert KIND.add_options is not None and KIND.overrides is not None
+    KIND.add_options(parser)
+    assert dict(KIND.overrides(parser.parse_args(argv)).params) == params
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--opcua-port", "-2"])
+
+
+def test_kind_modules_do_not_import_asyncua() -> None:
+    code = (
+        "import sys, hilgw.endpoints.opcua.kind, hilgw.endpoints.opcua.endpoint; "
+        "sys.exit('asyncua' in sys.modules)"
+    )
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
+
+
 # -- a live gateway --
 
 
@@ -361,7 +407,24 @@ def test_subscription_at_10_hz_sees_every_change(live: Live) -> None:
         elif changed > window_s * 20:
             assert got >= 0.8 * window_s * 1000.0 / PUBLISHING_INTERVAL_MS, variable.browse_name
     assert checked > 100
-    assert seen["status.cycle"] >= 0.8 * window_s * 10  # the status record: at 10 Hz
+    # the status record: made at 10 Hz, served as the server's refreshes find it new
+    assert seen["status.cycle"] >= window_s * 5
+
+
+def test_rcp_channels_are_arrays_of_the_latest_block(live: Live) -> None:
+    acquisition = live.gateway.acquisition
+    variable = live.space.of("rcp")[0]
+
+    async def read() -> ua.DataValue:
+        async with Client(live.url) as client:
+            return await client.get_node(variable.node_id).read_data_value()
+
+    value = run(read())
+    samples = value.Value.Value
+    assert value.Value.VariantType == ua.VariantType.Float
+    assert len(samples) == acquisition.block_samples > 0
+    assert any(sample != 0.0 for sample in samples)  # a vibration signal, not the zeros
+    assert acquisition.blocks_completed > 0 and value.SourceTimestamp is not None
 
 
 def test_write_in_range_reaches_the_bench(live: Live) -> None:
@@ -561,3 +624,66 @@ def test_controller_over_opcua_holds_nominal(live: Live) -> None:
     assert live.endpoint.counters["accepted"] - accepted > 200  # one Write per 20 ms
     assert live.gateway.commands.values["loading_mode"] == 1.0
     assert not live.gateway.commands.watchdog.fired
+
+
+async def _certificate(directory: Path, name: str, uri: str, server: bool) -> tuple[Path, Path]:
+    from asyncua.crypto.cert_gen import setup_self_signed_certificate
+    from cryptography.x509.oid import ExtendedKeyUsageOID
+
+    key, cert = directory / f"{name}-key.pem", directory / f"{name}-cert.der"
+    use = [ExtendedKeyUsageOID.SERVER_AUTH if server else ExtendedKeyUsageOID.CLIENT_AUTH]
+    await setup_self_signed_certificate(key, cert, uri, "localhost", use, {"commonName": name})
+    return cert, key
+
+
+def test_signed_and_encrypted_with_a_user_login(tmp_path: Path) -> None:
+    """Basic256Sha256 SignAndEncrypt only: the listed user logs in and writes, a wrong
+    password is refused, and an unencrypted client finds no endpoint to use."""
+    from asyncua.crypto.security_policies import SecurityPolicyBasic256Sha256
+
+    gateway = _gateway()
+    server_cert, server_key = run(
+        _certificate(tmp_path, "server", f"urn:hilgw:server:{gateway.profile.bench.id}", True)
+    )
+    client_uri = "urn:hilgw:test-client"
+    client_cert, client_key = run(_certificate(tmp_path, "client", client_uri, False))
+    params = OpcUaParams.model_validate(
+        {
+            "port": 0,
+            "security": {
+                "policies": ["Basic256Sha256_SignAndEncrypt"],
+                "certificate": str(server_cert),
+                "private_key": str(server_key),
+                "users": [{"username": "operator", "password": "s3cret"}],
+            },
+        }
+    )
+    gateway.endpoints.clear()
+    endpoint = _endpoint(gateway, params)
+    gateway.endpoints.append(endpoint)
+
+    async def session(password: str | None) -> float:
+        client = Client(endpoint.url)
+        if password is not None:
+            client.application_uri = client_uri
+            await client.set_security(
+                SecurityPolicyBasic256Sha256,
+                str(client_cert),
+                str(client_key),
+                mode=ua.MessageSecurityMode.SignAndEncrypt,
+            )
+            client.set_user("operator")
+            client.set_password(password)
+        async with client:
+            node = client.get_node("ns=2;s=command.speed_setpoint_rpm")
+            await node.write_value(ua.DataValue(ua.Variant(4321.0, ua.VariantType.Double)))
+            return float(await node.read_value())
+
+    with Running(gateway, start_timeout_s=60.0):
+        assert run(session("s3cret")) == 4321.0
+        assert wait_for(lambda: gateway.commands.values["speed_setpoint_rpm"] == 4321.0, 5.0)
+        with pytest.raises(ua.UaError):
+            run(session("wrong"))
+        with pytest.raises((ua.UaError, OSError, asyncio.TimeoutError)):
+            run(session(None))
+    assert endpoint.stats()["server_writes_queued"] == 1

@@ -235,6 +235,7 @@ class OpcUaEndpoint(Endpoint):
             self._epoch_unset = False
         image = self.image
         block.write_image(image.values, image.counts, image.status, image.sample_time_s)
+        block.write_samples(image.last_sampled, image.values, image.status, t_s)
         acquisition = self.acquisition
         if acquisition is not None and acquisition.blocks_completed != self._rcp_seen:
             latest = acquisition.latest_block

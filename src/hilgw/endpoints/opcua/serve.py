@@ -8,10 +8,15 @@ over the inherited socket ``FD``.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import pickle
 import signal
 import sys
 from multiprocessing.connection import Connection
+
+#: how much lower the server's scheduling priority is than the gateway's
+SERVER_NICE = 10
 
 
 def main() -> None:
@@ -19,6 +24,10 @@ def main() -> None:
 
     # Ctrl-C reaches the whole process group; the gateway stops this server itself
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # a client's request may wait; the gateway's 1 kHz cycle may not: where both want the
+    # same core, the scheduler gives it to the cycle first
+    with contextlib.suppress(OSError):
+        os.nice(SERVER_NICE)
     conn = Connection(int(sys.argv[1]))
     config = pickle.load(sys.stdin.buffer)
     if not isinstance(config, ServerConfig):

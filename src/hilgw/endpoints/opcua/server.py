@@ -6,10 +6,12 @@
 
 Runs only in its own process (:mod:`hilgw.endpoints.opcua.serve`): asyncua costs
 hundreds of microseconds per request and must never hold the gateway's GIL. Every
-``refresh_period_s`` it copies the block (one consistent cycle) and writes the variables
-whose sample time or status bits changed (so a subscription's data changes are
-the channels' samples), the RCP arrays when a block completed, and the status variables
-when the record changed.
+``refresh_period_s`` it takes the samples the cycle appended to the block's sample ring
+and writes each one that changed its variable's value or status (so a subscription sees
+every change of a channel up to :data:`EVERY_SAMPLE_HZ`, however late the scheduler ran
+this process, up to the ring's 2.5 s; faster channels their newest per refresh), the
+RCP arrays when a block completed (at most every :data:`RCP_REFRESH_S`), and the status
+variables when the record changed.
 
 Timestamps: a reading's SourceTimestamp is the gateway's epoch (wall time at bench time
 0, taken at the first cycle after the endpoint started) plus the sample's bench time, so
@@ -34,6 +36,7 @@ import hmac
 import ipaddress
 import json
 import logging
+import math
 import socket
 import time
 from collections.abc import Callable
@@ -73,6 +76,15 @@ VARIANTS: dict[DataType, ua.VariantType] = {
     "Int64": ua.VariantType.Int64,
     "String": ua.VariantType.String,
 }
+#: the RCP arrays are rewritten at most this often (a block completes every 10 ms: 24
+#: arrays of 256 floats each time would cost the server more than all the SCP channels)
+RCP_REFRESH_S = 0.1
+#: channels up to this rate have every sample written (a subscriber sees each change);
+#: faster ones their newest per refresh (a 1 kHz channel at 100 Hz)
+EVERY_SAMPLE_HZ = 100.0
+#: a refresh lets the event loop serve requests after this many writes (a server that fell
+#: behind catches up without making its clients time out)
+YIELD_EVERY = 32
 PORT_ATTEMPTS = 5  # port 0: a free port probed, then bound (another may take it between)
 
 
@@ -110,6 +122,12 @@ def is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host.split("%")[0]).is_loopback
     except ValueError:
         return False
+
+
+def may_write(user_name: str | None, peer_host: str, writable_from_remote: bool) -> bool:
+    """Whether a session may write commands and call TripReset: an authenticated user
+    (named), an anonymous client over loopback, or anyone with ``writable_from_remote``."""
+    return user_name is not None or writable_from_remote or is_loopback(peer_host)
 
 
 class Users:
@@ -152,9 +170,8 @@ class Gate:
 
     def trusted(self, session: InternalSession) -> bool:
         user = session.user
-        if user is not None and user.name is not None:
-            return True
-        return self.writable_from_remote or is_loopback(_peer_host(session.name))
+        name = user.name if user is not None else None
+        return may_write(name, _peer_host(session.name), self.writable_from_remote)
 
     def check(
         self, session: InternalSession, node_id: ua.NodeId, value: ua.DataValue
@@ -260,10 +277,15 @@ class Served:
         self.rcp = space.of("rcp")
         self.status = space.of("status")
         n = config.layout.n_channels
-        self.times = np.full(n, -1.0, np.float64)
-        self.values = np.full(n, np.nan, np.float64)
-        self.bits = np.full(n, 255, np.uint8)
+        #: the value and status each channel's variable shows (a sample repeating both
+        #: is not written: its source time stays the first one's, Part 4 §7.7.3, and no
+        #: notification would follow it anyway)
+        self.shown: list[tuple[float, int]] = [(math.nan, -1)] * n
+        #: channels sampled faster than EVERY_SAMPLE_HZ: their newest sample per refresh
+        self.fast = np.array([v.rate_hz > EVERY_SAMPLE_HZ for v in self.scp], dtype=bool)
+        self.tail: int | None = None
         self.rcp_seen = 0
+        self.next_rcp_s = 0.0
         self.status_text = b""
 
     async def build(self, idx: int) -> None:
@@ -349,7 +371,9 @@ class Served:
 
     async def refresh(self, block: SharedBlock) -> int:
         """Copy the block and write what changed; returns how many values were written."""
-        snap = block.read(self.rcp_seen)
+        # the RCP block is copied only when due (rcp_seen = the newest: "unchanged")
+        rcp_due = time.monotonic() >= self.next_rcp_s
+        snap = block.read(self.rcp_seen if rcp_due else int(block.rcp_blocks[0]))
         if snap is None:
             block.count("refresh_torn")
             return 0
@@ -359,35 +383,35 @@ class Served:
         if epoch_s != epoch_s:  # before the first cycle: bench time from now
             epoch_s = now.timestamp()
         written = 0
-        # a new sample (its time moved: NaN never equals, so compare as "not equal and
-        # not both NaN") or new status bits
-        times = snap.sample_time_s
-        moved = (times != self.times) & ~(np.isnan(times) & np.isnan(self.times))
-        # a sample that repeats the value and status is not written (its source time stays
-        # the first one's, Part 4 §7.7.3): no notification would follow it anyway
-        values = snap.values
-        new = (values != self.values) & ~(np.isnan(values) & np.isnan(self.values))
-        changed = np.flatnonzero((moved & new) | (snap.status != self.bits))
-        for k in changed.tolist():
-            variable = self.scp[k]
-            bits = int(snap.status[k])
-            t_s = float(times[k])
-            source = datetime.fromtimestamp(epoch_s + t_s, timezone.utc) if t_s == t_s else now
-            value = ua.DataValue(
-                ua.Variant(
-                    _typed(variable.data_type, float(snap.values[k])), VARIANTS[variable.data_type]
-                ),
-                StatusCode=ua.StatusCode(quality.status_code(bits, t_s == t_s)),
-                SourceTimestamp=source,
-                ServerTimestamp=now,
-            )
-            await server.write_attribute_value(
-                ua.NodeId(variable.identifier, NAMESPACE_INDEX), value
-            )
-            written += 1
-        self.times, self.bits, self.values = times, snap.status, values
+        if self.tail is None:  # the first refresh: every channel's newest reading (or none)
+            self.tail = int(block.sample_head[0])
+            times = snap.sample_time_s
+            for k in range(len(self.scp)):
+                written += await self._sample(
+                    k, float(snap.values[k]), int(snap.status[k]), float(times[k]), epoch_s, now
+                )
+        else:  # then every sample, in order (the fast channels' newest of the batch only)
+            samples = block.take_samples(self.tail)
+            self.tail = samples.tail
+            index = samples.index
+            keep = ~self.fast[index]
+            if not keep.all():
+                _, last = np.unique(index[::-1], return_index=True)
+                keep[len(index) - 1 - last] = True
+            for n, j in enumerate(np.flatnonzero(keep).tolist()):
+                if n and n % YIELD_EVERY == 0:
+                    await asyncio.sleep(0)  # let clients' requests in between
+                written += await self._sample(
+                    int(index[j]),
+                    float(samples.value[j]),
+                    int(samples.status[j]),
+                    float(samples.time_s[j]),
+                    epoch_s,
+                    now,
+                )
         if snap.rcp is not None:
             self.rcp_seen = snap.rcp_blocks
+            self.next_rcp_s = time.monotonic() + RCP_REFRESH_S
             source = datetime.fromtimestamp(epoch_s + snap.rcp_block_start_s, timezone.utc)
             for variable in self.rcp:
                 value = ua.DataValue(
@@ -403,6 +427,29 @@ class Served:
             self.status_text = snap.status_json
             written += await self._write_status(json.loads(snap.status_json), now)
         return written
+
+    async def _sample(
+        self, k: int, value: float, bits: int, t_s: float, epoch_s: float, now: datetime
+    ) -> int:
+        """Write one sample of channel ``k`` unless it repeats what the variable shows."""
+        shown_value, shown_bits = self.shown[k]
+        if bits == shown_bits and (
+            value == shown_value or (value != value and shown_value != shown_value)
+        ):
+            return 0
+        self.shown[k] = (value, bits)
+        variable = self.scp[k]
+        source = datetime.fromtimestamp(epoch_s + t_s, timezone.utc) if t_s == t_s else now
+        data = ua.DataValue(
+            ua.Variant(_typed(variable.data_type, value), VARIANTS[variable.data_type]),
+            StatusCode=ua.StatusCode(quality.status_code(bits, t_s == t_s)),
+            SourceTimestamp=source,
+            ServerTimestamp=now,
+        )
+        await self.server.write_attribute_value(
+            ua.NodeId(variable.identifier, NAMESPACE_INDEX), data
+        )
+        return 1
 
     async def _write_status(self, record: dict[str, Any], now: datetime) -> int:
         written = 0

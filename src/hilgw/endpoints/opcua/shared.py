@@ -3,7 +3,9 @@
 Why a block and not messages: asyncua costs hundreds of microseconds per request, so the
 server runs in its own process (as Modbus does), and the gateway's cycle must pay a
 bounded copy per publish whatever clients do. The gateway writes the process image
-(values, sample counts, status bits, sample times), the latest RCP block and the newest
+(values, ADC counts, status bits, sample times), every sample of the cycle into a sample
+ring (so a server the scheduler left aside for a while still loses none), the latest RCP
+block and the newest
 status record (JSON, at its period) under a sequence lock (odd: a write in progress; a
 reader copies and retries when the counter was odd or moved), so a client never sees
 two cycles mixed. The other way, the server's counters (written only by the server) and
@@ -14,7 +16,8 @@ same single-producer single-consumer ring as Modbus's) come back; the cycle take
 Layout: uint64 sequence | int64 stats[STATS] | float64 epoch | float64 values[n] | int64 counts[n] |
 float64 sample_time_s[n] | uint8 status[n] (pad 8) | uint64 rcp_blocks |
 float64 rcp_block_start_s | float32 rcp[n_rcp][block] (pad 8) | uint32 status_bytes |
-pad | uint8 status_json[STATUS_BYTES] | write queue.
+pad | uint8 status_json[STATUS_BYTES] | sample ring (uint64 head | pad | int32 index[S] |
+uint8 status[S] | float64 value[S] | float64 time[S]) | write queue.
 """
 
 from __future__ import annotations
@@ -43,10 +46,14 @@ STATS = (
     "refresh_us",  # time those copies took, microseconds in all
     "status_truncated",  # status records too long for the block (the old one kept)
     "refresh_torn",  # refreshes skipped: the gateway was writing through every retry
+    "samples_lost",  # samples overwritten in the sample ring before the server took them
 )
 STAT_INDEX = {name: k for k, name in enumerate(STATS)}
 #: bytes for the status record's JSON (a record is about 700 bytes)
 STATUS_BYTES = 8192
+#: samples the sample ring holds: about 2.5 s of the default profile's ~6,600 samples/s,
+#: so a server process the scheduler leaves aside that long still loses none
+SAMPLE_SLOTS = 16384
 #: write records the ring holds, and the most the cycle takes per poll
 WRITE_SLOTS = 256
 MAX_WRITES_PER_POLL = 4
@@ -90,6 +97,16 @@ class BlockLayout:
         at += 8
         offsets["status_json"] = at
         at = _aligned(at + STATUS_BYTES)
+        offsets["sample_head"] = at
+        at += 64  # a cache line of its own
+        offsets["sample_index"] = at
+        at += 4 * SAMPLE_SLOTS
+        offsets["sample_status"] = at
+        at = _aligned(at + SAMPLE_SLOTS)
+        offsets["sample_value"] = at
+        at += 8 * SAMPLE_SLOTS
+        offsets["sample_time"] = at
+        at += 8 * SAMPLE_SLOTS
         offsets["queue"] = at
         offsets["end"] = at + queue_size(len(self.commands), self.write_slots)
         return offsets
@@ -111,6 +128,17 @@ class Snapshot:
     rcp_block_start_s: float
     rcp: NDArray[np.float32] | None  # None: the block did not change since ``rcp_seen``
     status_json: bytes
+
+
+@dataclass(frozen=True, slots=True)
+class Samples:
+    """Samples taken from the ring, oldest first, and the tail to take from next."""
+
+    tail: int
+    index: NDArray[np.int32]
+    value: NDArray[np.float64]
+    status: NDArray[np.uint8]
+    time_s: NDArray[np.float64]
 
 
 class SharedBlock:
@@ -146,6 +174,21 @@ class SharedBlock:
         self.status_json: NDArray[np.uint8] = np.ndarray(
             (STATUS_BYTES,), np.uint8, buf, o["status_json"]
         )
+        #: every sample the cycle took, in order (one writer: ``head`` moves after the
+        #: entries; the reader keeps its own tail and drops what was overwritten)
+        self.sample_head: NDArray[np.uint64] = np.ndarray((1,), np.uint64, buf, o["sample_head"])
+        self.sample_index: NDArray[np.int32] = np.ndarray(
+            (SAMPLE_SLOTS,), np.int32, buf, o["sample_index"]
+        )
+        self.sample_status: NDArray[np.uint8] = np.ndarray(
+            (SAMPLE_SLOTS,), np.uint8, buf, o["sample_status"]
+        )
+        self.sample_value: NDArray[np.float64] = np.ndarray(
+            (SAMPLE_SLOTS,), np.float64, buf, o["sample_value"]
+        )
+        self.sample_time: NDArray[np.float64] = np.ndarray(
+            (SAMPLE_SLOTS,), np.float64, buf, o["sample_time"]
+        )
         self.writes = WriteQueue(buf, o["queue"], layout.commands, layout.write_slots)
 
     @classmethod
@@ -157,6 +200,7 @@ class SharedBlock:
         block.epoch[0] = np.nan
         block.rcp_blocks[0] = 0
         block.status_bytes[0] = 0
+        block.sample_head[0] = 0
         block.writes.reset()
         return block
 
@@ -187,6 +231,36 @@ class SharedBlock:
         self.status[:] = status
         self.sample_time_s[:] = sample_time_s
         self.sequence[0] += 1
+
+    def write_samples(
+        self, sampled: list[int], values: list[float], status: list[int], t_s: float
+    ) -> None:
+        """Append this cycle's samples (``sampled``: their channel indices) to the ring."""
+        n = len(sampled)
+        if not n:
+            return
+        head = int(self.sample_head[0])
+        slots = np.arange(head, head + n) % SAMPLE_SLOTS
+        self.sample_index[slots] = sampled
+        self.sample_value[slots] = [values[k] for k in sampled]
+        self.sample_status[slots] = [status[k] for k in sampled]
+        self.sample_time[slots] = t_s
+        self.sample_head[0] = head + n  # only now: the entries are whole
+
+    def take_samples(self, tail: int) -> Samples:
+        """The samples from ``tail`` on, the ones overwritten before or while they were
+        copied dropped and counted (``samples_lost``)."""
+        head = int(self.sample_head[0])
+        first = max(tail, head - SAMPLE_SLOTS)
+        slots = np.arange(first, head) % SAMPLE_SLOTS
+        index, value = self.sample_index[slots], self.sample_value[slots]
+        status, times = self.sample_status[slots], self.sample_time[slots]
+        # entries the writer may have reused while they were copied: dropped
+        safe = max(first, int(self.sample_head[0]) - SAMPLE_SLOTS)
+        if safe > tail:
+            self.count("samples_lost", safe - tail)
+        keep = safe - first
+        return Samples(head, index[keep:], value[keep:], status[keep:], times[keep:])
 
     def write_rcp(self, block: NDArray[np.float32], blocks: int, start_s: float) -> None:
         self.sequence[0] += 1
@@ -243,7 +317,8 @@ class SharedBlock:
         self.writes.release()
         del self.sequence, self.stats, self.epoch, self.values, self.counts, self.sample_time_s
         del self.status, self.rcp_blocks, self.rcp_start, self.rcp
-        del self.status_bytes, self.status_json
+        del self.status_bytes, self.status_json, self.sample_head, self.sample_index
+        del self.sample_status, self.sample_value, self.sample_time
         with contextlib.suppress(BufferError):
             self.memory.close()
         if self.owner:

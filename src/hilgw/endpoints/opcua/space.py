@@ -102,6 +102,7 @@ class Variable:
     high: float | None = None
     writable: bool = False
     array_length: int = 0  # 0: a scalar
+    rate_hz: float = 0.0  # the channel's sampling rate (0: not sampled)
 
     @property
     def node_id(self) -> str:
@@ -207,6 +208,7 @@ def build_address_space(
                     "Boolean",
                     k,
                     spec.description,
+                    rate_hz=spec.rate_hz,
                 )
             )
         else:
@@ -222,6 +224,7 @@ def build_address_space(
                     spec.unit,
                     spec.low,
                     spec.high,
+                    rate_hz=spec.rate_hz,
                 )
             )
     for k, spec in enumerate(registry.group("rcp")):
