@@ -131,8 +131,10 @@ class Endpoint(ABC):
             max_delayed=self.max_delayed_messages,
             release_on_clear=self.release_delayed_on_clear,
         )
+        #: the kind's send hook, bound once (the pipeline calls it per message)
+        self._sender: Callable[[BusMessage[Any]], int] = self._send
         #: where ``_publish_internal`` hands each message: ``_send``, or the faults
-        self._emit: Callable[[BusMessage[Any]], int] = self._send
+        self._emit: Callable[[BusMessage[Any]], int] = self._sender
         #: publish takes the faulted path (a fault is active or a message is held)
         self._faulted = False
         #: the counter of this publish's messages a node fault suppresses (None: none)
@@ -177,9 +179,10 @@ class Endpoint(ABC):
     def _route(self) -> None:
         """Point ``_emit`` at ``_send`` when no fault acts and nothing is held (the plain
         path), at the pipeline otherwise."""
-        pipeline = self._pipeline
-        self._faulted = bool(self.faults and self.pipeline_fault_kinds) or bool(pipeline.queue)
-        self._emit = self._through_faults if self._faulted else self._send
+        faulted = bool(self.faults and self.pipeline_fault_kinds) or bool(self._pipeline.queue)
+        if faulted != self._faulted:
+            self._faulted = faulted
+            self._emit = self._through_faults if faulted else self._sender
 
     def start(self) -> None:
         """Open the bus or socket."""
@@ -224,10 +227,10 @@ class Endpoint(ABC):
         else:
             pipeline = self._pipeline
             self._suppressed = suppressed = self._node_faults(t_s)
-            sent = pipeline.release(t_s, self._send, suppressed)
+            sent = pipeline.release(t_s, self._sender, suppressed)
             sent += self._publish_internal(t_s)
             if pipeline.due(t_s):
-                sent += pipeline.release(t_s, self._send, suppressed)
+                sent += pipeline.release(t_s, self._sender, suppressed)
             self._route()
         self.counters["sent"] += sent
         return sent
@@ -237,7 +240,7 @@ class Endpoint(ABC):
         if self._suppressed is not None and message.target is not None:
             self.counters[self._suppressed] += 1
             return 0
-        return self._pipeline.transmit(message, self._bench_time_s, self._send)
+        return self._pipeline.transmit(message, self._bench_time_s, self._sender)
 
     def _receive(self, message: BusMessage[Any]) -> list[CommandUpdate | CommandRejectedError]:
         """A message the kind received, through the received faults, decoded by the kind

@@ -138,6 +138,8 @@ class CanEndpoint(Endpoint):
         #: per sent frame: (its record, refilled every cycle, the encoder, the period)
         self._sending: list[tuple[BusMessage[bytes], Callable[[list[float]], bytes], float]] = []
         self.bus: can.BusABC | None = None
+        #: python-can's send error (python-can is imported at the start)
+        self._can_error: type[Exception] = Exception
         #: called with every frame this endpoint sends or receives (the socketcand relay)
         self.taps: list[Callable[[can.Message], None]] = []
         # bus faults: DBC names of the frames sent (in _tx order) and received (by ID)
@@ -176,6 +178,7 @@ class CanEndpoint(Endpoint):
         kwargs = dict(self.bus_kwargs)
         if self.bitrate and self.interface not in ("virtual", "socketcand"):
             kwargs.setdefault("bitrate", self.bitrate)
+        self._can_error = can.CanError
         self.bus = can.Bus(interface=self.interface, channel=self.channel, **kwargs)
         log.info("CAN endpoint on %s/%s", self.interface, self.channel)
 
@@ -195,7 +198,7 @@ class CanEndpoint(Endpoint):
             data=sync_done_payload(cycles, cycle),
             is_extended_id=self.extended,
         )
-        if self.bus is not None and self._put(message):
+        if self._put(message):
             self.counters["sync_done_sent"] += 1
 
     def _poll_internal(self, timeout_s: float) -> list[CommandUpdate | CommandRejectedError]:
@@ -277,27 +280,26 @@ class CanEndpoint(Endpoint):
         return sent
 
     def _send(self, message: BusMessage[bytes]) -> int:
-        """Put one measurement frame on the bus and show it to the taps; 1 if it went out."""
-        frame: can.Message = message.handle
-        frame.data = bytearray(message.payload)
-        return self._put(frame)
-
-    def _put(self, frame: can.Message) -> int:
-        """Put one frame on the bus and show it to the taps; 1 if it went out."""
-        import can
-
+        """Put one frame on the bus (its data: the record's payload) and show it to the
+        taps; 1 if it went out."""
         bus = self.bus
         if bus is None:
             return 0
+        frame: can.Message = message.handle
+        frame.data = bytearray(message.payload)
         sent = 0
         try:
             bus.send(frame, timeout=0.0)
             sent = 1
-        except can.CanError:
+        except self._can_error:
             self.counters["send_errors"] += 1
         for tap in self.taps:
             tap(frame)
         return sent
+
+    def _put(self, frame: can.Message) -> int:
+        """:meth:`_send` of a frame no bus fault acts on (error frames, SYNC_DONE)."""
+        return self._send(BusMessage(None, bytes(frame.data), frame))
 
     # -- bus faults --
 
