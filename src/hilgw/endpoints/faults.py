@@ -1,8 +1,12 @@
 """Bus faults: what a fault-injection scenario does to an endpoint's traffic.
 
 A :class:`BusFault` is plain data. Each endpoint kind says which kinds it can apply
-(``Endpoint.fault_kinds``) and applies the active ones in its own send and receive path;
-the scenario layer only decides when a fault starts and ends. Kinds:
+(``Endpoint.fault_kinds``); the scenario layer only decides when a fault starts and ends.
+Who applies them: the message faults (``drop``, ``delay``, ``duplicate``, ``corrupt``,
+``stop``) on CAN and Zenoh are one pipeline (:mod:`hilgw.endpoints.fault_pipeline`), run
+by the endpoint base class around the kind's messages; ``error_frames`` and ``bus_off``
+act on the whole CAN node, in the CAN endpoint; the Modbus faults act in the Modbus server
+process, on its request/response traffic (:mod:`hilgw.endpoints.modbus.faults`). Kinds:
 
 * ``drop`` - messages are not sent (or, ``direction: rx``, received commands are lost);
 * ``delay`` - messages leave ``delay_s`` late (Modbus: the answer is delayed);
