@@ -15,8 +15,9 @@ the 1 kHz loop.
    Goal: with <= 1.25x without.
 
 Run: ``python benchmarks/opcua.py [--seconds 3] [--rounds 5] [--round-seconds 5]``
-(about 2 minutes). Internal modes (``--bare-server``, ``--client``, ``--subscriber``) are
-the helper processes.
+(about 2 minutes); ``--cpu N`` (default: the last CPU, as ``benchmarks/loop.py``) gives
+the cycle that CPU alone, ``--rt-priority P`` SCHED_FIFO. Internal modes
+(``--bare-server``, ``--client``, ``--subscriber``) are the helper processes.
 """
 
 from __future__ import annotations
@@ -175,7 +176,7 @@ def _measure(url: str, node_file: str, seconds: float) -> dict[str, float]:
     return result
 
 
-def _gateway() -> Any:
+def _gateway(priority: int | None, cpu: int | None) -> Any:
     from hilgw.endpoints.opcua.endpoint import OpcUaEndpoint
     from hilgw.endpoints.opcua.params import OpcUaParams
     from hilgw.endpoints.opcua.space import build_address_space
@@ -190,6 +191,8 @@ def _gateway() -> Any:
         zenoh_listen="off",
         start_speed_rpm=6500,
         start_power_kw=12000,
+        realtime_priority=priority,
+        cycle_cpu=cpu,
     )
     gateway.endpoints.clear()
     space = build_address_space(
@@ -214,13 +217,23 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--seconds", type=float, default=3.0)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--round-seconds", type=float, default=5.0)
+    parser.add_argument(
+        "--rt-priority", type=int, default=0, help="SCHED_FIFO of the cycle (0: normal)"
+    )
+    parser.add_argument(
+        "--cpu",
+        type=int,
+        default=(os.cpu_count() or 1) - 1,
+        help="the cycle's CPU, alone (default: the last, as benchmarks/loop.py; -1: none)",
+    )
     args = parser.parse_args(argv)
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
     from hilgw.runtime.timing import LatenessStats
     from livegateway import Running, free_port
 
-    gateway, endpoint = _gateway()
+    cpu = args.cpu if args.cpu >= 0 else None
+    gateway, endpoint = _gateway(args.rt_priority or None, cpu)
     variables = endpoint.space.of("scp") + endpoint.space.of("discrete")
     rates = {spec.name: spec.rate_hz for spec in gateway.artifacts.registry}
     with tempfile.TemporaryDirectory() as tmp:

@@ -16,7 +16,7 @@ import sys
 from multiprocessing.connection import Connection
 
 #: how much lower the server's scheduling priority is than the gateway's
-SERVER_NICE = 10
+SERVER_NICE = 5
 
 
 def main() -> None:
