@@ -203,8 +203,8 @@ class Endpoint(ABC):
         over among them); rejected ones are only counted."""
         updates: list[CommandUpdate] = []
         items = self._poll_internal(timeout_s)
-        if self._pipeline.rx_due:
-            items.extend(self._release_received())
+        if self._pipeline.rx_due:  # a new list: the kind's may be its own
+            items = [*items, *self._release_received()]
         for item in items:
             if isinstance(item, CommandRejectedError):
                 self.counters[f"rejected_{item.reason}"] += 1
