@@ -17,7 +17,6 @@ import subprocess
 import sys
 import threading
 import time
-from collections import Counter
 from collections.abc import Iterator
 from dataclasses import asdict
 from pathlib import Path
@@ -50,9 +49,12 @@ TOOL_TIMEOUT_S = 30.0
 PUBLISHING_INTERVAL_MS = 100.0
 
 
-def _gateway() -> Gateway:
+def _gateway(opcua_port: int = -1) -> Gateway:
+    """The module's kind of gateway: CAN on a virtual bus and OPC UA (``opcua_port``: 0
+    any free port, -1 none) only."""
     return build_gateway(
         None,
+        opcua_port=opcua_port,
         controller="external",
         time_mode="realtime",
         can_interface="virtual",
@@ -91,13 +93,14 @@ def _endpoint(gateway: Gateway, params: OpcUaParams | None = None) -> OpcUaEndpo
 
 
 class Live:
-    """The running gateway, its OPC UA endpoint and what reached its command state."""
+    """The running gateway (built by ``hilgw.launch`` from the profile, the OPC UA
+    endpoint on a free port), that endpoint and what reached its command state."""
 
     def __init__(self) -> None:
-        self.gateway = _gateway()
-        self.gateway.endpoints.clear()  # the OPC UA endpoint alone
-        self.endpoint = _endpoint(self.gateway)
-        self.gateway.endpoints.append(self.endpoint)
+        self.gateway = _gateway(opcua_port=0)  # the profile's endpoints.opcua, any port
+        endpoint = next(e for e in self.gateway.endpoints if e.kind == "opcua")
+        assert isinstance(endpoint, OpcUaEndpoint)
+        self.endpoint = endpoint
         self.received: list[dict[str, float]] = []
         receive = self.gateway.commands.receive
 
@@ -347,68 +350,79 @@ async def _read_value(url: str, node_id: str) -> Any:
 
 def test_subscription_at_10_hz_sees_every_change(live: Live) -> None:
     """Every SCP and discrete channel (204 in the default profile) and the status
-    variables at a publishing interval of 100 ms: a thread watching the process image
-    (every 2 ms) counts each channel's changes of value; the subscription sees every one
-    of the channels up to 10 Hz (within two at the window's edges), 90 % at 20 Hz and, of
-    the faster ones, at least one per publishing interval."""
+    variables at a publishing interval of 100 ms. A thread watching the process image
+    (every 2 ms) notes each channel's changes of value with their sample's bench time;
+    the notifications' source timestamps (epoch + bench time) say which sample each one
+    is. Inside a window of bench time well within the subscription, every change of a
+    channel up to 20 Hz arrives; of the faster ones, at least one per publishing
+    interval (the server writes their newest sample per refresh)."""
     variables = live.space.of("scp") + live.space.of("discrete") + live.space.of("status")
     assert len(variables) >= 200
     image = live.gateway.acquisition.scp.image
     rates = {spec.name: spec.rate_hz for spec in live.gateway.artifacts.registry}
-    window_s = 5.0
-    seen: Counter[str] = Counter()
-    changes = [0] * len(image)
-    watching = threading.Event()
+    observed_s = 6.0
+    seen: dict[str, list[float]] = {v.identifier: [] for v in variables}
+    changes: list[list[float]] = [[] for _ in range(len(image))]
     done = threading.Event()
 
     def watch() -> None:
         last = list(image.values)
         while not done.is_set():
-            now = list(image.values)
-            if watching.is_set():
-                for k, (a, b) in enumerate(zip(last, now, strict=True)):
-                    if a != b and not (a != a and b != b):
-                        changes[k] += 1
+            now, times = list(image.values), list(image.sample_time_s)
+            for k, (a, b) in enumerate(zip(last, now, strict=True)):
+                if a != b and not (a != a and b != b):
+                    changes[k].append(times[k])
             last = now
             time.sleep(0.002)
 
     class Handler:
         def datachange_notification(self, node: Any, value: Any, data: Any) -> None:
-            if watching.is_set():
-                seen[node.nodeid.Identifier] += 1
+            stamp = data.monitored_item.Value.SourceTimestamp
+            seen[node.nodeid.Identifier].append(stamp.timestamp())
 
-    async def subscribe() -> None:
+    async def subscribe() -> tuple[float, float]:
         async with Client(live.url) as client:
             subscription = await client.create_subscription(PUBLISHING_INTERVAL_MS, Handler())
             nodes = [client.get_node(v.node_id) for v in variables]
             await subscription.subscribe_data_change(nodes, queuesize=50, sampling_interval=0)
-            await asyncio.sleep(1.0)
-            watching.set()
-            await asyncio.sleep(window_s)
-            watching.clear()
+            await asyncio.sleep(0.5)
+            start_s = live.gateway.clock.bench_time_s
+            await asyncio.sleep(observed_s)
+            end_s = live.gateway.clock.bench_time_s
+            await asyncio.sleep(1.0)  # the last notifications of the window
             await subscription.delete()
+            return start_s + 0.5, end_s - 1.0
 
     watcher = threading.Thread(target=watch, daemon=True)
     watcher.start()
     try:
-        run(subscribe())
+        low_s, high_s = run(subscribe())
     finally:
         done.set()
         watcher.join(5.0)
+    block = live.endpoint.block
+    assert block is not None
+    epoch_s = float(block.epoch[0])
+    window_s = high_s - low_s
+    assert window_s > 3.0
+
+    def inside(times: list[float], offset_s: float = 0.0) -> int:
+        return sum(1 for t in times if low_s <= t - offset_s < high_s)
+
     checked = 0
     for variable in live.space.of("scp") + live.space.of("discrete"):
-        rate, changed = rates[variable.browse_name], changes[variable.index]
-        got = seen[variable.identifier]
-        if rate <= 10.0:
-            assert got >= changed - 2, (variable.browse_name, rate, changed, got)
+        rate = rates[variable.browse_name]
+        changed = inside(changes[variable.index])
+        got = inside(seen[variable.identifier], epoch_s)
+        if rate <= 20.0:
+            assert got >= changed - 1, (variable.browse_name, rate, changed, got)
             checked += changed > 0
-        elif rate <= 20.0:
-            assert got >= 0.9 * changed - 2, (variable.browse_name, rate, changed, got)
         elif changed > window_s * 20:
             assert got >= 0.8 * window_s * 1000.0 / PUBLISHING_INTERVAL_MS, variable.browse_name
     assert checked > 100
     # the status record: made at 10 Hz, served as the server's refreshes find it new
-    assert seen["status.cycle"] >= window_s * 5
+    assert len(seen["status.cycle"]) >= observed_s * 5
+    assert live.endpoint.stats()["server_samples_lost"] == 0
 
 
 def test_rcp_channels_are_arrays_of_the_latest_block(live: Live) -> None:
