@@ -6,9 +6,11 @@ import added anywhere below that pulls in an upper layer (or a heavy library) fa
 
 from __future__ import annotations
 
+import ast
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -55,3 +57,43 @@ def test_a_layer_does_not_import_the_layers_above(module: str, forbidden: tuple[
 def test_heavy_libraries_stay_out_until_an_endpoint_is_built(module: str) -> None:
     found = sorted(m for m in imported_by(module) if m.split(".")[0] in HEAVY)
     assert found == [], f"{module} imports {found}"
+
+
+def _imports(path: Path) -> list[str]:
+    """The hilgw modules a source file imports, top level or inside functions."""
+    found: list[str] = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.append(node.module)
+        elif isinstance(node, ast.Import):
+            found += [alias.name for alias in node.names]
+    return [name for name in found if name.startswith("hilgw.")]
+
+
+SRC = Path(__file__).resolve().parent.parent / "src" / "hilgw"
+#: documents of a whole bench that happen to be about one fieldbus (they read the profile
+#: and the status record they describe)
+EXPORTS = {"endpoints/zenoh/key_doc.py"}
+
+
+@pytest.mark.parametrize(
+    ("package", "forbidden"),
+    [
+        # endpoints translate: channels and the registry below them, nothing above
+        (
+            "endpoints",
+            ("hilgw.plant", "hilgw.runtime", "hilgw.profile", "hilgw.scenarios", "hilgw.cli"),
+        ),
+        ("plant", ("hilgw.channels", "hilgw.endpoints", "hilgw.runtime", "hilgw.profile")),
+        ("channels", ("hilgw.endpoints", "hilgw.runtime", "hilgw.profile", "hilgw.scenarios")),
+        ("profile", ("hilgw.runtime", "hilgw.scenarios", "hilgw.launch", "hilgw.validation")),
+    ],
+)
+def test_no_module_of_a_layer_names_a_layer_above(package: str, forbidden: tuple[str, ...]) -> None:
+    offenders = {
+        str(path.relative_to(SRC)): bad
+        for path in sorted((SRC / package).rglob("*.py"))
+        if str(path.relative_to(SRC)) not in EXPORTS
+        and (bad := [m for m in _imports(path) if m.startswith(forbidden)])
+    }
+    assert offenders == {}

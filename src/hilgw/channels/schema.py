@@ -16,7 +16,7 @@ from pydantic import Field, field_validator, model_validator
 
 from hilgw.channels.sensors import ComputedParams, SensorParams
 from hilgw.plant.auxiliary import AuxiliaryQuantityParams
-from hilgw.plant.params import NonNegativeFloat, PositiveFloat, StrictModel
+from hilgw.schema import NonNegativeFloat, PositiveFloat, StrictModel
 
 Range = tuple[float, float]
 Fieldbus = Literal["can", "modbus", "zenoh"]

@@ -24,7 +24,7 @@ from typing import Annotated, Literal
 from pydantic import Field
 
 from hilgw.channels.status import STATUS_FAULT_HIGH, STATUS_FAULT_LOW
-from hilgw.plant.params import PositiveFloat, StrictModel
+from hilgw.schema import PositiveFloat, StrictModel
 
 FAULT_LOW_MA = 3.6
 FAULT_HIGH_MA = 21.0

@@ -47,27 +47,6 @@ def number(
     return parse
 
 
-def integer(low: int, high: int | None = None, *, note: str = "") -> Callable[[str], int]:
-    """An argparse type: an integer within [low, high]; ``note`` explains special values."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if value < low or (high is not None and value > high):
-            span = f"{low}..{high}" if high is not None else f">= {low}"
-            raise argparse.ArgumentTypeError(f"{text.strip()} is outside {span}{note}")
-        return value
-
-    return parse
-
-
-def port(low: int = 1, *, note: str = "") -> Callable[[str], int]:
-    """An argparse type: a TCP port (``low`` 0 or -1 when the option gives them a meaning)."""
-    return integer(low, 65535, note=note)
-
-
 def bench_id(text: str) -> str:
     """An argparse type: a bench id as a profile's ``bench.id`` must be."""
     if not BENCH_ID.fullmatch(text):  # full: "$" alone would let a trailing newline in

@@ -17,7 +17,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hilgw.cli.common import add_profile_argument, integer, port, positive
+from hilgw.argtypes import integer, port
+from hilgw.cli.common import add_profile_argument, positive
 from hilgw.limits import MAX_RUN_S
 
 TRANSPORTS = ("can", "modbus", "zenoh", "opcua")

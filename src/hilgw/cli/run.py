@@ -20,12 +20,12 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from hilgw.argtypes import integer
 from hilgw.cli.common import (
     add_ambient_argument,
     add_profile_argument,
     add_record_arguments,
     bench_id,
-    integer,
     positive,
 )
 from hilgw.endpoints.registry import endpoint_kinds

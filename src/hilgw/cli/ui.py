@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hilgw.cli.common import integer, port
+from hilgw.argtypes import integer, port
 
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 DEFAULT_LISTEN = "127.0.0.1:8050"

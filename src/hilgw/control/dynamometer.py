@@ -34,7 +34,7 @@ from typing import Literal
 from pydantic import Field
 
 from hilgw.control.pi import PiController, RateLimiter
-from hilgw.plant.params import NonNegativeFloat, PositiveFloat, StrictModel
+from hilgw.schema import NonNegativeFloat, PositiveFloat, StrictModel
 
 DynoMode = Literal["off", "speed", "torque", "power", "cubic"]
 RPM_TO_RAD_S = math.pi / 30.0

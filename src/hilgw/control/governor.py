@@ -46,7 +46,7 @@ from pydantic import Field, model_validator
 
 from hilgw.control.pi import PiController, RateLimiter
 from hilgw.plant.gas_turbine import GasGenerator, inverse_table
-from hilgw.plant.params import PositiveFloat, StrictModel
+from hilgw.schema import PositiveFloat, StrictModel
 
 GovernorMode = Literal["off", "angle", "n_t", "power"]
 Limiter = Literal["none", "n_t_physical", "n_t_corrected", "egt", "acceleration", "deceleration"]

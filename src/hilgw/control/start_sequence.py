@@ -45,8 +45,8 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from hilgw.control.governor import Governor
-from hilgw.plant.params import PositiveFloat, StrictModel
 from hilgw.plant.plant import GG, Plant
+from hilgw.schema import PositiveFloat, StrictModel
 
 SequenceState = Literal["off", "crank", "purge", "ignition", "accelerate", "running", "rundown"]
 SEQUENCE_STATES: tuple[SequenceState, ...] = (

@@ -26,7 +26,7 @@ from hilgw.plant.loads.hydraulic_brake import (
     WATER_DENSITY_KG_M3,
     HydraulicBrake,
 )
-from hilgw.plant.params import PositiveFloat, StrictModel
+from hilgw.schema import PositiveFloat, StrictModel
 
 
 class TorqueLoopParams(StrictModel):

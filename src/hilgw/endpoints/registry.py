@@ -27,7 +27,7 @@ from importlib.metadata import entry_points
 from typing import TYPE_CHECKING, Any, Generic, Protocol, TypeVar
 
 from hilgw.errors import ConfigError
-from hilgw.plant.params import StrictModel
+from hilgw.schema import StrictModel
 
 if TYPE_CHECKING:
     from hilgw.channels.acquisition import Acquisition

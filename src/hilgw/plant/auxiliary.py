@@ -15,7 +15,8 @@ import math
 from pydantic import Field
 
 from hilgw.errors import ConfigError
-from hilgw.plant.params import NonNegativeFloat, StrictModel, TableParams
+from hilgw.plant.params import TableParams
+from hilgw.schema import NonNegativeFloat, StrictModel
 
 
 class AuxiliaryQuantityParams(StrictModel):

@@ -119,12 +119,8 @@ from pydantic import Field, model_validator
 from hilgw.plant.ambient import Ambient
 from hilgw.plant.characteristic import Characteristic
 from hilgw.plant.faults import PlantFaults
-from hilgw.plant.params import (
-    NonNegativeFloat,
-    PositiveFloat,
-    RisingTableParams,
-    StrictModel,
-)
+from hilgw.plant.params import RisingTableParams
+from hilgw.schema import NonNegativeFloat, PositiveFloat, StrictModel
 
 RPM_TO_RAD_S = math.pi / 30.0
 

@@ -1,23 +1,11 @@
-"""Shared pieces of the plant's parameter schemas (validated with pydantic)."""
+"""The plant's shared schema pieces: static characteristics as tables of points."""
 
 from __future__ import annotations
 
-from typing import Annotated
-
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from hilgw.plant.characteristic import Characteristic
-
-PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-NonNegativeFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-Fraction = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
-
-
-class StrictModel(BaseModel):
-    """Base of every schema: unknown keys are errors, so a typo never passes silently;
-    NaN and infinities are refused in every float field (``.nan`` in YAML is a typo too)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+from hilgw.schema import StrictModel
 
 
 class TableParams(StrictModel):

@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from hilgw.plant.params import PositiveFloat, StrictModel
+from hilgw.schema import PositiveFloat, StrictModel
 
 
 class RuntimeParams(StrictModel):

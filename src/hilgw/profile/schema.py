@@ -21,9 +21,9 @@ from hilgw.plant.gas_turbine import GasTurbineParams
 from hilgw.plant.loads.dc_generator import DcGeneratorParams
 from hilgw.plant.loads.hydraulic_brake import HydraulicBrakeParams
 from hilgw.plant.loads.synchronous_generator import SynchronousGeneratorParams
-from hilgw.plant.params import PositiveFloat, StrictModel
 from hilgw.profile.runtime_params import RuntimeParams
 from hilgw.protection.params import ProtectionParams
+from hilgw.schema import PositiveFloat, StrictModel
 
 LoadingDeviceParams = Annotated[
     HydraulicBrakeParams | DcGeneratorParams | SynchronousGeneratorParams,

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pydantic import Field, model_validator
 
 from hilgw.channels.registry import ChannelRegistry
-from hilgw.plant.params import NonNegativeFloat, PositiveFloat, StrictModel
+from hilgw.schema import NonNegativeFloat, PositiveFloat, StrictModel
 
 TRIP_NAME = r"^[a-z][a-z0-9_]*$"
 

@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 from pydantic import Field, model_validator
 
-from hilgw.plant.params import NonNegativeFloat, StrictModel
+from hilgw.schema import NonNegativeFloat, StrictModel
 
 Reader = Callable[[], float]
 Resolver = Callable[[str], Reader]

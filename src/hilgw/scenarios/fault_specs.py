@@ -47,8 +47,8 @@ from hilgw.channels import faults as channel_faults
 from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.endpoints.registry import endpoint_kinds
 from hilgw.errors import ConfigError, ScenarioError
-from hilgw.plant.params import NonNegativeFloat, PositiveFloat, StrictModel
 from hilgw.scenarios.conditions import Condition
+from hilgw.schema import NonNegativeFloat, PositiveFloat, StrictModel
 
 if TYPE_CHECKING:
     from hilgw.channels.rcp import RcpSystem

@@ -19,7 +19,6 @@ from pydantic import Field, model_validator
 
 from hilgw.limits import MAX_ANGLE_DEG, MAX_POWER_KW, MAX_SCENARIO_S, MAX_SPEED_RPM, MAX_TORQUE_KNM
 from hilgw.plant.ambient import Ambient
-from hilgw.plant.params import StrictModel
 from hilgw.scenarios.conditions import Condition, band_text
 from hilgw.scenarios.fault_specs import FaultSpec
 from hilgw.scenarios.setpoints import (
@@ -30,6 +29,7 @@ from hilgw.scenarios.setpoints import (
     PowerKw,
     SpeedRpm,
 )
+from hilgw.schema import StrictModel
 
 SETPOINTS = {
     "governor.angle_deg": "angle",

@@ -17,7 +17,7 @@ from hilgw.control.dynamometer import DynamometerController
 from hilgw.control.governor import Governor
 from hilgw.limits import MAX_ANGLE_DEG, MAX_POWER_KW, MAX_SPEED_RPM, MAX_TORQUE_KNM
 from hilgw.plant.ambient import Ambient
-from hilgw.plant.params import NonNegativeFloat, PositiveFloat, StrictModel
+from hilgw.schema import NonNegativeFloat, PositiveFloat, StrictModel
 
 Band = tuple[float, float]
 

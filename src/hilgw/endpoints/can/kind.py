@@ -25,7 +25,7 @@ def _artifact(registry: ChannelRegistry, params: CanParams, bench_id: str) -> Ca
 
 
 def _add_options(parser: argparse.ArgumentParser) -> None:
-    from hilgw.cli.common import port
+    from hilgw.argtypes import port
 
     parser.add_argument(
         "--can-interface",

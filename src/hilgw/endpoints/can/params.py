@@ -5,7 +5,7 @@ from __future__ import annotations
 from pydantic import Field
 
 from hilgw.endpoints.registry import EndpointParams
-from hilgw.plant.params import PositiveFloat
+from hilgw.schema import PositiveFloat
 
 
 class CanParams(EndpointParams):

@@ -17,7 +17,7 @@ from typing import Literal
 from pydantic import Field, IPvAnyNetwork, model_validator
 
 from hilgw.endpoints.registry import EndpointParams
-from hilgw.plant.params import StrictModel
+from hilgw.schema import StrictModel
 
 
 def _loopback() -> list[IPvAnyNetwork]:

@@ -67,7 +67,6 @@ class OpcUaEndpoint(Endpoint):
         acquisition: Acquisition | None = None,
         status_record: Callable[[], dict[str, Any]] | None = None,
         bench_name: str = "",
-        status_period_s: float = 0.1,
     ) -> None:
         super().__init__()
         if space.problems:
@@ -79,7 +78,8 @@ class OpcUaEndpoint(Endpoint):
         self.acquisition = acquisition
         self.status_record = status_record
         self.bench_name = bench_name
-        self.status_period_s = status_period_s
+        #: the status record's period (the profile's ``status_period_s``)
+        self.status_period_s = space.params.status_period_s
         n_rcp = len(acquisition.rcp.specs) if acquisition is not None else 0
         block_samples = acquisition.block_samples if acquisition is not None else 0
         self.layout = BlockLayout(len(image), n_rcp, block_samples, space.commands)

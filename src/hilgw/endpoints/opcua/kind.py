@@ -24,7 +24,7 @@ def _artifact(registry: ChannelRegistry, params: OpcUaParams, bench_id: str) -> 
 
 
 def _add_options(parser: argparse.ArgumentParser) -> None:
-    from hilgw.cli.common import port
+    from hilgw.argtypes import port
 
     parser.add_argument(
         "--opcua-port",

@@ -16,7 +16,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from hilgw.endpoints.registry import EndpointParams
-from hilgw.plant.params import StrictModel
+from hilgw.schema import StrictModel
 
 SecurityPolicyName = Literal["none", "Basic256Sha256_SignAndEncrypt"]
 

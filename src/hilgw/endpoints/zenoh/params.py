@@ -7,7 +7,7 @@ from typing import Any, Literal
 from pydantic import Field
 
 from hilgw.endpoints.registry import EndpointParams
-from hilgw.plant.params import PositiveFloat
+from hilgw.schema import PositiveFloat
 
 
 class ZenohParams(EndpointParams):

@@ -19,7 +19,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
-from hilgw.plant.params import StrictModel
+from hilgw.schema import StrictModel
 
 if TYPE_CHECKING:  # the torque loops import the devices; only their types are needed here
     from hilgw.control.torque_loops import TorqueLoop, TorqueLoopParams

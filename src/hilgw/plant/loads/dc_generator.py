@@ -21,7 +21,7 @@ from hilgw.plant.loads.electric import (
     ExcitationCommands,
     ReducerParams,
 )
-from hilgw.plant.params import PositiveFloat
+from hilgw.schema import PositiveFloat
 
 
 class DcGeneratorParams(ElectricMachineParams):

@@ -15,7 +15,8 @@ from pydantic import Field
 
 from hilgw.errors import OperatingPointError
 from hilgw.plant.loads.base import DeviceParams, LoadingDevice, coulomb_friction_nm
-from hilgw.plant.params import NonNegativeFloat, PositiveFloat, RisingTableParams, StrictModel
+from hilgw.plant.params import RisingTableParams
+from hilgw.schema import NonNegativeFloat, PositiveFloat, StrictModel
 
 if TYPE_CHECKING:
     from hilgw.control.torque_loops import TorqueLoop, TorqueLoopParams

@@ -62,7 +62,7 @@ from hilgw.plant.loads.base import (
     LoadingDevice,
     coulomb_friction_nm,
 )
-from hilgw.plant.params import Fraction, NonNegativeFloat, PositiveFloat, StrictModel
+from hilgw.schema import Fraction, NonNegativeFloat, PositiveFloat, StrictModel
 
 if TYPE_CHECKING:
     from hilgw.control.torque_loops import TorqueLoop, TorqueLoopParams

@@ -24,7 +24,7 @@ from hilgw.plant.loads.electric import (
     ExcitationCommands,
     ReducerParams,
 )
-from hilgw.plant.params import NonNegativeFloat, PositiveFloat
+from hilgw.schema import NonNegativeFloat, PositiveFloat
 
 
 class SynchronousGeneratorParams(ElectricMachineParams):
