@@ -17,7 +17,8 @@ from hilgw.channels.status import STATUS_STALE
 
 @dataclass(slots=True)
 class ProcessImage:
-    """Values, sample counts, status bits and sample times of the SCP channels.
+    """Values, ADC codes (``counts``: the raw converter output each value came from), status
+    bits and sample times of the SCP channels.
 
     Index ``k`` is the ``k``-th channel of ``ChannelRegistry.group("scp", "discrete")``
     (the order of the channel specs an endpoint's artifact was built from).
@@ -43,6 +44,6 @@ class ProcessImage:
 
     def copy_rows(self) -> tuple[list[float], list[int], list[int], list[float]]:
         """A consistent copy (on the cycle thread) for a reader on another thread or
-        process: values, counts, status bits, sample times. Four list copies, bounded by
+        process: values, ADC codes, status bits, sample times. Four list copies, bounded by
         the number of channels."""
         return list(self.values), list(self.counts), list(self.status), list(self.sample_time_s)

@@ -85,7 +85,7 @@ class OpcUaParams(EndpointParams):
         "(off: only loopback or authenticated clients write)",
     )
     status_period_s: float = Field(
-        0.05, gt=0.0, le=10.0, description="how often the server refreshes its variables"
+        0.05, gt=0.0, le=10.0, description="how often the status record is copied to the server"
     )
 
     def namespace_for(self, bench_id: str) -> str:
