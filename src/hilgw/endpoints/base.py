@@ -306,6 +306,11 @@ class Endpoint(ABC):
         """Endpoints that queue output (the socketcand server) override this."""
         return 0
 
+    def grant_done(self, cycles: int, cycle: int) -> None:  # noqa: B027 - optional hook
+        """Lockstep: the ``cycles`` a grant asked for have all run and been published; the
+        bench is at ``cycle``. Endpoints that acknowledge grants (CAN: ``SYNC_DONE``)
+        override this."""
+
     last_rejection = ""
 
     @abstractmethod

@@ -17,7 +17,6 @@ import time
 from abc import ABC, abstractmethod
 from collections import deque
 from collections.abc import Callable
-from typing import Protocol, runtime_checkable
 
 from hilgw.runtime.timing import LatenessStats
 
@@ -108,15 +107,6 @@ class RealtimeClock(Clock):
         if self.start_s is None:
             return 0.0
         return self.bench_time_s - (time.perf_counter() - self.start_s)
-
-
-@runtime_checkable
-class GrantListener(Protocol):
-    """An endpoint that acknowledges completed lockstep grants (the CAN ``SYNC_DONE``)."""
-
-    def grant_done(self, cycles: int, cycle: int) -> None:
-        """``cycles`` granted have all run; the bench is at ``cycle`` (``clock.cycle``)."""
-        ...
 
 
 #: grants whose completion is still to be reported; beyond it a grant joins the last one

@@ -45,7 +45,6 @@ from hilgw.profile.schema import Profile
 from hilgw.runtime.bench import Bench
 from hilgw.runtime.clock import (
     Clock,
-    GrantListener,
     LockstepClock,
     RealtimeClock,
     make_clock,
@@ -156,8 +155,7 @@ class Gateway:
         endpoints that acknowledge grants (CAN: ``SYNC_DONE``) say so, then queued output
         (the socketcand relay's) goes out, the acknowledgement after the frames."""
         for endpoint in self.endpoints:
-            if isinstance(endpoint, GrantListener):
-                endpoint.grant_done(cycles, cycle)
+            endpoint.grant_done(cycles, cycle)
         for endpoint in self.endpoints:
             endpoint.flush()
 
