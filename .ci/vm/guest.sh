@@ -15,9 +15,9 @@ source ./inject.env
 candump -L vcan0 > candump.log &
 dump=$!
 # 1 s under the controller, then 1 s of SYNC from cansend with no heartbeat (CAN only:
-# a Modbus server process or a Zenoh runtime would only slow the guest down)
+# a Modbus or OPC UA server process or a Zenoh runtime would only slow the guest down)
 hilgw run --controller external --time-mode lockstep --can-interface socketcan \
-  --can-channel vcan0 --socketcand-port 0 --modbus-port -1 --zenoh-listen off \
+  --can-channel vcan0 --socketcand-port 0 --modbus-port -1 --zenoh-listen off --opcua-port -1 \
   --start-speed-rpm 6500 --start-power-kw 12000 \
   --duration 2.0 --quiet --status-json status.json > gateway.txt 2>&1 &
 gw=$!
