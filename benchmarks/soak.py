@@ -216,6 +216,7 @@ def main() -> None:
             sys.executable, "-m", "hilgw.cli", "run", "--duration", str(seconds + 120), "--quiet",
             "--socketcand-port", str(ports["socketcand"]), "--modbus-port", str(ports["modbus"]),
             "--zenoh-listen", f"tcp/127.0.0.1:{ports['zenoh']}", "--status-json", str(status_file),
+            "--opcua-port", str(free_port()),
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,

@@ -196,6 +196,7 @@ def chromium_executable(folder: Path) -> str:
 
 def gateway_args(zenoh_port: int, profile: str | None, *extra: str) -> list[str]:
     args = ["run", *([profile] if profile else []), "--quiet", "--modbus-port", "-1"]
+    args += ["--opcua-port", "-1"]
     if PLACEMENT["cycle_cpu"] is not None:
         args += ["--cycle-cpu", str(PLACEMENT["cycle_cpu"])]
     return [

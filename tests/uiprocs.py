@@ -78,11 +78,14 @@ class Proc:
 
 
 def bench_args(zenoh_port: int, *extra: str) -> list[str]:
-    """``hilgw run`` with Zenoh on ``zenoh_port`` only (no Modbus, no socketcand)."""
+    """``hilgw run`` with Zenoh on ``zenoh_port`` only (no Modbus, no socketcand, no OPC
+    UA: two benches on one machine would both ask for its port 4840)."""
     return [
         "run",
         "--quiet",
         "--modbus-port",
+        "-1",
+        "--opcua-port",
         "-1",
         "--socketcand-port",
         "0",
