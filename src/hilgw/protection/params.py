@@ -4,9 +4,28 @@ The schema sits below the profile (which composes it) and the runtime's protecti
 (:mod:`hilgw.runtime.protection`, which enforces it), so neither imports the other to read
 it. :func:`channel_problems` checks a profile's trips against its channel registry, for
 ``hilgw profile check``.
+
+``faulted_channels`` says how a channel whose own diagnostics report it failed (the NE43
+fault bits of a 4-20 mA loop: below 3.6 mA or above 21 mA; a thermocouple's burnout)
+votes. Its value then says nothing about the process, so it must not vote by accident:
+
+``trip``     it votes toward the trip (de-energise to trip, the fail-safe default of a
+             safety function on a detected fault, IEC 61511-1 11.3; API 670 treats a
+             failed overspeed sensor as a trip vote). A 2-out-of-3 with one channel in
+             fault trips when one of the two healthy ones does (it degrades to 1oo2,
+             IEC 61508-6's 2oo3 with diagnostics); two in fault trip at once.
+``exclude``  it leaves the vote, which becomes k out of the healthy channels (k capped
+             at their number): a 2oo3 degrades to 2oo2, a 2oo2 to 1oo1, keeping the
+             bench running on a broken wire (API 670's "transducer not OK" bypass of
+             vibration monitors). With no healthy channel left the trip fires: nothing
+             measures the quantity any more.
+
+Either way the protection emits an event when a trip's channel enters or leaves fault.
 """
 
 from __future__ import annotations
+
+from typing import Literal
 
 from pydantic import Field, model_validator
 
@@ -14,6 +33,9 @@ from hilgw.channels.registry import ChannelRegistry
 from hilgw.schema import NonNegativeFloat, PositiveFloat, StrictModel
 
 TRIP_NAME = r"^[a-z][a-z0-9_]*$"
+
+#: how a channel in NE43 fault votes (see the module docstring)
+FaultedChannels = Literal["trip", "exclude"]
 
 
 class ArmingParams(StrictModel):
@@ -37,6 +59,11 @@ class TripParams(StrictModel):
     armed_when: ArmingParams | None = None
     limit_rpm: PositiveFloat | None = Field(
         None, description="never-exceed speed this (overspeed) trip protects"
+    )
+    faulted_channels: FaultedChannels | None = Field(
+        None,
+        description="a channel in NE43 fault votes to trip or is excluded "
+        "(none: the protection's faulted_channels)",
     )
 
     @model_validator(mode="after")
@@ -62,6 +89,11 @@ class ProtectionParams(StrictModel):
     standstill_rpm: dict[str, PositiveFloat] = Field(
         default_factory=dict,
         description="speed channels and the reading below which the shutdown is complete",
+    )
+    faulted_channels: FaultedChannels = Field(
+        "trip",
+        description="how a channel in NE43 fault votes unless a trip says otherwise: "
+        "toward the trip (fail-safe) or excluded from the vote",
     )
     trips: list[TripParams] = Field(default_factory=list)
 

@@ -228,7 +228,7 @@ class Gateway:
         snapshot.update(self.status_quantities())
         self.acquisition.update(t_s, self.clock.period_s * periods, snapshot)
         reset = self.commands.record.trip_reset_on
-        self.protection.update(t_s, self.acquisition.scp.values, reset)
+        self.protection.update(t_s, self.acquisition.scp.values, self.acquisition.scp.status, reset)
         for endpoint in self.endpoints:
             endpoint.publish(t_s)
 

@@ -9,6 +9,15 @@ reads above a value, e.g. the low-inlet-pressure trip only while the free turbin
 a bench at standstill with an unfilled brake does not trip). A channel without a sample
 yet (NaN) never votes.
 
+A channel whose status bits say NE43 fault (:data:`~hilgw.channels.status.STATUS_FAULT_LOW`
+or ``_HIGH``: an open or shorted loop, a burnt-out thermocouple) does not vote by its
+value, which then reads beyond the range by accident of the failure: the trip's (or the
+protection's) ``faulted_channels`` says whether it votes toward the trip (``trip``, the
+fail-safe default: a 2oo3 degrades to 1oo2) or leaves the vote (``exclude``: k out of the
+healthy channels, a 2oo3 degrades to 2oo2; none healthy fires the trip). A channel
+entering or leaving fault is an event naming the trip's vote from then on. The arming
+channel reads its value whatever its status.
+
 Trip sequence: the first trip latches the protection (its name is the first-out
 ``cause``; later trips are logged too) and emits a ``protection`` event. While tripped,
 :meth:`Protection.enforce` overrides whatever the external controller or the test program
@@ -38,10 +47,11 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from hilgw.channels.registry import ChannelRegistry
+from hilgw.channels.status import STATUS_FAULT_HIGH, STATUS_FAULT_LOW, STATUS_OK
 from hilgw.errors import ConfigError
 from hilgw.protection.params import ProtectionParams, TripParams
 
@@ -49,11 +59,12 @@ if TYPE_CHECKING:
     from hilgw.runtime.bench import Bench
 
 EVENTS_KEPT = 1000  # the gateway's event log keeps the run's events; this is a short tail
+FAULT_BITS = STATUS_FAULT_LOW | STATUS_FAULT_HIGH  # NE43: the channel reports itself failed
 
 
 @dataclass(slots=True)
 class _Trip:
-    """A trip's resolved channels and its persistence timer."""
+    """A trip's resolved channels, its persistence timer and its channels in fault."""
 
     params: TripParams
     indices: tuple[int, ...]
@@ -61,27 +72,67 @@ class _Trip:
     is_above: bool
     arm_index: int
     arm_above: float
+    exclude_faulted: bool  # faulted_channels "exclude" (else "trip")
     since_s: float | None = None
+    #: of the latest :meth:`count`: how many channels were in fault, and which (bit j:
+    #: channel j of the trip), so the faults are tallied without allocating per cycle
+    faulted: int = 0
+    faulted_mask: int = 0
+    #: the mask the last fault event reported
+    reported_mask: int = 0
+    #: (SCP index, mask bit) per channel, so one loop reads both without allocating
+    _channel_bits: tuple[tuple[int, int], ...] = field(default=(), init=False, repr=False)
 
-    def holds(self, readings: Sequence[float]) -> bool:
-        """Armed and at least ``vote`` channels beyond the threshold."""
+    def __post_init__(self) -> None:
+        self._channel_bits = tuple((k, 1 << j) for j, k in enumerate(self.indices))
+
+    def holds(self, readings: Sequence[float], status: Sequence[int]) -> bool:
+        """Armed and the vote met: at least ``vote`` channels beyond the threshold, the
+        channels in fault counted as ``faulted_channels`` says."""
+        beyond = self.count(readings, status)  # first: the faults are tallied disarmed too
         if self.arm_index >= 0 and not readings[self.arm_index] > self.arm_above:
             return False
-        return self.count(readings) >= self.params.vote
+        faulted = self.faulted
+        if faulted == 0:
+            return beyond >= self.params.vote
+        if self.exclude_faulted:
+            healthy = len(self.indices) - faulted
+            return healthy == 0 or beyond >= min(self.params.vote, healthy)
+        return beyond + faulted >= self.params.vote
 
-    def count(self, readings: Sequence[float]) -> int:
-        """How many channels read beyond the threshold (NaN: none)."""
+    def count(self, readings: Sequence[float], status: Sequence[int]) -> int:
+        """How many healthy channels read beyond the threshold (NaN: none); sets
+        :attr:`faulted` and :attr:`faulted_mask` to the channels in NE43 fault."""
         threshold = self.threshold
+        is_above = self.is_above
         n = 0
-        if self.is_above:
-            for k in self.indices:
-                if readings[k] > threshold:
-                    n += 1
-        else:
-            for k in self.indices:
-                if readings[k] < threshold:
-                    n += 1
+        faulted = 0
+        mask = 0
+        for k, bit in self._channel_bits:
+            if status[k] & FAULT_BITS:
+                faulted += 1
+                mask |= bit
+            elif (readings[k] > threshold) if is_above else (readings[k] < threshold):
+                n += 1
+        self.faulted = faulted
+        self.faulted_mask = mask
         return n
+
+    def vote_text(self) -> str:
+        """The vote in force with the channels now in fault, e.g. ``2oo3`` or ``2oo2 (1
+        excluded)`` or ``1oo2 (1 in fault votes trip)``."""
+        vote, n, faulted = self.params.vote, len(self.indices), self.faulted
+        if faulted == 0:
+            return f"{vote}oo{n}"
+        healthy = n - faulted
+        if self.exclude_faulted:
+            if healthy == 0:
+                return f"no healthy channel of {n}: trips"
+            return f"{min(vote, healthy)}oo{healthy} ({faulted} in fault excluded)"
+        if faulted >= vote:
+            return f"{faulted} of {n} in fault vote trip: trips"
+        verb = "votes" if faulted == 1 else "vote"
+        return f"{vote - faulted}oo{healthy} ({faulted} in fault {verb} trip)"
 
 
 Emit = Callable[[str, str, float], None]
@@ -127,6 +178,7 @@ class Protection:
         self.shutdown_complete = False
         self.shutdown_complete_at_s: float | None = None
         self._readings: Sequence[float] = [math.nan] * len(scp)
+        self._status: Sequence[int] = [STATUS_OK] * len(scp)
         self._reset_level = False
         #: an overspeed trip with a limit_rpm that fired: its peak reading is followed
         #: until the speed is back below its threshold, then logged against the limit
@@ -155,16 +207,28 @@ class Protection:
             is_above,
             arm_index,
             arm.above if arm else 0.0,
+            (trip.faulted_channels or self.params.faulted_channels) == "exclude",
         )
 
     # -- every cycle --
 
-    def update(self, t_s: float, readings: Sequence[float], reset_request: bool = False) -> None:
-        """Evaluate every trip on the SCP ``readings`` (indexed like the registry's SCP and
-        discrete channels); ``reset_request`` is the level of the ``trip_reset`` command."""
+    def update(
+        self,
+        t_s: float,
+        readings: Sequence[float],
+        status: Sequence[int],
+        reset_request: bool = False,
+    ) -> None:
+        """Evaluate every trip on the SCP ``readings`` and their ``status`` bits (both
+        indexed like the registry's SCP and discrete channels: the process image);
+        ``reset_request`` is the level of the ``trip_reset`` command."""
         self._readings = readings
+        self._status = status
         for trip in self.trips:
-            if not trip.holds(readings):
+            held = trip.holds(readings, status)
+            if trip.faulted_mask != trip.reported_mask:
+                self._report_faults(trip, t_s)
+            if not held:
                 trip.since_s = None
                 continue
             if trip.since_s is None:
@@ -199,7 +263,8 @@ class Protection:
 
     def active(self) -> list[str]:
         """The trips whose condition holds on the latest readings (delays aside)."""
-        return [trip.params.name for trip in self.trips if trip.holds(self._readings)]
+        readings, status = self._readings, self._status
+        return [trip.params.name for trip in self.trips if trip.holds(readings, status)]
 
     def trip(self, cause: str, t_s: float, detail: str = "") -> None:
         """Latch a trip named ``cause`` (the first one is the first-out cause)."""
@@ -248,17 +313,49 @@ class Protection:
         p = trip.params
         unit = self._units[p.channels[0]]
         sense = "above" if trip.is_above else "below"
+        readings, status = self._readings, self._status
         values = ", ".join(
-            f"{name} {self._readings[k]:.6g}"
+            f"{name} {readings[k]:.6g}{' (fault)' if status[k] & FAULT_BITS else ''}"
             for name, k in zip(p.channels, trip.indices, strict=True)
         )
+        beyond = trip.count(readings, status)
         detail = (
-            f": {trip.count(self._readings)} of {len(p.channels)} {sense} {trip.threshold:g} "
-            f"{unit} (vote {p.vote}, {values})"
+            f": {beyond} of {len(p.channels)} {sense} {trip.threshold:g} "
+            f"{unit} (vote {trip.vote_text()}, {values})"
         )
         self.trip(p.name, t_s, detail)
         if p.limit_rpm is not None and self._peak is None:
-            self._peak = (trip, t_s, max(self._readings[k] for k in trip.indices), t_s)
+            self._peak = (trip, t_s, self._healthy_max(trip, readings, status), t_s)
+
+    @staticmethod
+    def _healthy_max(trip: _Trip, readings: Sequence[float], status: Sequence[int]) -> float:
+        """The highest reading of the trip's channels not in fault (-inf: none): a
+        shorted loop's over-range value is no peak speed."""
+        peak = -math.inf
+        for k in trip.indices:
+            if not status[k] & FAULT_BITS and readings[k] > peak:
+                peak = readings[k]
+        return peak
+
+    def _report_faults(self, trip: _Trip, t_s: float) -> None:
+        """An event for a trip whose channels in fault changed: which entered or left
+        fault, and the vote in force from now on (IEC 61508's degraded mode, stated)."""
+        names = trip.params.channels
+        new, old = trip.faulted_mask, trip.reported_mask
+        trip.reported_mask = new
+        entered = [names[j] for j in range(len(names)) if new >> j & 1 and not old >> j & 1]
+        left = [names[j] for j in range(len(names)) if old >> j & 1 and not new >> j & 1]
+        parts = []
+        if entered:
+            parts.append(f"{', '.join(entered)} in fault (NE43)")
+        if left:
+            parts.append(f"{', '.join(left)} healthy again")
+        policy = "excluded from the vote" if trip.exclude_faulted else "voting trip"
+        self._event(
+            t_s,
+            f"{trip.params.name}: {'; '.join(parts)}; faulted channels {policy}, "
+            f"vote {trip.vote_text()}",
+        )
 
     def _follow_peak(
         self, t_s: float, readings: Sequence[float], followed: tuple[_Trip, float, float, float]
@@ -266,7 +363,7 @@ class Protection:
         """Log an overspeed trip's peak and when it came, once the speed is back below
         the threshold: the margin to the never-exceed speed, measured."""
         trip, at_s, peak, peak_s = followed
-        now = max(readings[k] for k in trip.indices)
+        now = self._healthy_max(trip, readings, self._status)
         if now > peak:
             self._peak = (trip, at_s, now, t_s)
             return
