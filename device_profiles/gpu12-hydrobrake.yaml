@@ -347,6 +347,10 @@ acquisition:
 protection:
   stop_rate_rpm_s: 500.0
   standstill_rpm: {n_fr_fast_rpm: 100.0, n_t_fast_rpm: 100.0}
+  # A channel in NE43 fault (open or shorted 4-20 mA loop, burnt-out thermocouple) votes
+  # toward the trip (fail-safe, IEC 61511-1 11.3: a 2oo3 degrades to 1oo2); a trip may say
+  # faulted_channels: exclude instead (k of the healthy channels: a 2oo3 becomes 2oo2).
+  faulted_channels: trip
   trips:
     # Free-turbine overspeed. Losing the brake's whole load at 12 MW accelerates the rotor
     # at ~3,400 rpm/s (N_E/(J*w) = 12 MW/(50 kg*m^2 * 681 rad/s)). The trip shuts the fuel
@@ -363,7 +367,10 @@ protection:
     - {name: ft_overspeed_voted, channels: [n_fr_pickup_1_rpm, n_fr_pickup_2_rpm, n_fr_pickup_3_rpm],
        vote: 2, above: 7300.0, description: "free-turbine overspeed, 2-out-of-3 pickups (backup)"}
     # Gas-generator overspeed: above the governor's 10,900 rpm physical n_T cap, at the
-    # gg_overspeed_switch's 11,000 rpm; the voted 20 Hz pickups are the backup.
+    # gg_overspeed_switch's 11,000 rpm; the voted 20 Hz pickups are the backup. A bench
+    # trips at the engine's own overspeed setting, just above the governor's top limit
+    # (103 % of the 10,650 rpm nominal): the governor's overshoot onto its cap never trips,
+    # a governor or fuel-valve failure (a stuck-open regulator) does.
     - {name: gg_overspeed, channels: [n_t_fast_rpm], above: 11000.0,
        description: gas-generator (n_T) overspeed (1 kHz speed measurement)}
     - {name: gg_overspeed_voted, channels: [n_t_pickup_1_rpm, n_t_pickup_2_rpm, n_t_pickup_3_rpm],
@@ -374,6 +381,14 @@ protection:
     - {name: no_light_off, channels: [flame_detected_1, flame_detected_2], vote: 2, below: 0.5,
        delay_s: 10.0, armed_when: {channel: igniter_on, above: 0.5},
        description: no light-off within 10 s of ignition}
+    # Flame failure: both scanners dark while fuel flows (above the ~0.046 kg/s light-off
+    # fuel, so the ignition window is the no_light_off trip's) for 1 s, the flame-failure
+    # response time of burner safety controls (EN 298: at most 1 s): unburnt fuel into a
+    # hot engine. A flame-out the sequence handles (its fuel gate closes) or a normal stop
+    # (the flame blows out lean as the fuel falls) ends the fuel within that time.
+    - {name: flame_out, channels: [flame_detected_1, flame_detected_2], vote: 2, below: 0.5,
+       delay_s: 1.0, armed_when: {channel: g_fuel_kg_s, above: 0.07},
+       description: flame failure (no flame while fuel flows)}
     # Hung start: lit, but the gas generator stays below ~4,000 rpm (37 %, under the
     # 4,700 rpm starter cut-out) for 45 s (a normal start passes it ~20 s after light-off).
     - {name: hung_start, channels: [n_t_fast_rpm], below: 4000.0, delay_s: 45.0,
