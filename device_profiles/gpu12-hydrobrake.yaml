@@ -386,7 +386,7 @@ protection:
     # response time of burner safety controls (EN 298: at most 1 s): unburnt fuel into a
     # hot engine. A flame-out the sequence handles (its fuel gate closes) or a normal stop
     # (the flame blows out lean as the fuel falls) ends the fuel within that time.
-    - {name: flame_out, channels: [flame_detected_1, flame_detected_2], vote: 2, below: 0.5,
+    - {name: flame_failure, channels: [flame_detected_1, flame_detected_2], vote: 2, below: 0.5,
        delay_s: 1.0, armed_when: {channel: g_fuel_kg_s, above: 0.07},
        description: flame failure (no flame while fuel flows)}
     # Hung start: lit, but the gas generator stays below ~4,000 rpm (37 %, under the
