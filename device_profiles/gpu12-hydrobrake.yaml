@@ -351,6 +351,9 @@ protection:
   # toward the trip (fail-safe, IEC 61511-1 11.3: a 2oo3 degrades to 1oo2); a trip may say
   # faulted_channels: exclude instead (k of the healthy channels: a 2oo3 becomes 2oo2).
   faulted_channels: trip
+  # The start sequence sees the flame through the UV scanners (light-off: one lit; flame
+  # lost: both dark), as a burner control does, not through the combustion itself.
+  flame_scanners: [flame_detected_1, flame_detected_2]
   trips:
     # Free-turbine overspeed. Losing the brake's whole load at 12 MW accelerates the rotor
     # at ~3,400 rpm/s (N_E/(J*w) = 12 MW/(50 kg*m^2 * 681 rad/s)). The trip shuts the fuel

@@ -13,9 +13,11 @@ ignition that gas-turbine safety standards such as ISO 21789 require, here a pla
                 to the purge speed.
 ``purge``       held at purge speed for ``purge_s``, no fuel.
 ``ignition``    igniter on, the light-off fuel (``light_off_angle_deg``); light-off is
-                detected by the flame scanner (the plant's flame intensity above
-                ``flame_detect``), not by the fuel flow. No light-off: the sequence waits,
-                the protection's light-off timeout trips.
+                detected by the flame scanners, not by the fuel flow: on a gateway their
+                channels (:attr:`StartSequence.flame_scanner`, one scanner seeing flame
+                is light-off), without channels the plant's flame intensity above
+                ``flame_detect``. No light-off: the sequence waits, the protection's
+                light-off timeout trips.
 ``accelerate``  the acceleration schedule: fuel ``accel_fuel_ratio`` times the steady
                 fuel at the current speed (the governor's copy of f1 and f2), so the
                 engine accelerates without a rich spike; the starter assists until
@@ -26,8 +28,8 @@ ignition that gas-turbine safety standards such as ISO 21789 require, here a pla
                 bumplessly (preset at the current speed and angle), and its own ramp and
                 speed loop catch the acceleration (the open-loop schedule would overshoot
                 idle); a governor that was off holds ``idle_rpm`` (n_T mode).
-                A flame lost while running (a trip, a flame-out, the governor off) ends
-                the run: ``rundown``.
+                A flame lost while running (a trip, a flame-out, the governor off: every
+                scanner dark) ends the run: ``rundown``.
 ``rundown``     fuel gate closed, starter off, until the gas generator stands still
                 (``standstill_rpm``); then ``off``. A relight needs a new start.
 
@@ -38,6 +40,7 @@ sequence runs the same on a hot or a cold day.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Callable
 from typing import Literal
@@ -117,6 +120,12 @@ class StartSequence:
         #: (bench time, text) of the newest sequence events, each also given to ``emit``
         self.events: deque[tuple[float, str]] = deque(maxlen=EVENTS_KEPT)
         self.emit: Callable[[str, float], None] | None = None
+        #: the flame scanners as the control system reads them, set by the protection
+        #: from the flame-detector channels (a burner control sees the flame through its
+        #: scanners, never the combustion itself): 1.0 while one sees flame, 0.0 while
+        #: all are dark, NaN without a reading (none yet, no lower level): the plant's
+        #: own flame then
+        self.flame_scanner: Callable[[], float] | None = None
         self._elapsed_s = 0.0
 
     @property
@@ -163,7 +172,7 @@ class StartSequence:
 
     def watch(self, t_s: float) -> None:
         """While running: a lost flame ends the run (the governor cannot relight it)."""
-        if not self.plant.gas_generator.flame_on:
+        if not self._flame_on():
             self._enter("rundown", t_s, "flame lost while running: running down")
 
     def update(self, dt_s: float, t_s: float) -> float:
@@ -196,7 +205,8 @@ class StartSequence:
                 self._enter("ignition", t_s, "ignition: igniter on, light-off fuel")
             return 0.0
         if state == "ignition":
-            if gg.flame_intensity(x[GG + 1], n_t) >= p.flame_detect:
+            seen = self._scanners()
+            if seen > 0.5 if seen == seen else gg.flame_intensity(x[GG + 1], n_t) >= p.flame_detect:
                 self.light_off_at_s = t_s
                 self._enter("accelerate", t_s, f"light-off detected at {n_t:.0f} rpm")
             return p.light_off_angle_deg
@@ -210,7 +220,7 @@ class StartSequence:
         if gg.starter_on and n_c >= p.starter_cutout_rpm:
             gg.starter_on = False
             self._event(t_s, f"starter cut out at {n_t:.0f} rpm")
-        if not gg.flame_on:
+        if not self._flame_on():
             self._enter("rundown", t_s, "flame lost during the start: running down")
             return 0.0
         engine = self.governor.engine
@@ -222,6 +232,15 @@ class StartSequence:
         return angle
 
     # -- pieces --
+
+    def _scanners(self) -> float:
+        scanner = self.flame_scanner
+        return scanner() if scanner is not None else math.nan
+
+    def _flame_on(self) -> bool:
+        """The flame as the scanners see it (the plant's without a scanner reading)."""
+        seen = self._scanners()
+        return seen > 0.5 if seen == seen else self.plant.gas_generator.flame_on
 
     def _hand_over(self, n_t_rpm: float, angle_deg: float, t_s: float) -> None:
         governor = self.governor

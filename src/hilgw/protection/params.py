@@ -95,6 +95,11 @@ class ProtectionParams(StrictModel):
         description="how a channel in NE43 fault votes unless a trip says otherwise: "
         "toward the trip (fail-safe) or excluded from the vote",
     )
+    flame_scanners: list[str] = Field(
+        default_factory=list,
+        description="discrete flame-detector channels the start sequence reads light-off "
+        "and flame loss from (one seeing flame: lit; empty: the plant's own flame)",
+    )
     trips: list[TripParams] = Field(default_factory=list)
 
     @model_validator(mode="after")
@@ -115,6 +120,7 @@ def channel_problems(params: ProtectionParams, registry: ChannelRegistry) -> lis
         return []
     names = {spec.name for spec in registry.group("scp", "discrete")}
     wanted = [(f"protection.standstill_rpm.{name}", name) for name in params.standstill_rpm]
+    wanted += [(f"protection.flame_scanners.{j}", n) for j, n in enumerate(params.flame_scanners)]
     for k, trip in enumerate(params.trips):
         field = f"protection.trips.{k}"
         wanted += [(f"{field}.channels.{j}", name) for j, name in enumerate(trip.channels)]

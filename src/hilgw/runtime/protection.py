@@ -167,6 +167,13 @@ class Protection:
         self._torque_loop = bench.torque_loop
         if emit is not None:
             bench.sequence.emit = lambda text, t_s: emit("sequence", text, t_s)
+        #: the flame-detector channels the start sequence sees the flame through
+        self._scanners = tuple(
+            self._index(name, f"protection.flame_scanners.{j}")
+            for j, name in enumerate(params.flame_scanners)
+        )
+        if self._scanners:
+            bench.sequence.flame_scanner = self.flame_seen
         #: called after a reset is accepted (the gateway re-applies the controller's commands)
         self.on_reset: Callable[[], None] | None = None
         #: the newest protection events, (bench time, text), each also handed to ``emit``
@@ -209,6 +216,21 @@ class Protection:
             arm.above if arm else 0.0,
             (trip.faulted_channels or self.params.faulted_channels) == "exclude",
         )
+
+    def flame_seen(self) -> float:
+        """The flame scanners' verdict for the start sequence: 1.0 while one of them sees
+        flame (light-off is a 1ooN), 0.0 while all read dark (a flame loss is all of them
+        dark, as the flame trips vote), NaN while one has no reading (none yet, a dropout)
+        and none sees flame: the sequence then falls back on the plant's flame."""
+        readings = self._readings
+        dark = 0
+        for k in self._scanners:
+            reading = readings[k]
+            if reading > 0.5:
+                return 1.0
+            if reading < 0.5:
+                dark += 1
+        return 0.0 if dark == len(self._scanners) else math.nan
 
     # -- every cycle --
 
