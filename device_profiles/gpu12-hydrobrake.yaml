@@ -370,14 +370,16 @@ protection:
     - {name: ft_overspeed_voted, channels: [n_fr_pickup_1_rpm, n_fr_pickup_2_rpm, n_fr_pickup_3_rpm],
        vote: 2, above: 7300.0, description: "free-turbine overspeed, 2-out-of-3 pickups (backup)"}
     # Gas-generator overspeed: above the governor's 10,900 rpm physical n_T cap, at the
-    # gg_overspeed_switch's 11,000 rpm; the voted 20 Hz pickups are the backup. A bench
+    # gg_overspeed_switch's 11,000 rpm; the voted 20 Hz pickups are the backup at the same
+    # setting (a stuck-open fuel valve takes n_T to ~11,040 rpm at most, the top of f2,
+    # so a backup above it would never fire; 10 rpm per pulse, 50 ms late). A bench
     # trips at the engine's own overspeed setting, just above the governor's top limit
     # (103 % of the 10,650 rpm nominal): the governor's overshoot onto its cap never trips,
     # a governor or fuel-valve failure (a stuck-open regulator) does.
     - {name: gg_overspeed, channels: [n_t_fast_rpm], above: 11000.0,
        description: gas-generator (n_T) overspeed (1 kHz speed measurement)}
     - {name: gg_overspeed_voted, channels: [n_t_pickup_1_rpm, n_t_pickup_2_rpm, n_t_pickup_3_rpm],
-       vote: 2, above: 11050.0, description: "gas-generator overspeed, 2-out-of-3 pickups (backup)"}
+       vote: 2, above: 11000.0, description: "gas-generator overspeed, 2-out-of-3 pickups (backup)"}
     # Start faults (the start sequence, hilgw.control.start_sequence, waits; these trip).
     # No light-off: both flame scanners see no flame for 10 s while the igniter sparks
     # (a typical light-off time limit of aero-derivative starts is 10-15 s).
