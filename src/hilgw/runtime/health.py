@@ -13,13 +13,33 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, TypedDict
 
-from hilgw.results.json_values import without_nan
+from hilgw.results.json_values import finite, without_nan
 from hilgw.runtime.events import GatewayEvent
 from hilgw.runtime.timing import DurationStats, LatenessStats, work_summary
 
 EVENTS_IN_HEALTH = 100
+
+
+class TimingRecord(TypedDict):
+    """The health record's ``timing``: the cycle counts as ints, the lateness and the
+    work in ms as floats (None, JSON's null, before the first cycle). One typed record so
+    the end-of-run ``timing:`` line and the status JSON print ``cycles=52814``, a count,
+    and not ``52814.000``, and a reader of the JSON gets an integer where it counts."""
+
+    cycles: int
+    overruns: int
+    lateness_p50_ms: float | None
+    lateness_p99_ms: float | None
+    lateness_max_ms: float | None
+    work_p50_ms: float | None
+    work_p99_ms: float | None
+    work_max_ms: float | None
+    work_cpu_p50_ms: float | None
+    work_cpu_p99_ms: float | None
+    work_cpu_max_ms: float | None
+    max_drift_ms: float | None
 
 
 @dataclass(slots=True)
@@ -89,17 +109,32 @@ class HealthSnapshot:
     #: the RCP stream's lag, overruns and skipped samples
     acquisition: dict[str, int]
 
+    def timing(self) -> TimingRecord:
+        """The cycle's counts and durations (percentiles computed here, not on the cycle
+        thread)."""
+        lateness = self.lateness.summary()
+        work = work_summary(self.work)
+        work_cpu = work_summary(self.work_cpu, "work_cpu")
+        return TimingRecord(
+            cycles=lateness["cycles"],
+            overruns=lateness["overruns"],
+            lateness_p50_ms=finite(lateness["lateness_p50_ms"]),
+            lateness_p99_ms=finite(lateness["lateness_p99_ms"]),
+            lateness_max_ms=finite(lateness["lateness_max_ms"]),
+            work_p50_ms=finite(work["work_p50_ms"]),
+            work_p99_ms=finite(work["work_p99_ms"]),
+            work_max_ms=finite(work["work_max_ms"]),
+            work_cpu_p50_ms=finite(work_cpu["work_cpu_p50_ms"]),
+            work_cpu_p99_ms=finite(work_cpu["work_cpu_p99_ms"]),
+            work_cpu_max_ms=finite(work_cpu["work_cpu_max_ms"]),
+            max_drift_ms=finite(1000.0 * self.drift_s),
+        )
+
     def as_dict(self) -> dict[str, Any]:
         """The health record (percentiles computed here, not on the cycle thread)."""
-        timing: dict[str, Any] = {
-            **self.lateness.summary(),
-            **work_summary(self.work),
-            **work_summary(self.work_cpu, "work_cpu"),
-        }
-        timing["max_drift_ms"] = 1000.0 * self.drift_s
         return {
             "status": without_nan(asdict(self.status)),
-            "timing": without_nan(timing),
+            "timing": self.timing(),
             "endpoints": {
                 kind: {"running": running, "counters": counters}
                 for kind, (running, counters) in self.endpoints.items()

@@ -19,6 +19,7 @@ import math
 from array import array
 from bisect import bisect_left
 from itertools import accumulate
+from typing import TypedDict
 
 MIN_S = 1e-8
 RATIO = 1.02
@@ -28,6 +29,17 @@ _LOG_MIN = math.log(MIN_S)
 BINS = math.ceil(math.log(MAX_S / MIN_S) * _INV_LOG_RATIO) + 1  # bin 0: at most MIN_S
 
 
+class LatenessSummary(TypedDict):
+    """The clock's summary: counts are ints (a count printed or sent as 52814.0 reads as
+    a measurement), durations floats in ms (NaN before the first cycle)."""
+
+    cycles: int
+    overruns: int
+    lateness_p50_ms: float
+    lateness_p99_ms: float
+    lateness_max_ms: float
+
+
 class DurationStats:
     """A histogram of durations (seconds) with their count and exact maximum."""
 
@@ -35,7 +47,7 @@ class DurationStats:
 
     def __init__(self, trace_capacity: int = 0) -> None:
         self.bins: list[int] = [0] * (BINS + 1)
-        self.count = 0
+        self.count: int = 0  # samples: a count, never a float
         self.max_s = 0.0
         #: the first ``trace_capacity`` samples in order (benchmarks only; 0: none kept)
         self.trace_capacity = trace_capacity
@@ -87,7 +99,7 @@ class LatenessStats(DurationStats):
 
     def __init__(self, trace_capacity: int = 0) -> None:
         super().__init__(trace_capacity)
-        self.overruns = 0  # cycles whose deadline passed before the previous cycle finished
+        self.overruns: int = 0  # cycles whose deadline passed before the previous cycle finished
 
     def merge(self, other: DurationStats) -> None:
         super().merge(other)
@@ -99,15 +111,15 @@ class LatenessStats(DurationStats):
         twin.count, twin.max_s, twin.overruns = self.count, self.max_s, self.overruns
         return twin
 
-    def summary(self) -> dict[str, float]:
+    def summary(self) -> LatenessSummary:
         """Counts as integers, durations in ms (the status record and the end-of-run line)."""
-        return {
-            "cycles": self.count,
-            "overruns": self.overruns,
-            "lateness_p50_ms": 1000.0 * self.percentile(50.0),
-            "lateness_p99_ms": 1000.0 * self.percentile(99.0),
-            "lateness_max_ms": 1000.0 * self.max_s,
-        }
+        return LatenessSummary(
+            cycles=self.count,
+            overruns=self.overruns,
+            lateness_p50_ms=1000.0 * self.percentile(50.0),
+            lateness_p99_ms=1000.0 * self.percentile(99.0),
+            lateness_max_ms=1000.0 * self.max_s,
+        )
 
 
 def work_summary(stats: DurationStats, name: str = "work") -> dict[str, float]:
