@@ -1,13 +1,16 @@
 """``hilgw run``: the main job, the bench in real time behind its fieldbus endpoints.
 
 With ``--controller internal`` the internal reference controllers run a scenario
-(``--scenario``, default: the Table-2 acceptance program) from standstill. With
-``--controller external`` the bench waits for a controller's heartbeat and then follows
-its commands; a ``--scenario`` then injects its faults, waits and checks its assertions
-against that controller (its setpoints are the controller's own). The run ends with the
-scenario. A live status line goes to stderr; Ctrl-C (SIGINT) or SIGTERM stops the run
-cleanly with everything closed. ``--out DIR`` writes the scenario's results (JUnit XML,
-report, run.csv, plot). Exit code 0 after a clean stop, 1 when an assertion failed.
+(``--scenario``; by default the quick tour, Table-2 modes and their verdicts within the
+README's first minute, where ``table2-acceptance``, the whole program from standstill,
+would still be starting the engine). With ``--controller external`` the bench waits
+for a controller's heartbeat and then follows its commands; a ``--scenario`` then injects
+its faults, waits and checks its assertions against that controller (its setpoints are
+the controller's own). The run ends with the scenario (a ``--duration`` that ends it
+first is said, with how far the scenario got). A live status line goes to stderr; Ctrl-C
+(SIGINT) or SIGTERM stops the run cleanly with everything closed. ``--out DIR`` writes
+the scenario's results (JUnit XML, report, run.csv, plot). Exit code 0 after a clean
+stop, 1 when an assertion failed.
 """
 
 from __future__ import annotations
@@ -31,6 +34,10 @@ from hilgw.cli.common import (
 from hilgw.endpoints.registry import endpoint_kinds
 from hilgw.limits import MAX_POWER_KW, MAX_RUN_S, MAX_SPEED_RPM
 
+#: what ``hilgw run`` runs with the internal controllers and no ``--scenario``: a tour
+#: that shows modes and verdicts within a first minute (Table 2's start-up alone is longer)
+DEFAULT_SCENARIO = "quick-tour"
+
 
 def add_parser(subparsers: Any) -> None:
     parser: argparse.ArgumentParser = subparsers.add_parser(
@@ -48,7 +55,8 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument(
         "--scenario",
         default=None,
-        help="scenario to run (default with the internal controller: table2-acceptance)",
+        help=f"scenario to run (default with the internal controller: {DEFAULT_SCENARIO}, "
+        "a 50 s tour of Table-2 modes; table2-acceptance: the whole program, ~47 min)",
     )
     parser.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="scenario parameter"
@@ -126,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
         check_output_file(args.status_json, "--status-json")
     scenario = args.scenario
     if scenario is None and args.controller == "internal":
-        scenario = "table2-acceptance"
+        scenario = DEFAULT_SCENARIO
     parameters = parse_parameters(args.param)
     _check_files(args, scenario, parameters)
     logging.basicConfig(level=logging.INFO, format="hilgw run: %(message)s")
@@ -228,7 +236,7 @@ def _start_station(gateway: Any, listen: str) -> Any:
 LIVE_ROWS = 36_000
 
 
-def _number(value: float | None) -> str:
+def _number(value: int | float | None) -> str:
     """Counts as integers, durations to the microsecond (None: no cycle ran)."""
     if value is None:
         return "n/a"
@@ -259,7 +267,8 @@ def _scenario_results(gateway: Any, args: argparse.Namespace) -> int:
     from hilgw.cli.simulate import print_failures, write_results
     from hilgw.scenarios.runner import result_of
 
-    if not driver.done:
+    ended_early = not driver.done  # --duration, Ctrl-C or SIGTERM came first
+    if ended_early:
         driver.stop(gateway.clock.bench_time_s)
     result = result_of(driver)
     passed = sum(a.passed for a in result.assertions)
@@ -267,6 +276,8 @@ def _scenario_results(gateway: Any, args: argparse.Namespace) -> int:
         f"scenario {result.scenario.name}: {passed} of {len(result.assertions)} assertions passed"
     )
     print_failures(result)
+    if ended_early:
+        print(_how_far(driver, args.scenario or DEFAULT_SCENARIO))
     if args.out is not None or args.junit is not None:
         out = args.out or args.junit.parent
         write_results(result, out, junit=args.junit, plot=args.out is not None)
@@ -278,3 +289,27 @@ def _scenario_results(gateway: Any, args: argparse.Namespace) -> int:
                 f"{LIVE_ROWS} at most)"
             )
     return 1 if result.failures else 0
+
+
+def _how_far(driver: Any, scenario: str) -> str:
+    """What share of the scenario ran before the run ended, and what did not run: the
+    NOT FINISHED line names the step it ended in, but a user whose first run ends with
+    "0 of 0 assertions passed" needs to hear that the verdicts were still to come, how
+    many, and how to get them."""
+    from hilgw.scenarios.runner import planned_assertions
+
+    steps = driver.scenario.steps
+    planned_s = driver.scenario.duration_s
+    ran_s = driver.record.end_s  # the row its stop saved (a live run may keep none)
+    current = driver.index  # the step it ended in (0-based), -1 before the first
+    not_reached = steps[current + 1 :]
+    missed = sum(planned_assertions(step) for step in not_reached)
+    share = 100.0 * ran_s / planned_s if planned_s > 0 else 100.0
+    cut = f", step {current + 1} '{steps[current].name}' cut short" if current >= 0 else ""
+    left = f"{len(not_reached)} step{'s' if len(not_reached) != 1 else ''}"
+    return (
+        f"scenario progress: {ran_s:.1f} s of the {planned_s:g} s planned ({share:.0f} %); "
+        f"{max(current, 0)} of {len(steps)} steps complete{cut}, {left} ({missed} "
+        f"assertions) not reached; to run all of it: without --duration (the run ends with "
+        f"the scenario), or offline in seconds: hilgw simulate --scenario {scenario} --out DIR"
+    )

@@ -21,7 +21,7 @@ from hilgw.scenarios.assertions import AssertionResult
 from hilgw.scenarios.driver import ScenarioDriver, TimelineEntry
 from hilgw.scenarios.injector import FaultWindow
 from hilgw.scenarios.record import RunRecord
-from hilgw.scenarios.schema import Scenario
+from hilgw.scenarios.schema import Scenario, Step
 
 if TYPE_CHECKING:
     from hilgw.runtime.gateway import Gateway
@@ -133,6 +133,18 @@ def scenario_value_names(scenario: Scenario) -> list[str]:
         names += step.until.names() if step.until is not None else []
         names += [f"plant.{name}" for name in (step.check.at_most if step.check else ())]
     return names
+
+
+def planned_assertions(step: Step) -> int:
+    """How many assertions (JUnit cases) ``step`` makes when it runs: one per ``expect``,
+    one for its ``until`` wait, one per band and limit of its ``check`` (as the driver
+    makes them); a run that ends early says how many it did not reach."""
+    count = len(step.expect) + (step.until is not None)
+    check = step.check
+    if check is not None:
+        bands = (check.speed_rpm, check.torque_knm, check.power_kw)
+        count += sum(band is not None for band in bands) + len(check.at_most)
+    return count
 
 
 def run_offline(
