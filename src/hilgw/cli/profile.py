@@ -1,6 +1,8 @@
 """``hilgw profile``: check a profile, print its schema, export what is generated from it.
 
 * ``check``: validate and report every problem with file and field (exit 2 on any);
+* ``show``: the profile's file as written, or with ``--resolved`` merged with the files
+  its ``extends`` chain names, every key a child sets marked with its file and line;
 * ``schema``: the JSON Schema of profiles, for editors;
 * ``export-dbc`` (cp1252, as Vector tools write it), ``export-modbus-map`` (.csv or .md),
   ``export-zenoh-keys`` (text, or an EDS-like JSON by ``.json`` or ``--format json``);
@@ -16,7 +18,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
@@ -24,6 +26,10 @@ from hilgw.cli.common import add_profile_argument
 from hilgw.endpoints.can.layout import CanLayout
 from hilgw.endpoints.modbus.register_map import RegisterMap
 from hilgw.endpoints.zenoh.kind import ZenohKeys
+
+if TYPE_CHECKING:
+    from hilgw.profile.loader import FieldOrigins, ResolvedProfile
+    from hilgw.profile.problems import ProfileError
 
 
 def add_parser(subparsers: Any) -> None:
@@ -33,6 +39,16 @@ def add_parser(subparsers: Any) -> None:
     actions = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
     check = actions.add_parser("check", help="validate a profile and report every problem")
     add_profile_argument(check)
+    show = actions.add_parser(
+        "show", help="print a profile (--resolved: merged with its extends chain)"
+    )
+    add_profile_argument(show)
+    show.add_argument(
+        "--resolved",
+        action="store_true",
+        help="merge the files its extends chain names; mark every key a child sets "
+        "with '# from FILE:LINE'",
+    )
     actions.add_parser("schema", help="print the JSON Schema of device profiles")
     for name, help_text in (
         ("export-dbc", "write the DBC file"),
@@ -97,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
     source = str(resolve(args.profile, "device_profiles", DEFAULT_PROFILE))
     if args.action == "check":
         return _check(source)
+    if args.action == "show":
+        return _show(Path(source), resolved=args.resolved)
     profile = load_profile(source)
     if args.action == "import-model":
         return _import_model(args, profile)
@@ -148,13 +166,21 @@ def _check(source: str) -> int:
     ``steady``), so a profile checked OK is one they accept; every problem is raised at
     once as ``file:line: field: message`` lines (exit 2), else a summary is printed."""
     from hilgw.profile.artifacts import build_artifacts
+    from hilgw.profile.loader import resolve_profile
+    from hilgw.profile.problems import ProfileError
     from hilgw.validation import check_profile
 
-    profile = check_profile(source, "check")
+    try:
+        profile = check_profile(source, "check")
+    except ProfileError as exc:
+        raise _inherited_located(exc, Path(source)) from None
     artifacts = build_artifacts(profile, source)
     registry = artifacts.registry
     counts = {g: len(registry.group(g)) for g in ("scp", "discrete", "rcp", "command")}
     print(f"{source}: OK (for run, simulate and steady)")
+    chain = resolve_profile(Path(source)).chain
+    if len(chain) > 1:
+        print(f"  extends {' -> '.join(chain[1:])}")
     print(
         f"  bench {profile.bench.id}: {counts['scp']} SCP analog, {counts['discrete']} "
         f"discrete, {counts['rcp']} RCP channels, {counts['command']} commands"
@@ -168,6 +194,99 @@ def _check(source: str) -> int:
     )
     print(f"  Modbus: {len(modbus.entries)} entries; Zenoh: {len(zenoh)} keys")
     return 0
+
+
+def _inherited_located(error: ProfileError, path: Path) -> ProfileError:
+    """``error`` (a :class:`~hilgw.profile.problems.ProfileError` located in ``path``, as
+    the validation pass reports it) with each problem of an inherited field moved to the
+    parent file and line that set it; as it was when ``path`` extends nothing."""
+    from hilgw.errors import ConfigError
+    from hilgw.profile.loader import resolve_profile
+    from hilgw.profile.problems import ProfileError as LocatedError
+
+    try:
+        resolved = resolve_profile(path, allow_abstract=True)
+    except ConfigError:  # the chain itself is what was refused
+        return error
+    if len(resolved.chain) == 1:
+        return error
+    return LocatedError(error.source, [resolved.relocate(p) for p in error.located])
+
+
+def _show(path: Path, *, resolved: bool) -> int:
+    """``profile show``: the file as written, or merged with its ``extends`` chain (a
+    base too: it is shown, not run), every key a child sets marked with its origin, so a
+    reader sees each override without diffing the files."""
+    from hilgw.files import MAX_PROFILE_BYTES, read_text_file
+    from hilgw.profile.loader import resolve_profile
+
+    if not resolved:
+        _emit(read_text_file(path, "profile", MAX_PROFILE_BYTES), None)
+        return 0
+    _emit(render_resolved(resolve_profile(path, allow_abstract=True)), None)
+    return 0
+
+
+def render_resolved(resolved: ResolvedProfile) -> str:
+    """A :class:`~hilgw.profile.loader.ResolvedProfile` as YAML (it loads back to the
+    merged mapping), each key or list item a file other than the root set marked with a
+    trailing ``# from FILE:LINE``; a marked section's contents are not marked again when
+    they come from the same file."""
+    chain = resolved.chain
+    root = chain[-1]
+    names = " extends ".join(Path(source).name for source in chain)
+    out = [
+        f"# {names} (resolved)",
+        f"# keys without a trailing 'from FILE:LINE' comment are set by {Path(root).name}",
+    ]
+    _render(resolved.data, (), 0, root, resolved.origins, out)
+    return "\n".join(out) + "\n"
+
+
+def _scalar(value: Any) -> str:
+    """One value in flow style on one line (a scalar, or a list or mapping of them)."""
+    text = yaml.safe_dump(value, default_flow_style=True, width=1 << 30, allow_unicode=True)
+    return text.removesuffix("\n").removesuffix("\n...").strip()
+
+
+def _is_block(value: Any) -> bool:
+    """Whether ``value`` is written as an indented block (it holds mappings or lists)."""
+    if isinstance(value, dict):
+        return bool(value)
+    if isinstance(value, list):
+        return any(isinstance(item, (dict, list)) and item for item in value)
+    return False
+
+
+def _render(
+    value: Any,
+    at: tuple[str | int, ...],
+    indent: int,
+    parent: str,
+    origins: FieldOrigins,
+    out: list[str],
+) -> None:
+    """Append the lines of the mapping or list ``value`` (at location ``at``) to ``out``;
+    ``parent`` is the file its enclosing key came from (a key from another is marked)."""
+    pad = " " * indent
+    entries: list[tuple[tuple[str | int, ...], str, Any]]
+    if isinstance(value, dict):
+        entries = [
+            ((*at, key if isinstance(key, str) else str(key)), f"{_scalar(key)}:", item)
+            for key, item in value.items()
+        ]
+    else:
+        entries = [((*at, k), "-", item) for k, item in enumerate(value)]
+    for here, head, item in entries:
+        origin = origins.get(here)
+        source, note = parent, ""
+        if origin is not None and origin.source != parent:
+            source, note = origin.source, f"  # from {Path(origin.source).name}:{origin.line}"
+        if _is_block(item):
+            out.append(f"{pad}{head}{note}")
+            _render(item, here, indent + 2, source, origins, out)
+        else:
+            out.append(f"{pad}{head} {_scalar(item)}{note}")
 
 
 def _export_icd(profile: Any, artifacts: Any, output: Path | None) -> int:
