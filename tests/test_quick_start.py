@@ -115,7 +115,7 @@ def test_status_json_counts_are_integers_and_a_short_run_says_how_far_it_got(
     tmp_path: Path,
 ) -> None:
     """``--status-json``: counts as JSON integers, durations as numbers. A duration that
-    ends the tour early (here in its 2nd step, after that step's checks began) says what
+    ends the tour early (here in its 3rd step, the maximum mode's checks) says what
     share ran, where it ended and how many assertions it did not reach."""
     status = tmp_path / "status.json"
     done = subprocess.run(
@@ -133,8 +133,8 @@ def test_status_json_counts_are_integers_and_a_short_run_says_how_far_it_got(
     assert re.search(r"^timing: cycles=\d+, overruns=\d+, ", done.stdout, re.M), done.stdout
     assert re.search(r"^scenario quick tour: 7 of 7 assertions passed$", done.stdout, re.M)
     assert re.search(
-        r"^scenario progress: 22\.0 s of the 45 s planned \(49 %\); 1 of 3 steps complete, "
-        r"step 2 'maximum mode 13 MW' cut short, 1 step \(4 assertions\) not reached; "
+        r"^scenario progress: 22\.0 s of the 45 s planned \(49 %\); 2 of 5 steps complete, "
+        r"step 3 'maximum mode 13 MW' cut short, 2 steps \(4 assertions\) not reached; "
         r"to run all of it: without --duration .* hilgw simulate --scenario quick-tour ",
         done.stdout,
         re.M,
