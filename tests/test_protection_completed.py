@@ -88,6 +88,10 @@ def test_a_stuck_fuel_valve_at_high_fuel_trips_on_gas_generator_overspeed() -> N
     assert trip.above - 5.0 < peak < trip.above + 150.0
     assert gateway.bench.plant.snapshot()["g_f_kg_s"] < 0.01  # the shut-off valve closed
     assert gateway.bench.sequence.state in ("rundown", "off")
+    # the shut-off valve put the flame out under a stuck-open regulator: a condition of
+    # the shutdown, so the flame failure (while_tripped: false) neither fires nor holds
+    # the reset off
+    assert protection.causes == ["gg_overspeed"] and protection.active() == []
 
 
 def test_the_voted_pickups_back_the_fast_gas_generator_overspeed_trip_up() -> None:

@@ -65,6 +65,12 @@ class TripParams(StrictModel):
         description="a channel in NE43 fault votes to trip or is excluded "
         "(none: the protection's faulted_channels)",
     )
+    while_tripped: bool = Field(
+        True,
+        description="evaluated while the protection is tripped; false for a condition the "
+        "shutdown itself causes (the shut-off valve puts the flame out before the regulator "
+        "has closed), which must not hold the reset off",
+    )
 
     @model_validator(mode="after")
     def _check_trip(self) -> TripParams:

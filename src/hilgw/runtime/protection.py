@@ -16,7 +16,9 @@ protection's) ``faulted_channels`` says whether it votes toward the trip (``trip
 fail-safe default: a 2oo3 degrades to 1oo2) or leaves the vote (``exclude``: k out of the
 healthy channels, a 2oo3 degrades to 2oo2; none healthy fires the trip). A channel
 entering or leaving fault is an event naming the trip's vote from then on. The arming
-channel reads its value whatever its status.
+channel reads its value whatever its status. A trip with ``while_tripped: false`` is not
+evaluated while the protection is tripped (the flame failure: the shut-off valve puts the
+flame out before the regulator has closed, a condition of the shutdown, not a cause).
 
 Trip sequence: the first trip latches the protection (its name is the first-out
 ``cause``; later trips are logged too) and emits a ``protection`` event. While tripped,
@@ -247,6 +249,9 @@ class Protection:
         self._readings = readings
         self._status = status
         for trip in self.trips:
+            if self.tripped and not trip.params.while_tripped:
+                trip.since_s = None
+                continue
             held = trip.holds(readings, status)
             if trip.faulted_mask != trip.reported_mask:
                 self._report_faults(trip, t_s)
@@ -285,8 +290,12 @@ class Protection:
 
     def active(self) -> list[str]:
         """The trips whose condition holds on the latest readings (delays aside)."""
-        readings, status = self._readings, self._status
-        return [trip.params.name for trip in self.trips if trip.holds(readings, status)]
+        readings, status, tripped = self._readings, self._status, self.tripped
+        return [
+            trip.params.name
+            for trip in self.trips
+            if (trip.params.while_tripped or not tripped) and trip.holds(readings, status)
+        ]
 
     def trip(self, cause: str, t_s: float, detail: str = "") -> None:
         """Latch a trip named ``cause`` (the first one is the first-out cause)."""
