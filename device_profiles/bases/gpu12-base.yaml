@@ -296,14 +296,17 @@ protection:
     - {name: no_light_off, channels: [flame_detected_1, flame_detected_2], vote: 2, below: 0.5,
        delay_s: 10.0, armed_when: {channel: igniter_on, above: 0.5},
        description: no light-off within 10 s of ignition}
-    # Flame failure: both scanners dark while fuel flows (above the ~0.046 kg/s light-off
-    # fuel, so the ignition window is the no_light_off trip's) for 1 s, the flame-failure
-    # response time of burner safety controls (EN 298: at most 1 s): unburnt fuel into a
-    # hot engine. A flame-out the sequence handles (its fuel gate closes) or a normal stop
-    # (the flame blows out lean as the fuel falls) ends the fuel within that time.
+    # Flame failure: both scanners dark for 1 s, the flame-failure response time of burner
+    # safety controls (EN 298: at most 1 s), while the gas regulator stands open above 10 deg
+    # (0.07 kg/s; the light-off fuel is 7 deg, so the ignition window is the no_light_off
+    # trip's; idle is ~12.5 deg): unburnt fuel into a hot engine. The regulator's position,
+    # not the fuel flow, arms it: a closing regulator (a normal stop, the sequence's fuel gate
+    # after a flame-out) is below 10 deg within ~0.3 s, while the measured flow lags by
+    # the fuel line and the flowmeter. Not while tripped: the shut-off valve puts the flame
+    # out before the regulator has closed, which must not hold the reset off.
     - {name: flame_failure, channels: [flame_detected_1, flame_detected_2], vote: 2, below: 0.5,
-       delay_s: 1.0, armed_when: {channel: g_fuel_kg_s, above: 0.07},
-       description: flame failure (no flame while fuel flows)}
+       delay_s: 1.0, armed_when: {channel: a_di_pos_1_deg, above: 10.0}, while_tripped: false,
+       description: flame failure (no flame with the gas regulator open)}
     # Hung start: lit, but the gas generator stays below ~4,000 rpm (37 %, under the
     # 4,700 rpm starter cut-out) for 45 s (a normal start passes it ~20 s after light-off).
     - {name: hung_start, channels: [n_t_fast_rpm], below: 4000.0, delay_s: 45.0,
