@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 
 from livegateway import free_port
 from uiprocs import (
@@ -234,10 +235,15 @@ def test_water_loss_trip_banner_event_and_reset_from_the_page(tmp_path: Path) ->
             assert wait_for(lambda: "by bob" in (alarm.first.text_content() or ""), 5)
             # the cause must clear (water back, pressure up) before a reset is accepted
             deadline = time.monotonic() + 60
-            while time.monotonic() < deadline:
-                page.click("#trip-reset-banner")
-                page.click("#confirm-yes")
-                if wait_for(lambda: page.locator("#banner").is_hidden(), 3):
+            while time.monotonic() < deadline and not page.locator("#banner").is_hidden():
+                try:
+                    page.click("#trip-reset-banner", timeout=5_000)
+                    page.click("#confirm-yes", timeout=5_000)
+                except PlaywrightTimeoutError:
+                    # the banner (and its dialog) went meanwhile: the reset of the round
+                    # before took effect later than its wait (seen in CI on a loaded run)
+                    continue
+                if wait_for(lambda: page.locator("#banner").is_hidden(), 5):
                     break
             assert page.locator("#banner").is_hidden()
             events = get_json(f"{url}/api/benches/{BENCH}")["events"]
