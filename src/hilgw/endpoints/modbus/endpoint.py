@@ -28,12 +28,8 @@ refresh so skipped).
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import pickle
-import socket
 import subprocess
-import sys
 import time
 from collections.abc import Iterable
 from multiprocessing.connection import Connection
@@ -41,6 +37,7 @@ from multiprocessing.connection import Connection
 import numpy as np
 
 from hilgw import __version__
+from hilgw.endpoints import server_process
 from hilgw.endpoints.base import CommandUpdate, Endpoint
 from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.endpoints.modbus.encoding import MeasurementPacker, index_table
@@ -55,10 +52,10 @@ from hilgw.endpoints.modbus.image import (
 )
 from hilgw.endpoints.modbus.register_map import RegisterMap
 from hilgw.endpoints.modbus.writes import MAX_WRITES_PER_POLL
-from hilgw.errors import CommandRejectedError, ConfigError, EndpointError
+from hilgw.endpoints.server_process import START_TIMEOUT_S
+from hilgw.errors import CommandRejectedError, ConfigError
 
 log = logging.getLogger(__name__)
-START_TIMEOUT_S = 60.0  # the spawned interpreter imports pymodbus: slow in the VM
 #: pipe messages one poll takes (the server sends only the start-up report and one
 #: answer per fault set the gateway hands it, so more are never waiting in practice)
 MAX_MESSAGES_PER_POLL = 4
@@ -186,19 +183,9 @@ class ModbusEndpoint(Endpoint):
             config = ServerConfig(
                 self.register_map, self.image.name, self.layout, device_identity(self.bench_name)
             )
-            ours, theirs = socket.socketpair()
-            with theirs:
-                self.process = subprocess.Popen(
-                    [sys.executable, "-m", "hilgw.endpoints.modbus.serve", str(theirs.fileno())],
-                    stdin=subprocess.PIPE,
-                    pass_fds=(theirs.fileno(),),
-                )
-            self.conn = Connection(ours.detach())
-            stdin = self.process.stdin
-            if stdin is not None:
-                stdin.write(pickle.dumps(config))
-                stdin.close()
-            port = self._wait_ready()
+            self.process, self.conn = server_process.spawn("hilgw.endpoints.modbus.serve", config)
+            where = f"Modbus server on {params.host}:{params.port}"
+            port = server_process.wait_ready(self.conn, self.process, where, START_TIMEOUT_S)
             if self.faults:  # injected before the start
                 self._send_faults()
         except BaseException:
@@ -207,37 +194,8 @@ class ModbusEndpoint(Endpoint):
         self.port = port
         log.info("Modbus TCP server on %s:%d (device id %d)", params.host, port, params.device_id)
 
-    def _wait_ready(self) -> int:
-        params = self.register_map.params
-        where = f"Modbus server on {params.host}:{params.port}"
-        conn, process = self.conn, self.process
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while conn is not None and process is not None and time.monotonic() < deadline:
-            if conn.poll(0.05):
-                try:
-                    message = conn.recv()
-                except EOFError:
-                    break
-                if message[0] == "ready":
-                    return int(message[1])
-                if message[0] == "error":
-                    raise EndpointError(f"{where}: {message[1]}")
-            if process.poll() is not None:
-                break
-        raise EndpointError(f"{where} did not start")
-
     def _stop(self) -> None:
-        if self.conn is not None:
-            with contextlib.suppress(OSError):
-                self.conn.send(("stop",))
-        if self.process is not None:
-            try:
-                self.process.wait(5.0)
-            except subprocess.TimeoutExpired:
-                self.process.terminate()
-                self.process.wait(5.0)
-        if self.conn is not None:
-            self.conn.close()
+        server_process.end(self.conn, self.process)
         if self.image is not None:
             self._sync_rejections(self.image, force=True)
             self._last_stats = self.server_stats()  # still reported after the stop

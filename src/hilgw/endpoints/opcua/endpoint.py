@@ -13,18 +13,15 @@ server and only counted here, by reason, from the server's counters.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import logging
-import pickle
-import socket
 import subprocess
-import sys
 import time
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 from typing import TYPE_CHECKING, Any
 
+from hilgw.endpoints import server_process
 from hilgw.endpoints.base import CommandUpdate, Endpoint
 from hilgw.endpoints.faults import BusFaultKind
 from hilgw.endpoints.opcua.shared import (
@@ -35,6 +32,7 @@ from hilgw.endpoints.opcua.shared import (
     SharedBlock,
 )
 from hilgw.endpoints.opcua.space import AddressSpace, build_address_space
+from hilgw.endpoints.server_process import START_TIMEOUT_S
 from hilgw.errors import CommandRejectedError, EndpointError
 
 if TYPE_CHECKING:
@@ -43,8 +41,6 @@ if TYPE_CHECKING:
     from hilgw.endpoints.registry import EndpointContext
 
 log = logging.getLogger(__name__)
-START_TIMEOUT_S = 60.0  # the spawned interpreter imports asyncua and builds the nodes
-STOP_TIMEOUT_S = 5.0
 #: the server's refusal counters and the endpoint's reasons for them
 REFUSALS = {
     "rejected_out_of_range": "out_of_range",
@@ -129,60 +125,17 @@ class OpcUaEndpoint(Endpoint):
         try:
             self._publish_internal(0.0)
             config = ServerConfig(self.space, self.block.name, self.layout, self.bench_name)
-            ours, theirs = socket.socketpair()
-            with theirs:
-                self.process = subprocess.Popen(
-                    [sys.executable, "-m", "hilgw.endpoints.opcua.serve", str(theirs.fileno())],
-                    stdin=subprocess.PIPE,
-                    pass_fds=(theirs.fileno(),),
-                )
-            self.conn = Connection(ours.detach())
-            stdin = self.process.stdin
-            if stdin is not None:
-                stdin.write(pickle.dumps(config))
-                stdin.close()
-            port = self._wait_ready()
+            self.process, self.conn = server_process.spawn("hilgw.endpoints.opcua.serve", config)
+            where = f"OPC UA server on opc.tcp://{params.host}:{params.port}"
+            port = server_process.wait_ready(self.conn, self.process, where, START_TIMEOUT_S)
         except BaseException:
             self._stop()
             raise
         self.port = port
         log.info("OPC UA server on opc.tcp://%s:%d", params.host, port)
 
-    def _wait_ready(self) -> int:
-        params = self.space.params
-        where = f"OPC UA server on opc.tcp://{params.host}:{params.port}"
-        conn, process = self.conn, self.process
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while conn is not None and process is not None and time.monotonic() < deadline:
-            if conn.poll(0.05):
-                try:
-                    message = conn.recv()
-                except EOFError:
-                    break
-                if message[0] == "ready":
-                    return int(message[1])
-                if message[0] == "error":
-                    raise EndpointError(f"{where}: {message[1]}")
-            if process.poll() is not None:
-                break
-        raise EndpointError(f"{where} did not start")
-
     def _stop(self) -> None:
-        if self.conn is not None:
-            with contextlib.suppress(OSError):
-                self.conn.send(("stop",))
-        if self.process is not None:
-            try:
-                self.process.wait(STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                self.process.terminate()
-                try:
-                    self.process.wait(STOP_TIMEOUT_S)
-                except subprocess.TimeoutExpired:
-                    self.process.kill()
-                    self.process.wait()
-        if self.conn is not None:
-            self.conn.close()
+        server_process.end(self.conn, self.process)
         if self.block is not None:
             self._sync_refusals(self.block)
             self._last_stats = self.server_stats()
