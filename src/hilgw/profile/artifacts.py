@@ -87,6 +87,10 @@ def build_artifacts(profile: Profile, source: str = "") -> ProfileArtifacts:
         problems += artifact.problems
     problems += channel_problems(profile.protection, registry)
     device = build_device(profile.loading_device) if profile.loading_device else None
-    direct = [channel for channel, _ in device.direct_commands] if device else []
+    direct = (
+        [channel for channel, _ in (*device.direct_commands, *device.setting_commands)]
+        if device
+        else []
+    )
     problems += command_problems((spec.name for spec in registry.group("command")), direct)
     return ProfileArtifacts(profile, registry, views, problems)

@@ -269,6 +269,9 @@ class CommandState:
                 self._restore_torque_loop()
         if loading_code == VALVES:
             self._drive_valves()
+        device = bench.device
+        if device is not None and device.setting_commands:
+            device.drive_settings(self.values)
 
     def _drive_valves(self) -> None:
         """Loading mode ``valves``: the controller's direct-drive commands (the brake's valve

@@ -67,6 +67,12 @@ class LoadingDevice(ABC):
     #: an external controller sets itself, bypassing the torque loop; empty: the device
     #: has no direct drive and the mode leaves it to its torque loop
     direct_commands: tuple[tuple[str, str], ...] = ()
+    #: settings an external controller (or operator) holds in every loading mode, as
+    #: (command channel, command attribute) pairs: a breaker, the resistor stages, the
+    #: pumps in service. They are not part of any torque loop: the loop works with what
+    #: the settings leave it. A channel's profile default is the value until a controller
+    #: sends one, so a bench run by its internal controllers keeps the device's own.
+    setting_commands: tuple[tuple[str, str], ...] = ()
     #: the device's commands (a dataclass whose fields are :attr:`command_names`)
     commands: object
     #: the device's fault switches (None: it has none); plant faults that only this kind of
@@ -85,6 +91,15 @@ class LoadingDevice(ABC):
         commands = self.commands
         for channel, attribute in self.direct_commands:
             setattr(commands, attribute, values.get(channel, 0.0))
+
+    def drive_settings(self, values: Mapping[str, float]) -> None:
+        """Every loading mode: copy the :attr:`setting_commands` the controller's command
+        values hold (a channel it lacks leaves the device's setting alone)."""
+        commands = self.commands
+        for channel, attribute in self.setting_commands:
+            value = values.get(channel)
+            if value is not None:
+                setattr(commands, attribute, type(getattr(commands, attribute))(value))
 
     def fault_level(self, switch: str, severity: float) -> float:
         """The value of fault switch ``switch`` for a scenario's ``severity`` (by default

@@ -1,0 +1,41 @@
+"""A lumped thermal mass: the temperature of a resistor bank, a winding, a gearbox's oil.
+
+One state per node, its temperature in degC, with the heat balance
+C * dT/dt = P_loss - G * (T - T_coolant): a heat capacity C (J/K) warmed by the losses
+P_loss and cooled through a conductance G (W/K) to a coolant (air, cooling water, oil
+cooler) at T_coolant. The steady temperature is T_coolant + P_loss/G, reached with the
+time constant C/G. A bench's over-temperature trips read these nodes through their
+sensors (RTD, thermocouple), so the trip comes after the node's lag as on a real bench,
+not at the moment the losses exceed the rating.
+
+The loading devices share it so that every device states its thermal parameters the
+same way (``heat_capacity_j_per_k``, ``conductance_w_per_k``, ``coolant_c``).
+"""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from hilgw.schema import PositiveFloat, StrictModel
+
+
+class ThermalNodeParams(StrictModel):
+    """One lumped node: heat capacity, conductance to the coolant, coolant temperature."""
+
+    heat_capacity_j_per_k: PositiveFloat = Field(description="C: stored heat per kelvin")
+    conductance_w_per_k: PositiveFloat = Field(description="G: heat flow to the coolant per K")
+    coolant_c: float = Field(25.0, ge=-60.0, le=100.0, description="T_coolant at standstill")
+
+    @property
+    def time_constant_s(self) -> float:
+        """C/G: how fast the node follows its losses."""
+        return self.heat_capacity_j_per_k / self.conductance_w_per_k
+
+    def rate_c_per_s(self, temperature_c: float, loss_w: float) -> float:
+        """dT/dt of the node at ``temperature_c`` with ``loss_w`` of heat going in."""
+        cooling_w = self.conductance_w_per_k * (temperature_c - self.coolant_c)
+        return (loss_w - cooling_w) / self.heat_capacity_j_per_k
+
+    def steady_c(self, loss_w: float) -> float:
+        """The temperature at which the coolant carries ``loss_w`` away."""
+        return self.coolant_c + loss_w / self.conductance_w_per_k
