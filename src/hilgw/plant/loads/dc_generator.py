@@ -72,12 +72,10 @@ class DcGenerator(ElectricMachine):
         return generator_torque / (p.reducer.ratio * p.reducer.efficiency)
 
     def measurements(self, x: list[float], i: int, n_fr_rpm: float) -> dict[str, float]:
-        n_g, emf, current = self._armature(x[i + 1], n_fr_rpm)
+        _, emf, current = self._armature(x[i + 1], n_fr_rpm)
         u_g = emf - self.params.armature_resistance_ohm * current
         return {
-            "generator_speed_rpm": n_g,
-            "excitation_voltage_v": x[i],
-            "flux_rel": x[i + 1],
+            **self.machine_measurements(x, i, n_fr_rpm),
             "armature_voltage_v": u_g,
             "armature_current_a": current,
             "electrical_power_kw": u_g * current / 1000.0,

@@ -3,6 +3,17 @@
 Exciter (paper eq. 4): U_GE = K_TE * U_EC, realised with a small lag T_TE.
 Field: the flux follows the magnetisation curve of U_GE with the field's time constant,
 to which the eddy-current time constant adds for large machines (paper §2.1.1).
+Field current: the paper gives no field circuit, so the field current is read off the
+magnetisation curve: the current that makes the present flux, I_f = m^-1(flux) * I_f,rated
+(m the curve, U_GE/rated -> flux/rated, taken as the curve of I_f/rated as well: a field
+winding's resistance is constant, so its steady current is U_GE/R_f). In a transient it
+lags U_GE/R_f with the field's time constant, as a real field current does.
+Speed reducer (paper §2.1.1, Fig. 1): its losses (1 - eta) * P_shaft heat the gearbox oil,
+a lumped thermal node cooled by the oil cooler; the bearing and seal friction heats a
+bearing node (the bench's bearing RTD). Both are
+:class:`~hilgw.plant.loads.thermal.ThermalNodeParams` nodes, so an oil-cooler failure or a
+long run at full load shows up on the reducer's temperature channels with the oil's lag
+of minutes, as on a real bench.
 """
 
 from __future__ import annotations
@@ -14,7 +25,8 @@ from typing import TYPE_CHECKING
 from pydantic import Field
 
 from hilgw.errors import OperatingPointError
-from hilgw.plant.loads.base import DeviceParams, LoadingDevice, coulomb_friction_nm
+from hilgw.plant.loads.base import RPM_TO_RAD_S, DeviceParams, LoadingDevice, coulomb_friction_nm
+from hilgw.plant.loads.thermal import ThermalNodeParams
 from hilgw.plant.params import RisingTableParams
 from hilgw.schema import NonNegativeFloat, PositiveFloat, StrictModel
 
@@ -23,6 +35,18 @@ if TYPE_CHECKING:
 
 DEFAULT_MAGNETISATION = RisingTableParams(x=[0.0, 0.5, 1.0, 1.5, 2.0], y=[0.0, 0.55, 1.0, 1.2, 1.3])
 
+#: the gearbox oil of a ~15 MW reducer: ~1.5 t of oil and the casing's steel (C ~ 3.6 MJ/K)
+#: on an oil cooler sized for its 2 % loss at rated load (~300 kW at 40 K over the
+#: 35 degC cooling water, G = 7.5 kW/K): time constant 8 min
+DEFAULT_REDUCER_OIL = ThermalNodeParams(
+    heat_capacity_j_per_k=3.6e6, conductance_w_per_k=7500.0, coolant_c=35.0
+)
+#: the bearing metal (white-metal shells, ~90 s lag as the base's bearing RTDs), cooled by
+#: its oil flow: 60 N*m friction at 6,500 rpm (41 kW) lifts it ~45 K over the oil supply
+DEFAULT_REDUCER_BEARING = ThermalNodeParams(
+    heat_capacity_j_per_k=81000.0, conductance_w_per_k=900.0, coolant_c=35.0
+)
+
 
 class ExcitationParams(StrictModel):
     """Thyristor exciter and field winding."""
@@ -30,6 +54,9 @@ class ExcitationParams(StrictModel):
     exciter_gain: PositiveFloat = Field(22.0, description="K_TE, exciter volts per control volt")
     exciter_time_constant_s: PositiveFloat = Field(0.02, description="T_TE")
     rated_field_voltage_v: PositiveFloat = Field(220.0, description="U_GE giving rated flux")
+    rated_field_current_a: PositiveFloat = Field(
+        400.0, description="I_f at rated flux (U_GE,rated / R_f: 0.55 ohm, 88 kW field)"
+    )
     field_time_constant_s: PositiveFloat = 0.8
     eddy_time_constant_s: NonNegativeFloat = 0.2
     control_max_v: PositiveFloat = Field(10.0, description="range of the control input U_EC")
@@ -43,6 +70,12 @@ class ReducerParams(StrictModel):
 
     ratio: PositiveFloat = Field(description="n_FR / n_G")
     efficiency: float = Field(0.98, gt=0.0, le=1.0)
+    oil: ThermalNodeParams = Field(
+        DEFAULT_REDUCER_OIL, description="gearbox oil, heated by (1 - eta) * P_shaft"
+    )
+    bearing: ThermalNodeParams = Field(
+        DEFAULT_REDUCER_BEARING, description="bearing metal, heated by the friction"
+    )
 
 
 class Excitation:
@@ -69,6 +102,10 @@ class Excitation:
     def clamp(self, x: list[float], i: int) -> None:
         x[i] = max(x[i], 0.0)
         x[i + 1] = max(x[i + 1], 0.0)
+
+    def field_current_a(self, flux_rel: float) -> float:
+        """The field current that makes ``flux_rel`` (the magnetisation curve inverted)."""
+        return self.magnetisation.inverse(flux_rel) * self.params.rated_field_current_a
 
     def steady_for_flux(self, flux_rel: float) -> tuple[float, float, float]:
         """(U_EC, exciter_v, flux_rel) that hold ``flux_rel`` steadily."""
@@ -104,21 +141,43 @@ class ExcitationCommands:
     excitation_control_v: float = 0.0
 
 
+#: the states every electric machine has, first in its slice; a subclass appends its own
+#: (at ``x[i + MACHINE_STATE_COUNT:]``)
+MACHINE_STATE_NAMES = (*Excitation.state_names, "reducer_oil_c", "reducer_bearing_c")
+MACHINE_STATE_COUNT = len(MACHINE_STATE_NAMES)
+
+
 class ElectricMachine(LoadingDevice):
-    """A generator load: states ``exciter_v, flux_rel``; torque from flux and speed.
+    """A generator load: states ``exciter_v, flux_rel, reducer_oil_c, reducer_bearing_c``.
 
     Subclasses give the electromagnetic torque at unit flux scaling through
     :meth:`electromagnetic_torque_nm`; torque is proportional to flux^2 at a fixed speed
-    and load, which the shared static mode uses.
+    and load, which the shared static mode uses. A subclass with states of its own
+    appends them to :data:`MACHINE_STATE_NAMES` and extends :meth:`initial_state`,
+    :meth:`steady_state` and :meth:`evaluate`; its measurements add to
+    :meth:`machine_measurements`.
     """
 
-    state_names = Excitation.state_names
+    state_names = MACHINE_STATE_NAMES
+    #: loading mode ``valves``: an external controller drives the exciter itself
+    direct_commands = (("excitation_control_cmd_v", "excitation_control_v"),)
     params: ElectricMachineParams
     commands: ExcitationCommands
 
     def __init__(self, params: ElectricMachineParams) -> None:
         self.params = params
         self.excitation = Excitation(params.excitation)
+        reducer = params.reducer
+        self.oil = reducer.oil
+        self.bearing = reducer.bearing
+        # evaluate() runs on every solver step: its constants, folded once
+        self._loss_share = 1.0 - reducer.efficiency
+        self._oil_c_per_j = 1.0 / reducer.oil.heat_capacity_j_per_k
+        self._oil_g = reducer.oil.conductance_w_per_k
+        self._oil_coolant_c = reducer.oil.coolant_c
+        self._bearing_c_per_j = 1.0 / reducer.bearing.heat_capacity_j_per_k
+        self._bearing_g = reducer.bearing.conductance_w_per_k
+        self._bearing_coolant_c = reducer.bearing.coolant_c
 
     @property
     def inertia_kg_m2(self) -> float:
@@ -129,7 +188,7 @@ class ElectricMachine(LoadingDevice):
         return self.excitation.min_time_constant_s
 
     def initial_state(self) -> list[float]:
-        return [0.0, 0.0]
+        return [0.0, 0.0, self.oil.coolant_c, self.bearing.coolant_c]
 
     def generator_speed_rpm(self, n_fr_rpm: float) -> float:
         return n_fr_rpm / self.params.reducer.ratio
@@ -146,9 +205,31 @@ class ElectricMachine(LoadingDevice):
         """All the torque the machine puts on the free turbine."""
         return self.electromagnetic_torque_nm(flux_rel, n_fr_rpm) + self.friction_nm(n_fr_rpm)
 
+    def reducer_loss_w(self, electromagnetic_nm: float, n_fr_rpm: float) -> float:
+        """(1 - eta) * P_shaft: the power the gearing turns into oil heat."""
+        power_w = electromagnetic_nm * n_fr_rpm * RPM_TO_RAD_S
+        return self._loss_share * power_w if power_w > 0.0 else 0.0
+
+    def reducer_rates(
+        self, x: list[float], i: int, electromagnetic_nm: float, n_fr_rpm: float, dx: list[float]
+    ) -> float:
+        """Write the oil and bearing temperature rates (states ``x[i+2]``, ``x[i+3]``) and
+        return the friction torque (which heats the bearing)."""
+        omega = n_fr_rpm * RPM_TO_RAD_S
+        friction = self.friction_nm(n_fr_rpm)
+        power_w = electromagnetic_nm * omega
+        oil_w = self._loss_share * power_w if power_w > 0.0 else 0.0
+        dx[i + 2] = (oil_w - self._oil_g * (x[i + 2] - self._oil_coolant_c)) * self._oil_c_per_j
+        bearing_w = friction * omega
+        dx[i + 3] = (
+            bearing_w - self._bearing_g * (x[i + 3] - self._bearing_coolant_c)
+        ) * self._bearing_c_per_j
+        return friction
+
     def evaluate(self, x: list[float], i: int, n_fr_rpm: float, dx: list[float]) -> float:
         self.excitation.evaluate(x, i, self.commands.excitation_control_v, dx)
-        return self.shaft_torque_nm(x[i + 1], n_fr_rpm)
+        electromagnetic = self.electromagnetic_torque_nm(x[i + 1], n_fr_rpm)
+        return electromagnetic + self.reducer_rates(x, i, electromagnetic, n_fr_rpm, dx)
 
     def clamp(self, x: list[float], i: int) -> None:
         self.excitation.clamp(x, i)
@@ -159,8 +240,31 @@ class ElectricMachine(LoadingDevice):
 
         return ExcitationTorqueLoop(params, self)
 
+    def machine_measurements(self, x: list[float], i: int, n_fr_rpm: float) -> dict[str, float]:
+        """What every generator bench measures: speed behind the reducer, the exciter (its
+        command fed back, its voltage), the field (flux, current), the reducer's oil and
+        bearing temperatures. A subclass adds its armature or stator quantities."""
+        control_max = self.params.excitation.control_max_v
+        control_v = min(max(self.commands.excitation_control_v, 0.0), control_max)
+        return {
+            "generator_speed_rpm": self.generator_speed_rpm(n_fr_rpm),
+            "excitation_control_v": control_v,
+            "excitation_voltage_v": x[i],
+            "flux_rel": x[i + 1],
+            "field_current_a": self.excitation.field_current_a(x[i + 1]),
+            "reducer_oil_c": x[i + 2],
+            "reducer_bearing_c": x[i + 3],
+        }
+
     def prepare_steady_load(self) -> None:
         """Make sure a load is connected before the static mode solves for the flux."""
+
+    def steady_thermal(self, n_fr_rpm: float, torque_nm: float) -> list[float]:
+        """The reducer's oil and bearing temperatures at a steady ``torque_nm``."""
+        friction = self.friction_nm(n_fr_rpm)
+        loss_w = self.reducer_loss_w(torque_nm - friction, n_fr_rpm)
+        bearing_w = friction * n_fr_rpm * RPM_TO_RAD_S
+        return [self.oil.steady_c(loss_w), self.bearing.steady_c(bearing_w)]
 
     def steady_state(self, n_fr_rpm: float, torque_nm: float) -> list[float]:
         if n_fr_rpm <= 0.0:
@@ -176,4 +280,4 @@ class ElectricMachine(LoadingDevice):
         flux = (torque_nm - friction) / unit if unit > 0.0 else float("inf")
         control_v, exciter_v, flux = self.excitation.steady_for_flux(flux**0.5)
         self.commands.excitation_control_v = control_v
-        return [exciter_v, flux]
+        return [exciter_v, flux, *self.steady_thermal(n_fr_rpm, torque_nm)]
