@@ -140,7 +140,8 @@ def test_excitation_flux_lags_with_field_and_eddy_time_constants() -> None:
     ex = generator.params.excitation
     generator.commands.excitation_control_v = ex.rated_field_voltage_v / ex.exciter_gain
     tau = ex.field_time_constant_s + ex.eddy_time_constant_s
-    x = _integrate(lambda x, dx: generator.evaluate(x, 0, 6500.0, dx), [0.0, 0.0], tau, 1e-4)
+    start = generator.initial_state()  # the reducer temperatures follow the exciter and flux
+    x = _integrate(lambda x, dx: generator.evaluate(x, 0, 6500.0, dx), start, tau, 1e-4)
     # the exciter (20 ms) delays the flux a little beyond a pure first-order lag
     assert x[1] == pytest.approx(STEP_63, abs=0.02)
 
