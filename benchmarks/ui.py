@@ -264,9 +264,9 @@ def overview_url(base_url: str, channels: list[str]) -> str:
 def rcp_profile(folder: Path) -> str:
     import yaml
 
-    from hilgw.profile.loader import DEFAULT_PROFILE, read_yaml, resolve
+    from hilgw.profile.loader import DEFAULT_PROFILE, resolve, resolve_profile
 
-    data = read_yaml(resolve(None, "device_profiles", DEFAULT_PROFILE))
+    data = resolve_profile(resolve(None, "device_profiles", DEFAULT_PROFILE)).data
     data["acquisition"]["rcp_sample_rate_hz"] = 102400
     path = folder / "ui-bench-rcp.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")

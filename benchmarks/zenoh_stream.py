@@ -76,7 +76,7 @@ from hilgw.endpoints.zenoh.codec import (
 from hilgw.endpoints.zenoh.params import ZenohParams
 from hilgw.endpoints.zenoh.session import open_session
 from hilgw.launch import build_gateway
-from hilgw.profile.loader import DEFAULT_PROFILE, read_yaml, resolve
+from hilgw.profile.loader import DEFAULT_PROFILE, resolve, resolve_profile
 from hilgw.runtime.clock import RealtimeClock
 from hilgw.runtime.scheduling import bare_loop, set_fifo_priority
 from hilgw.runtime.timing import LatenessStats
@@ -368,7 +368,7 @@ def _end(proc: subprocess.Popen[str] | None) -> None:
 
 def stream_profile(folder: str) -> str:
     """The default profile at the issue's rates, as a YAML file in ``folder``."""
-    data = read_yaml(resolve(None, "device_profiles", DEFAULT_PROFILE))
+    data = resolve_profile(resolve(None, "device_profiles", DEFAULT_PROFILE)).data
     acquisition = data["acquisition"]
     acquisition["rcp_sample_rate_hz"] = RCP_RATE_HZ
     for channel in acquisition["scp"] + acquisition.get("discrete", []):

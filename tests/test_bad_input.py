@@ -17,7 +17,7 @@ import pytest
 
 from hilgw.cli import main
 from hilgw.files import MAX_ALIAS_NODES
-from hilgw.profile.loader import bundled_dir, load_profile
+from hilgw.profile.loader import load_profile
 from hilgw.scenarios.loader import load_scenario
 
 HILGW = (sys.executable, "-m", "hilgw.cli")
@@ -33,12 +33,13 @@ SCENARIO = (
     "name: s\nsteps:\n  - {name: a, duration_s: 10, governor: {mode: power, power_kw: 5000}}\n"
 )
 PARAMETERISED = 'name: s\nparameters: {hold: 10}\nsteps:\n  - {name: a, duration_s: "${hold}"}\n'
+FIXTURES = Path(__file__).parent / "fixtures"
 OK_CSV = "time_s,n_t_rpm\n0,9000\n1,9100\n2,9200\n"
 
 
 def _profile(edit: tuple[str, str]) -> str:
     """The bundled bench's profile text with one exact edit (which must apply)."""
-    text = (bundled_dir("device_profiles") / "gpu12-hydrobrake.yaml").read_text()
+    text = (FIXTURES / "gpu12-hydrobrake-flat.yaml").read_text()
     old, new = edit
     assert text.count(old) == 1, old
     return text.replace(old, new)

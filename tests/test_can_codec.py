@@ -13,7 +13,7 @@ from hilgw.endpoints.can.dbc import dbc_text
 from hilgw.endpoints.can.layout import CanLayout, FrameLayout
 from hilgw.errors import CommandRejectedError, ConfigError
 from hilgw.profile.artifacts import build_artifacts
-from hilgw.profile.loader import DEFAULT_PROFILE, load_profile, read_yaml, resolve
+from hilgw.profile.loader import DEFAULT_PROFILE, load_profile, resolve, resolve_profile
 from hilgw.profile.schema import Profile
 
 
@@ -202,7 +202,7 @@ def test_the_profile_sets_the_largest_step(
 
 @pytest.mark.parametrize("max_step", [0, 16, -1])
 def test_max_counter_step_outside_1_to_15_is_a_config_error(tmp_path: Path, max_step: int) -> None:
-    data = read_yaml(resolve(None, "device_profiles", DEFAULT_PROFILE))
+    data = resolve_profile(resolve(None, "device_profiles", DEFAULT_PROFILE)).data
     data["endpoints"]["can"]["max_counter_step"] = max_step
     path = tmp_path / "profile.yaml"
     path.write_text(yaml.safe_dump(data), encoding="utf-8")

@@ -19,7 +19,7 @@ from hilgw.endpoints.can.dbc import dbc_text
 from hilgw.endpoints.modbus.register_map import register_map_csv
 from hilgw.launch import build_gateway
 from hilgw.profile.artifacts import build_artifacts
-from hilgw.profile.loader import load_profile, read_yaml, resolve
+from hilgw.profile.loader import load_profile, resolve, resolve_profile
 from livegateway import Running, free_port
 
 GOVERNOR = ("governor_mode", "a_diz_deg", "n_t_setpoint_rpm", "power_setpoint_kw")
@@ -76,7 +76,7 @@ def test_controller_over_modbus_holds_nominal_after_a_mode_change() -> None:
 
 def _split_profile(tmp_path: Path) -> Path:
     """The default bench with the governor on CAN only and the dynamometer on Modbus only."""
-    data = read_yaml(resolve(None, "device_profiles", "gpu12-hydrobrake"))
+    data = resolve_profile(resolve(None, "device_profiles", "gpu12-hydrobrake")).data
     for command in data["acquisition"]["commands"]:
         if command["name"] in GOVERNOR:
             command["fieldbuses"] = ["can"]

@@ -20,7 +20,7 @@ import yaml
 from hilgw.cli import main
 from hilgw.errors import ConfigError
 from hilgw.profile.artifacts import build_artifacts
-from hilgw.profile.loader import bundled_dir, load_profile
+from hilgw.profile.loader import bundled_dir, load_profile, resolve_profile
 from hilgw.profile.schema import Profile
 
 #: the lockstep frames, sent on demand (SYNC grants cycles, SYNC_DONE says they have run)
@@ -155,7 +155,7 @@ def test_profile_schema_is_json_schema(capsys: pytest.CaptureFixture[str]) -> No
 
 
 def _profile_with(tmp_path: Path, edit: Any) -> Path:
-    data = yaml.safe_load((bundled_dir("device_profiles") / "gpu12-hydrobrake.yaml").read_text())
+    data = resolve_profile(bundled_dir("device_profiles") / "gpu12-hydrobrake.yaml").data
     edit(data)
     path = tmp_path / "edited.yaml"
     path.write_text(yaml.safe_dump(data))

@@ -40,7 +40,7 @@ from hilgw.endpoints.modbus.pdu import EXCEPTION_REASONS
 from hilgw.endpoints.modbus.writes import MAX_WRITES_PER_POLL, WRITE_QUEUE_SLOTS
 from hilgw.errors import ConfigError
 from hilgw.launch import build_gateway
-from hilgw.profile.loader import bundled_dir, load_profile
+from hilgw.profile.loader import bundled_dir, load_profile, resolve_profile
 from hilgw.runtime.gateway import Gateway
 from livegateway import Running, wait_for
 
@@ -144,7 +144,7 @@ def _client(*args: object, stdin: bool = False) -> subprocess.Popen[str]:
 
 def _profile(directory: Path, **modbus: Any) -> Path:
     """The bundled bench with its Modbus settings changed by ``modbus``."""
-    data = yaml.safe_load((bundled_dir("device_profiles") / "gpu12-hydrobrake.yaml").read_text())
+    data = resolve_profile(bundled_dir("device_profiles") / "gpu12-hydrobrake.yaml").data
     data["endpoints"]["modbus"].update(modbus)
     path = directory / "bench.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))

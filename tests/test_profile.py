@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from hilgw.errors import ConfigError
-from hilgw.profile.loader import bundled_dir, load_profile
+from hilgw.profile.loader import bundled_dir, load_profile, resolve_profile
 from hilgw.scenarios.loader import load_scenario
 
 BUNDLED = sorted(p.stem for p in bundled_dir("device_profiles").glob("*.yaml"))
@@ -28,7 +28,7 @@ def test_default_profile_is_the_hydraulic_brake_bench() -> None:
 
 
 def _broken(tmp_path: Path, edit: dict[str, object], drop: str | None = None) -> Path:
-    data = yaml.safe_load((bundled_dir("device_profiles") / "gpu12-hydrobrake.yaml").read_text())
+    data = resolve_profile(bundled_dir("device_profiles") / "gpu12-hydrobrake.yaml").data
     for dotted, value in edit.items():
         node = data
         *parents, leaf = dotted.split(".")

@@ -30,10 +30,10 @@ from hilgw.profile.loader import (
 from hilgw.profile.problems import ProfileError
 
 FIXTURES = Path(__file__).parent / "fixtures"
-#: the default bench, a flat file (the tests of other modules edit its text)
-FLAT_DEFAULT = bundled_dir("device_profiles") / f"{DEFAULT_PROFILE}.yaml"
-#: the default bench written as an extension of the engine base
-EXTENDED_DEFAULT = FIXTURES / "gpu12-hydrobrake-extends.yaml"
+#: the default bench written out in one file (the tests of other modules edit its text)
+FLAT_DEFAULT = FIXTURES / "gpu12-hydrobrake-flat.yaml"
+#: the default bench as bundled: an extension of the engine base
+EXTENDED_DEFAULT = bundled_dir("device_profiles") / f"{DEFAULT_PROFILE}.yaml"
 BUNDLED = sorted(p.stem for p in bundled_dir("device_profiles").glob("*.yaml"))
 BASE = "bases/gpu12-base"
 
@@ -154,7 +154,8 @@ def test_a_missing_parent_names_the_file_and_line(tmp_path: Path) -> None:
 
 
 def test_the_base_is_no_bench_and_not_in_the_bundled_list() -> None:
-    assert BUNDLED == ["gpu12-dcgen", "gpu12-field", "gpu12-hydrobrake", "gpu12-syncgen"]
+    assert {"gpu12-dcgen", "gpu12-field", "gpu12-hydrobrake", "gpu12-syncgen"} <= set(BUNDLED)
+    assert "gpu12-base" not in BUNDLED
     done = _cli("profile", "check", BASE)
     assert done.returncode == 2
     assert "abstract: this file is a base for other profiles to extend, not a bench" in done.stderr
@@ -226,14 +227,14 @@ def test_show_resolved_of_a_bundled_bench_marks_its_device(
 
 def test_the_default_as_an_extension_of_the_base_is_the_same_bench() -> None:
     """The base plus the brake's additions is the default bench, field for field and
-    artifact for artifact. While the default is a flat file, an edit to its engine, its
-    engine channels or trips belongs in bases/gpu12-base.yaml too, a brake edit in
-    tests/fixtures/gpu12-hydrobrake-extends.yaml."""
-    flat = load_profile(DEFAULT_PROFILE)
+    artifact for artifact, as the same bench written out in one file (the fixture that the
+    text-editing tests edit): an edit to the bundled bench or its base belongs in
+    tests/fixtures/gpu12-hydrobrake-flat.yaml too."""
+    flat = load_profile(FLAT_DEFAULT)
     extended = load_profile(EXTENDED_DEFAULT)
     assert extended.model_dump() == flat.model_dump(), (
-        "bases/gpu12-base.yaml + tests/fixtures/gpu12-hydrobrake-extends.yaml differ from "
-        "device_profiles/gpu12-hydrobrake.yaml: mirror the edit"
+        "bases/gpu12-base.yaml + device_profiles/gpu12-hydrobrake.yaml differ from "
+        "tests/fixtures/gpu12-hydrobrake-flat.yaml: mirror the edit"
     )
     a, b = build_artifacts(flat), build_artifacts(extended)
     assert dbc_bytes(a.view("can", CanLayout), flat.bench.id) == dbc_bytes(

@@ -9,19 +9,16 @@ from typing import Any
 
 import numpy as np
 import pytest
-import yaml
 from numpy.typing import NDArray
 
 from hilgw.errors import ConfigError
 from hilgw.plant.loads.hydraulic_brake import HydraulicBrake
 from hilgw.profile.artifacts import build_artifacts
-from hilgw.profile.loader import bundled_dir, load_profile, validate
+from hilgw.profile.loader import bundled_dir, load_profile, resolve_profile, validate
 from hilgw.profile.schema import Profile
 from hilgw.runtime.gateway import ControllerKind, Gateway
 
-PROFILE_DATA = yaml.safe_load(
-    (bundled_dir("device_profiles") / "gpu12-hydrobrake.yaml").read_text()
-)
+PROFILE_DATA = resolve_profile(bundled_dir("device_profiles") / "gpu12-hydrobrake.yaml").data
 
 
 def _gateway(

@@ -10,7 +10,7 @@ import pytest
 
 from hilgw.cli import main
 from hilgw.errors import ConfigError
-from hilgw.profile.loader import DEFAULT_PROFILE, bundled_dir, load_profile
+from hilgw.profile.loader import bundled_dir, load_profile
 from hilgw.runtime.bench import Bench, build_plant, smallest_time_constant
 from hilgw.validation import (
     EMBEDDED,
@@ -22,7 +22,9 @@ from hilgw.validation import (
 )
 
 BUNDLED = sorted(p.stem for p in bundled_dir("device_profiles").glob("*.yaml"))
-DEFAULT_TEXT = (bundled_dir("device_profiles") / f"{DEFAULT_PROFILE}.yaml").read_text("utf-8")
+#: the default bench written out in one file (the bundled one extends the engine base)
+FLAT_DEFAULT = Path(__file__).parent / "fixtures" / "gpu12-hydrobrake-flat.yaml"
+DEFAULT_TEXT = FLAT_DEFAULT.read_text("utf-8")
 #: the gas regulator's time constant, shorter than two live plant steps (2 x 0.001 s)
 FAST_REGULATOR = "t_di_s: 0.0015"
 

@@ -5,10 +5,10 @@
 # A base, not a bench (abstract: true): it has no bench identity and no loading device, so
 # it is not loadable by itself. The benches extend it (extends: bases/gpu12-base) and add
 # their device, its channels, commands and trips:
-#   gpu12-dcgen, gpu12-syncgen (a generator), gpu12-field (eq. 8, no loading device);
-#   tests/fixtures/gpu12-hydrobrake-extends.yaml is the default bench written this way
-#   (tests/test_profile_inheritance.py checks it equals gpu12-hydrobrake.yaml: an edit to
-#   the engine there belongs here too).
+#   gpu12-hydrobrake (the default), gpu12-dcgen, gpu12-syncgen (a generator), gpu12-field
+#   (eq. 8, no loading device) and the other bundled benches;
+#   tests/fixtures/gpu12-hydrobrake-flat.yaml is the default bench written out in one file
+#   (tests/test_profile_inheritance.py checks they are equal: an edit here belongs there too).
 # Mappings merge key by key, lists replace; a child adds channels with
 #   scp: {$after: {NAME: [...]}, $append: [...]}   and removes a key with  key: null.
 #
