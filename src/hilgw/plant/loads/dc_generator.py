@@ -1,10 +1,24 @@
-"""DC generator with a load resistor behind a speed reducer (paper §2.1.1, eq. 1-4).
+"""DC generator with a load resistor behind a speed reducer (paper §2.1.1, eq. 1-4, Fig. 1).
 
 I_G = U_G/R_L (1), E_G = 2*pi*n_G*C*Phi/60 (3), U_GE = K_TE*U_EC (4). For eq. 2 we use
 the generator convention U_G = E_G - R_S*I_G, so I_G = E_G/(R_L + R_S); the printed
 "+ R_S*I_G" would give I_G = E_G/(R_L - R_S), which diverges as R_S approaches R_L.
 E_G is parameterised as ``emf_v_per_rpm`` * flux_rel * n_G (C*Phi folded into one constant).
-The torque on the free-turbine shaft is E_G*I_G/(w_FR*eta) plus friction.
+The torque on the free-turbine shaft is E_G*I_G/(w_FR*eta) plus friction, so the shaft
+power is the resistor's I^2*R_L, the armature's I^2*R_S, the reducer's (1 - eta) share
+and the friction, exactly.
+
+The load resistor is a bank of equal stages switched in parallel (the paper's R_L is
+"changed by switching"; we read it as stages a contactor puts in circuit): R_L =
+R_stage/stages, and no stage in circuit is an open armature, no load but the friction.
+The stages are a setting a controller or operator holds in every loading mode
+(``load_resistor_stages``); the exciter is the control the torque loop (or, in loading
+mode valves, the controller directly) acts on. The bank is one lumped thermal node heated
+by I^2*R_L and cooled by its fans (forced air, a time constant of minutes): its
+over-temperature trip comes after that lag. Losing the fans (the fault switch
+``resistor_fans_lost``) leaves natural convection, a share of the forced-air conductance.
+The loss of the reducer's oil cooler (``oil_cooler_lost``) leaves the gearbox casing's
+own share likewise.
 """
 
 from __future__ import annotations
@@ -12,27 +26,56 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
+from hilgw.plant.faults import FaultSwitches
 from hilgw.plant.loads.base import RPM_TO_RAD_S
 from hilgw.plant.loads.electric import (
+    MACHINE_STATE_COUNT,
+    MACHINE_STATE_NAMES,
     ElectricMachine,
     ElectricMachineParams,
     ExcitationCommands,
     ReducerParams,
 )
-from hilgw.schema import PositiveFloat
+from hilgw.plant.loads.thermal import ThermalNodeParams
+from hilgw.schema import Fraction, PositiveFloat
+
+#: a 15 MW bank of steel-grid stages with forced air: about 18 t of steel (C = 9 MJ/K)
+#: and fans sized for 300 K rise at 15 MW (G = 50 kW/K): time constant 3 min
+DEFAULT_RESISTOR = ThermalNodeParams(
+    heat_capacity_j_per_k=9.0e6, conductance_w_per_k=50000.0, coolant_c=25.0
+)
+
+#: the resistor's state after the machine's (exciter, flux, reducer oil and bearing)
+RESISTOR = MACHINE_STATE_COUNT
 
 
 class DcGeneratorParams(ElectricMachineParams):
-    """A DC generator of about 15 MW at 1,000 rpm with its load resistor."""
+    """A DC generator of about 15 MW at 1,000 rpm with its staged load resistor."""
 
     kind: Literal["dc_generator"] = "dc_generator"
     reducer: ReducerParams = ReducerParams(ratio=6.5)
     generator_inertia_kg_m2: PositiveFloat = 800.0
     emf_v_per_rpm: PositiveFloat = Field(3.0, description="E_G per generator rpm at rated flux")
-    armature_resistance_ohm: PositiveFloat = 0.02
-    load_resistance_ohm: PositiveFloat = Field(0.6, description="R_L at start")
+    armature_resistance_ohm: PositiveFloat = Field(0.02, description="R_S of eq. 2")
+    resistor_stage_ohm: PositiveFloat = Field(7.2, description="one stage of the bank")
+    resistor_stages_total: int = Field(16, ge=1, description="stages the bank has")
+    resistor_stages_at_start: int = Field(
+        12, ge=0, description="stages in circuit until a controller sets them"
+    )
+    resistor: ThermalNodeParams = Field(
+        DEFAULT_RESISTOR, description="the bank, heated by I^2*R_L, cooled by its fans"
+    )
+    natural_cooling_share: Fraction = Field(
+        0.15, description="the share of a node's conductance left when its cooling fails"
+    )
+
+    @model_validator(mode="after")
+    def _check_stages(self) -> DcGeneratorParams:
+        if self.resistor_stages_at_start > self.resistor_stages_total:
+            raise ValueError("resistor_stages_at_start exceeds resistor_stages_total")
+        return self
 
     def build(self) -> DcGenerator:
         return DcGenerator(self)
@@ -40,44 +83,111 @@ class DcGeneratorParams(ElectricMachineParams):
 
 @dataclass(slots=True)
 class DcGeneratorCommands(ExcitationCommands):
-    """Excitation control voltage and the load resistance (switched resistor bank)."""
+    """Excitation control voltage and the resistor stages in circuit."""
 
-    load_resistance_ohm: float = 0.6
+    load_resistor_stages: int = 0
+
+
+@dataclass(slots=True)
+class DcMachineFaults(FaultSwitches):
+    """Cooling failures of a DC bench (healthy by default): the resistor's fans, the
+    reducer's oil cooler. Either leaves its node the natural-convection share."""
+
+    resistor_fans_lost: bool = False
+    oil_cooler_lost: bool = False
 
 
 class DcGenerator(ElectricMachine):
-    """States: exciter voltage and relative flux."""
+    """States: exciter voltage, relative flux, reducer oil, bearing, load resistor degC."""
 
-    command_names = ("excitation_control_v", "load_resistance_ohm")
+    state_names = (*MACHINE_STATE_NAMES, "load_resistor_c")
+    command_names = ("excitation_control_v", "load_resistor_stages")
+    #: every loading mode: the stages a controller (or operator) holds in circuit
+    setting_commands = (("load_resistor_stages", "load_resistor_stages"),)
     params: DcGeneratorParams
     commands: DcGeneratorCommands
+    faults: DcMachineFaults
 
     def __init__(self, params: DcGeneratorParams) -> None:
         super().__init__(params)
-        self.commands = DcGeneratorCommands(load_resistance_ohm=params.load_resistance_ohm)
+        self.commands = DcGeneratorCommands(load_resistor_stages=params.resistor_stages_at_start)
+        self.faults = DcMachineFaults()
+        self.resistor = params.resistor
+        # evaluate() runs on every solver step: its constants, folded once
+        self._k_emf = params.emf_v_per_rpm / params.reducer.ratio  # E per n_FR at unit flux
+        self._torque_per_flux_a = params.emf_v_per_rpm / (
+            RPM_TO_RAD_S * params.reducer.ratio * params.reducer.efficiency
+        )
+        self._r_a = params.armature_resistance_ohm
+        self._r_stage = params.resistor_stage_ohm
+        self._stages_total = params.resistor_stages_total
+        self._res_c_per_j = 1.0 / params.resistor.heat_capacity_j_per_k
+        self._res_g = params.resistor.conductance_w_per_k
+        self._res_coolant_c = params.resistor.coolant_c
+        self._natural = params.natural_cooling_share
+
+    def load_resistance_ohm(self) -> float:
+        """R_L = R_stage/stages (0.0 for an open circuit: no stage in)."""
+        stages = min(max(self.commands.load_resistor_stages, 0), self._stages_total)
+        return self._r_stage / stages if stages else 0.0
 
     def _armature(self, flux_rel: float, n_fr_rpm: float) -> tuple[float, float, float]:
-        """(generator rpm, EMF V, armature current A)."""
-        p = self.params
-        n_g = self.generator_speed_rpm(n_fr_rpm)
-        emf = p.emf_v_per_rpm * flux_rel * n_g
-        current = emf / (self.commands.load_resistance_ohm + p.armature_resistance_ohm)
-        return n_g, emf, current
+        """(EMF V, armature current A, R_L ohm; 0 with the circuit open)."""
+        emf = self._k_emf * flux_rel * n_fr_rpm
+        r_load = self.load_resistance_ohm()
+        current = emf / (r_load + self._r_a) if r_load > 0.0 else 0.0
+        return emf, current, r_load
 
     def electromagnetic_torque_nm(self, flux_rel: float, n_fr_rpm: float) -> float:
-        p = self.params
-        _, _, current = self._armature(flux_rel, n_fr_rpm)
         # E*I/w_G with E = k*flux*n_G: the generator torque is k*flux*I*30/pi
-        generator_torque = p.emf_v_per_rpm * flux_rel * current / RPM_TO_RAD_S
-        return generator_torque / (p.reducer.ratio * p.reducer.efficiency)
+        _, current, _ = self._armature(flux_rel, n_fr_rpm)
+        return self._torque_per_flux_a * flux_rel * current
+
+    def initial_state(self) -> list[float]:
+        return [*super().initial_state(), self.resistor.coolant_c]
+
+    def evaluate(self, x: list[float], i: int, n_fr_rpm: float, dx: list[float]) -> float:
+        """The machine's rates, the resistor's heating, the torque (written out: every
+        solver step)."""
+        self.excitation.evaluate(x, i, self.commands.excitation_control_v, dx)
+        flux = x[i + 1]
+        stages = self.commands.load_resistor_stages
+        if stages > self._stages_total:
+            stages = self._stages_total
+        current = 0.0
+        r_load = 0.0
+        if stages > 0:
+            r_load = self._r_stage / stages
+            current = self._k_emf * flux * n_fr_rpm / (r_load + self._r_a)
+        electromagnetic = self._torque_per_flux_a * flux * current
+        faults = self.faults
+        oil_cooling = self._natural if faults.oil_cooler_lost else 1.0
+        friction = self.reducer_rates(x, i, electromagnetic, n_fr_rpm, dx, oil_cooling)
+        g = self._res_g * self._natural if faults.resistor_fans_lost else self._res_g
+        t_res = x[i + RESISTOR]
+        heat_w = current * current * r_load
+        dx[i + RESISTOR] = (heat_w - g * (t_res - self._res_coolant_c)) * self._res_c_per_j
+        return electromagnetic + friction
+
+    def prepare_steady_load(self) -> None:
+        if self.commands.load_resistor_stages <= 0:
+            self.commands.load_resistor_stages = self.params.resistor_stages_at_start or 1
+
+    def steady_state(self, n_fr_rpm: float, torque_nm: float) -> list[float]:
+        x = super().steady_state(n_fr_rpm, torque_nm)
+        _, current, r_load = self._armature(x[1], n_fr_rpm)
+        return [*x, self.resistor.steady_c(current * current * r_load)]
 
     def measurements(self, x: list[float], i: int, n_fr_rpm: float) -> dict[str, float]:
-        _, emf, current = self._armature(x[i + 1], n_fr_rpm)
-        u_g = emf - self.params.armature_resistance_ohm * current
+        emf, current, r_load = self._armature(x[i + 1], n_fr_rpm)
+        u_g = emf - self._r_a * current if r_load > 0.0 else emf  # open: the EMF
         return {
             **self.machine_measurements(x, i, n_fr_rpm),
             "armature_voltage_v": u_g,
             "armature_current_a": current,
-            "electrical_power_kw": u_g * current / 1000.0,
-            "load_resistance_ohm": self.commands.load_resistance_ohm,
+            "electrical_power_kw": current * current * r_load / 1000.0,
+            "armature_loss_kw": current * current * self._r_a / 1000.0,
+            "load_resistance_ohm": r_load,
+            "load_resistor_stages": float(self.commands.load_resistor_stages),
+            "load_resistor_c": x[i + RESISTOR],
         }

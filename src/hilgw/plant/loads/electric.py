@@ -143,7 +143,11 @@ class ExcitationCommands:
 
 #: the states every electric machine has, first in its slice; a subclass appends its own
 #: (at ``x[i + MACHINE_STATE_COUNT:]``)
-MACHINE_STATE_NAMES = (*Excitation.state_names, "reducer_oil_c", "reducer_bearing_c")
+MACHINE_STATE_NAMES: tuple[str, ...] = (
+    *Excitation.state_names,
+    "reducer_oil_c",
+    "reducer_bearing_c",
+)
 MACHINE_STATE_COUNT = len(MACHINE_STATE_NAMES)
 
 
@@ -211,15 +215,23 @@ class ElectricMachine(LoadingDevice):
         return self._loss_share * power_w if power_w > 0.0 else 0.0
 
     def reducer_rates(
-        self, x: list[float], i: int, electromagnetic_nm: float, n_fr_rpm: float, dx: list[float]
+        self,
+        x: list[float],
+        i: int,
+        electromagnetic_nm: float,
+        n_fr_rpm: float,
+        dx: list[float],
+        oil_cooling: float = 1.0,
     ) -> float:
         """Write the oil and bearing temperature rates (states ``x[i+2]``, ``x[i+3]``) and
-        return the friction torque (which heats the bearing)."""
+        return the friction torque (which heats the bearing). ``oil_cooling`` scales the
+        oil cooler's conductance (below 1: a failed cooler, for a device's fault switch)."""
         omega = n_fr_rpm * RPM_TO_RAD_S
         friction = self.friction_nm(n_fr_rpm)
         power_w = electromagnetic_nm * omega
         oil_w = self._loss_share * power_w if power_w > 0.0 else 0.0
-        dx[i + 2] = (oil_w - self._oil_g * (x[i + 2] - self._oil_coolant_c)) * self._oil_c_per_j
+        cooling_w = oil_cooling * self._oil_g * (x[i + 2] - self._oil_coolant_c)
+        dx[i + 2] = (oil_w - cooling_w) * self._oil_c_per_j
         bearing_w = friction * omega
         dx[i + 3] = (
             bearing_w - self._bearing_g * (x[i + 3] - self._bearing_coolant_c)
@@ -240,13 +252,22 @@ class ElectricMachine(LoadingDevice):
 
         return ExcitationTorqueLoop(params, self)
 
-    def machine_measurements(self, x: list[float], i: int, n_fr_rpm: float) -> dict[str, float]:
+    def machine_measurements(
+        self, x: list[float], i: int, n_fr_rpm: float, electromagnetic_nm: float | None = None
+    ) -> dict[str, float]:
         """What every generator bench measures: speed behind the reducer, the exciter (its
         command fed back, its voltage), the field (flux, current), the reducer's oil and
-        bearing temperatures. A subclass adds its armature or stator quantities."""
+        bearing temperatures and the losses that heat them. A subclass adds its armature
+        or stator quantities (and passes its electromagnetic torque if it is not a
+        function of flux and speed alone)."""
         control_max = self.params.excitation.control_max_v
         control_v = min(max(self.commands.excitation_control_v, 0.0), control_max)
+        if electromagnetic_nm is None:
+            electromagnetic_nm = self.electromagnetic_torque_nm(x[i + 1], n_fr_rpm)
+        friction_w = self.friction_nm(n_fr_rpm) * n_fr_rpm * RPM_TO_RAD_S
         return {
+            "reducer_loss_kw": self.reducer_loss_w(electromagnetic_nm, n_fr_rpm) / 1000.0,
+            "friction_loss_kw": friction_w / 1000.0,
             "generator_speed_rpm": self.generator_speed_rpm(n_fr_rpm),
             "excitation_control_v": control_v,
             "excitation_voltage_v": x[i],
