@@ -155,9 +155,3 @@ protection:
       - {name: vibration_brake, channels: [acc_brake_1_rms_g, acc_brake_2_rms_g, acc_brake_3_rms_g,
                                            acc_brake_4_rms_g],
          vote: 2, above: 2.5, delay_s: 1.0, description: brake bearing vibration}
-endpoints:
-  can: {enabled: true, interface: socketcan, channel: vcan0, bitrate: 500000, command_base_id: 0x100,
-        measurement_base_id: 0x200, command_cycle_ms: 10, max_bus_load: 0.7}
-  modbus: {enabled: true, host: 127.0.0.1, port: 5020, device_id: 1, analog_format: float32, word_order: big}
-  zenoh: {enabled: true, prefix: hilgw, mode: peer, listen: ["tcp/127.0.0.1:7447"],
-          multicast_scouting: false, gossip_scouting: false}

@@ -324,3 +324,12 @@ protection:
     - {name: vibration_ft, channels: [acc_ft_1_rms_g, acc_ft_2_rms_g, acc_ft_3_rms_g, acc_ft_4_rms_g,
                                       acc_ft_5_rms_g, acc_ft_6_rms_g],
        vote: 2, above: 2.5, delay_s: 1.0, description: free-turbine casing vibration}
+# --- The fieldbuses (every bench of the hall speaks them the same way) ------------------
+# Loopback only by default; Zenoh with its listen endpoint set and no scouting. The keys
+# live under hilgw/<bench.id>/, the CAN IDs at the base IDs below, Modbus unit 1.
+endpoints:
+  can: {enabled: true, interface: socketcan, channel: vcan0, bitrate: 500000, command_base_id: 0x100,
+        measurement_base_id: 0x200, command_cycle_ms: 10, max_bus_load: 0.7}
+  modbus: {enabled: true, host: 127.0.0.1, port: 5020, device_id: 1, analog_format: float32, word_order: big}
+  zenoh: {enabled: true, prefix: hilgw, mode: peer, listen: ["tcp/127.0.0.1:7447"],
+          multicast_scouting: false, gossip_scouting: false}
