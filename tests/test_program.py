@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from hilgw.profile.loader import load_profile
+from hilgw.profile.loader import bundled_dir, load_profile
 from hilgw.results.summary import summarise
 from hilgw.scenarios.loader import load_scenario
 from hilgw.scenarios.record import RunRecord
@@ -27,9 +27,14 @@ TABLE_2_SPEEDS = {
     "3rd minimum mode": (4500, 3870, 4728),
 }
 VARIANTS = {"table2-acceptance": 0, "table2-acceptance-minus60": 1, "table2-acceptance-plus45": 2}
+#: every bundled bench with a loading device (the field unit's eq. 8 has none: below)
+BENCHES = sorted(
+    p.stem
+    for p in bundled_dir("device_profiles").glob("*.yaml")
+    if load_profile(p).loading_device is not None
+)
 RUNS = [(name, "gpu12-hydrobrake") for name in VARIANTS] + [
-    ("table2-acceptance", "gpu12-dcgen"),
-    ("table2-acceptance", "gpu12-syncgen"),
+    ("table2-acceptance", bench) for bench in BENCHES if bench != "gpu12-hydrobrake"
 ]
 # the field unit (eq. 8): no brake holds the speed, f4 (the compressor's line) gives it
 FIELD_RUNS = [(name, "gpu12-field") for name in VARIANTS]
