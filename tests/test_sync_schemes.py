@@ -414,6 +414,34 @@ def test_a_speed_transducer_reading_high_trips_the_generator_overspeed(name: str
 
 
 @pytest.mark.parametrize(
+    ("name", "command"), [(DRIVE, "drive_torque_ref_knm"), (GENERATOR, "excitation_control_cmd_v")]
+)
+def test_the_generator_overspeed_backs_up_the_free_turbines_on_a_load_rejection(
+    name: str, command: str
+) -> None:
+    """The load drops to nothing at nominal (valves mode, zero command) with the free
+    turbine's own overspeed trips out of service: the machine's trip catches the rotor
+    before the 7,500 rpm never-exceed speed."""
+    profile = load_profile(name)
+    trips = profile.protection.trips
+    for k, trip in enumerate(trips):
+        if trip.name.startswith("ft_overspeed"):
+            trips[k] = trip.model_copy(update={"enabled": False})
+    gateway = Gateway(profile, controller="external", time_mode="fast")
+    gateway.bench.set_steady(speed_rpm=6500.0, power_kw=12000.0)
+    _control(gateway, 0.5)
+    _control(gateway, 10.0, _tripped(gateway), loading_mode=5.0, **{command: 0.0})
+    assert gateway.protection.cause == "generator_overspeed"
+    ratio = gateway.bench.plant.n_fr_rpm / gateway.bench.plant.snapshot()["generator_speed_rpm"]
+    assert gateway.bench.plant.n_fr_rpm > 3360.0 * ratio  # a real overspeed, read late
+    peak = gateway.bench.plant.n_fr_rpm
+    for _ in range(100):
+        _control(gateway, 0.01, loading_mode=5.0, **{command: 0.0})
+        peak = max(peak, gateway.bench.plant.n_fr_rpm)
+    assert peak < 7500.0
+
+
+@pytest.mark.parametrize(
     ("name", "state", "hot_c", "trip"),
     [
         (DRIVE, "winding_c", 180.0, "winding_overtemp"),

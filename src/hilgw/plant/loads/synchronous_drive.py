@@ -16,7 +16,10 @@ scheme. The paper only names the scheme; the readings below are ours.
   set for unity internal power factor): I = M_ag*w_G/(3*E) = M_ag*(pi/30)/(3*k_E),
   proportional to torque at any speed. The terminal phase voltage is
   |E - (R_S + j*X_S)*I| with X_S = 2*pi*f*L_S, so the stator delivers
-  P_st = 3*(E - R_S*I)*I = P_ag - 3*I^2*R_S.
+  P_st = 3*(E - R_S*I)*I = P_ag - 3*I^2*R_S. With the current in phase with the EMF the
+  terminal voltage exceeds it by the reactance drop (6,459 V line at nominal for a
+  6,000 V EMF, terminal power factor 0.93): our reading; a drive that held the terminal
+  voltage instead would shift the current angle, not the power flow.
 * Losses, each with its own path: the reducer (1 - eta_R) of the power it transmits
   (heats the gearbox oil, :class:`~hilgw.plant.loads.electric.ReducerParams`' nodes),
   bearing friction on the free-turbine shaft (heats the bearing node), the machine's iron
