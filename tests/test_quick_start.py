@@ -156,3 +156,38 @@ def test_quick_tour_passes_offline(tmp_path: Path) -> None:
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["passed"] is True
     assert [mode["passed"] for mode in summary["modes"] if mode["checked"]] == [True] * 3
+
+
+CUT_SHORT = """\
+name: cut-short
+description: a window that opens after the run's --duration
+start: {speed_rpm: 6500, power_kw: 12000}
+steps:
+  - name: hold
+    duration_s: 60
+    governor: {mode: power, power_kw: 12000}
+    dynamometer: {mode: speed, speed_rpm: 6500}
+    expect:
+      - {value: plant.n_fr_rpm, within: [6400, 6600], how: always, after_s: 1, for_s: 2}
+      - {value: plant.n_fr_rpm, within: [6400, 6600], how: always, after_s: 40}
+"""
+
+
+def test_a_window_the_run_never_reached_is_not_a_failure(tmp_path: Path) -> None:
+    """Cut short by --duration, an assertion whose window had not opened is reported as not
+    reached (with the steps that did not run), not failed for having no samples."""
+    scenario = tmp_path / "cut-short.yaml"
+    scenario.write_text(CUT_SHORT, "utf-8")
+    done = subprocess.run(
+        [*RUN, "--scenario", str(scenario), "--duration", "6", "--time-mode", "fast", *PORTS],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    out = done.stdout + done.stderr
+    assert "no samples" not in out
+    verdict = next(m for line in out.splitlines() if (m := VERDICT.match(line)))
+    assert (verdict["passed"], verdict["total"]) == ("1", "1"), out  # the one it saw
+    assert "(1 assertions) not reached" in out, out
+    assert done.returncode == 0, out

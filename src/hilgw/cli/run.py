@@ -303,7 +303,8 @@ def _how_far(driver: Any, scenario: str) -> str:
     ran_s = driver.record.end_s  # the row its stop saved (a live run may keep none)
     current = driver.index  # the step it ended in (0-based), -1 before the first
     not_reached = steps[current + 1 :]
-    missed = sum(planned_assertions(step) for step in not_reached)
+    # the unopened ones of the step it ended in, and every one of the steps after it
+    missed = len(driver.not_reached) + sum(planned_assertions(step) for step in not_reached)
     share = 100.0 * ran_s / planned_s if planned_s > 0 else 100.0
     cut = f", step {current + 1} '{steps[current].name}' cut short" if current >= 0 else ""
     left = f"{len(not_reached)} step{'s' if len(not_reached) != 1 else ''}"

@@ -103,6 +103,10 @@ class ScenarioDriver:
         self.done = False
         self.aborted: str | None = None
         self.results: list[AssertionResult] = []
+        #: assertions of the step a stop cut short whose windows had not opened yet: not
+        #: judged (they saw nothing, which is no failure of the bench), reported as not
+        #: reached with the steps that did not run
+        self.not_reached: list[str] = []
         self.timeline: list[TimelineEntry] = []
         self._open: list[BandAssertion] = []
         self._until: CompiledCondition | None = None
@@ -329,6 +333,15 @@ class ScenarioDriver:
             why = f"run ended at {t_s:.1f} s {where}; the rest of the scenario did not run"
         if self.index >= 0:
             for assertion in self._open:
+                if assertion.count == 0 and t_s + 1e-9 < assertion.start_s:
+                    self.not_reached.append(assertion.name)
+                    self.gateway.emit(
+                        "assertion",
+                        f"NOT REACHED {assertion.name}: its window opens at "
+                        f"{assertion.start_s:.1f} s, the run ended at {t_s:.1f} s",
+                        t_s,
+                    )
+                    continue
                 self._judged(assertion.result(end_s=t_s), t_s)
             self._open = []
         self.aborted = why
