@@ -187,9 +187,20 @@ def test_an_error_in_an_inherited_field_names_the_parent_and_its_line(
     assert located == [(str(parent), _line(parent, "t_di_s: -0.2"))]
 
 
-def test_profile_check_names_the_parent_and_its_line(broken_parent: tuple[Path, Path]) -> None:
+@pytest.mark.parametrize(
+    "command",
+    [
+        ("profile", "check"),
+        ("simulate", "--no-plot", "--quiet"),
+        ("steady", "--power-kw", "12000"),
+        ("run", "--duration", "1", "--opcua-port", "-1", "--zenoh-listen", "off"),
+    ],
+)
+def test_every_command_names_the_parent_and_its_line(
+    broken_parent: tuple[Path, Path], command: tuple[str, ...]
+) -> None:
     parent, child = broken_parent
-    done = _cli("profile", "check", str(child))
+    done = _cli(*command, str(child))
     assert done.returncode == 2
     line = _line(parent, "t_di_s: -0.2")
     assert f"{parent}:{line}: engine.gas_generator.t_di_s: " in done.stderr

@@ -28,8 +28,8 @@ from hilgw.profile.loader import (
     DEFAULT_PROFILE,
     FieldLines,
     line_of,
-    read_yaml_with_lines,
     resolve,
+    resolve_profile,
     schema_problems,
 )
 from hilgw.profile.problems import Problem, ProfileError
@@ -189,19 +189,23 @@ def validate_file(
         raise ConfigError(f"unknown purpose {purpose!r}", field="purpose")
     path = resolve(name_or_path, "device_profiles", DEFAULT_PROFILE)
     source = str(path)
-    data, lines = read_yaml_with_lines(path)
-    profile, schema = schema_problems(Profile, data)
+    resolved = resolve_profile(path)
+    lines = resolved.lines()
+    profile, schema = schema_problems(Profile, resolved.data)
     if profile is None:
-        return Checked(None, source, [_located(source, lines, f, m, None) for f, m in schema])
-    found = profile_problems(
-        profile,
-        purpose,
-        source=source,
-        lines=lines,
-        solver_step_s=solver_step_s,
-        save_step_s=save_step_s,
-    )
-    return Checked(profile, source, found)
+        found = [_located(source, lines, f, m, None) for f, m in schema]
+    else:
+        found = profile_problems(
+            profile,
+            purpose,
+            source=source,
+            lines=lines,
+            solver_step_s=solver_step_s,
+            save_step_s=save_step_s,
+        )
+    # a field the file inherits is named at the parent's line that set it, for every
+    # command (run, simulate, steady, check), not at the child's extends line
+    return Checked(profile, source, [resolved.relocate(problem) for problem in found])
 
 
 def check_profile(

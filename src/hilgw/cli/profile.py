@@ -29,7 +29,6 @@ from hilgw.endpoints.zenoh.kind import ZenohKeys
 
 if TYPE_CHECKING:
     from hilgw.profile.loader import FieldOrigins, ResolvedProfile
-    from hilgw.profile.problems import ProfileError
 
 
 def add_parser(subparsers: Any) -> None:
@@ -167,13 +166,9 @@ def _check(source: str) -> int:
     once as ``file:line: field: message`` lines (exit 2), else a summary is printed."""
     from hilgw.profile.artifacts import build_artifacts
     from hilgw.profile.loader import resolve_profile
-    from hilgw.profile.problems import ProfileError
     from hilgw.validation import check_profile
 
-    try:
-        profile = check_profile(source, "check")
-    except ProfileError as exc:
-        raise _inherited_located(exc, Path(source)) from None
+    profile = check_profile(source, "check")  # inherited fields named at the parent's line
     artifacts = build_artifacts(profile, source)
     registry = artifacts.registry
     counts = {g: len(registry.group(g)) for g in ("scp", "discrete", "rcp", "command")}
@@ -194,23 +189,6 @@ def _check(source: str) -> int:
     )
     print(f"  Modbus: {len(modbus.entries)} entries; Zenoh: {len(zenoh)} keys")
     return 0
-
-
-def _inherited_located(error: ProfileError, path: Path) -> ProfileError:
-    """``error`` (a :class:`~hilgw.profile.problems.ProfileError` located in ``path``, as
-    the validation pass reports it) with each problem of an inherited field moved to the
-    parent file and line that set it; as it was when ``path`` extends nothing."""
-    from hilgw.errors import ConfigError
-    from hilgw.profile.loader import resolve_profile
-    from hilgw.profile.problems import ProfileError as LocatedError
-
-    try:
-        resolved = resolve_profile(path, allow_abstract=True)
-    except ConfigError:  # the chain itself is what was refused
-        return error
-    if len(resolved.chain) == 1:
-        return error
-    return LocatedError(error.source, [resolved.relocate(p) for p in error.located])
 
 
 def _show(path: Path, *, resolved: bool) -> int:
