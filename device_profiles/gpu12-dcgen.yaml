@@ -104,10 +104,11 @@ acquisition:
 protection:
   trips:
     $append:
-      # Armature overcurrent: 6,000 A is 120 % of the 5,000 A rating (15 MW at 3,000 V), the
-      # usual overcurrent setting of a DC machine (IEC 60034-1 asks 150 % for 1 min of it,
-      # commutation limits it below that); the Table-2 program peaks at ~4,630 A.
-      - {name: armature_overcurrent, channels: [i_armature_a], above: 6000.0, delay_s: 0.2,
+      # Armature overcurrent: 5,500 A is 110 % of the 5,000 A rating (15 MW at 3,000 V), an
+      # overload setting well inside the 150 % for 1 min a DC machine is built to stand
+      # (IEC 60034-1); the Table-2 program peaks at ~4,630 A. Rated flux with all 16 stages
+      # in (0.45 ohm) drives ~6,400 A at 1,000 rpm: more stages than the exciter can carry.
+      - {name: armature_overcurrent, channels: [i_armature_a], above: 5500.0, delay_s: 0.2,
          description: generator armature overcurrent}
       # Generator overspeed behind the reducer: 1,150 rpm is 115 % of the 1,000 rpm rating,
       # just below the free turbine's 7,500 rpm never-exceed speed (1,154 rpm here) and

@@ -51,14 +51,23 @@ DEFAULT_RESISTOR = ThermalNodeParams(
 RESISTOR = MACHINE_STATE_COUNT
 
 
-class DcGeneratorParams(ElectricMachineParams):
-    """A DC generator of about 15 MW at 1,000 rpm with its staged load resistor."""
+class DcMachineParams(ElectricMachineParams):
+    """What both DC benches (Figs. 1 and 2) have: a DC generator of about 15 MW at
+    1,000 rpm behind a 6.5:1 reducer, its armature, what a failed cooling leaves."""
 
-    kind: Literal["dc_generator"] = "dc_generator"
     reducer: ReducerParams = ReducerParams(ratio=6.5)
     generator_inertia_kg_m2: PositiveFloat = 800.0
     emf_v_per_rpm: PositiveFloat = Field(3.0, description="E_G per generator rpm at rated flux")
-    armature_resistance_ohm: PositiveFloat = Field(0.02, description="R_S of eq. 2")
+    armature_resistance_ohm: PositiveFloat = Field(0.02, description="R_S of eq. 2 (R_a)")
+    natural_cooling_share: Fraction = Field(
+        0.15, description="the share of a node's conductance left when its cooling fails"
+    )
+
+
+class DcGeneratorParams(DcMachineParams):
+    """The DC generator with its staged load resistor (Fig. 1)."""
+
+    kind: Literal["dc_generator"] = "dc_generator"
     resistor_stage_ohm: PositiveFloat = Field(7.2, description="one stage of the bank")
     resistor_stages_total: int = Field(16, ge=1, description="stages the bank has")
     resistor_stages_at_start: int = Field(
@@ -66,9 +75,6 @@ class DcGeneratorParams(ElectricMachineParams):
     )
     resistor: ThermalNodeParams = Field(
         DEFAULT_RESISTOR, description="the bank, heated by I^2*R_L, cooled by its fans"
-    )
-    natural_cooling_share: Fraction = Field(
-        0.15, description="the share of a node's conductance left when its cooling fails"
     )
 
     @model_validator(mode="after")
@@ -90,14 +96,39 @@ class DcGeneratorCommands(ExcitationCommands):
 
 @dataclass(slots=True)
 class DcMachineFaults(FaultSwitches):
-    """Cooling failures of a DC bench (healthy by default): the resistor's fans, the
-    reducer's oil cooler. Either leaves its node the natural-convection share."""
+    """Cooling failures of a DC bench (healthy by default): the reducer's oil cooler,
+    which leaves the oil the natural-convection share of its conductance."""
 
-    resistor_fans_lost: bool = False
     oil_cooler_lost: bool = False
 
 
-class DcGenerator(ElectricMachine):
+@dataclass(slots=True)
+class DcGeneratorFaults(DcMachineFaults):
+    """... and the load resistor's fans."""
+
+    resistor_fans_lost: bool = False
+
+
+class DcMachine(ElectricMachine):
+    """The DC machine both benches share: the EMF and torque constants (eq. 3), folded."""
+
+    params: DcMachineParams
+
+    def __init__(self, params: DcMachineParams) -> None:
+        super().__init__(params)
+        reducer = params.reducer
+        # evaluate() runs on every solver step: its constants, folded once
+        self._k_emf = params.emf_v_per_rpm / reducer.ratio  # E per n_FR at unit flux
+        #: free-turbine torque per armature ampere at unit flux (reducer losses in):
+        #: E*I/w_G with E = k*flux*n_G, the generator torque is k*flux*I*30/pi
+        self.torque_per_flux_a = params.emf_v_per_rpm / (
+            RPM_TO_RAD_S * reducer.ratio * reducer.efficiency
+        )
+        self._r_a = params.armature_resistance_ohm
+        self._natural = params.natural_cooling_share
+
+
+class DcGenerator(DcMachine):
     """States: exciter voltage, relative flux, reducer oil, bearing, load resistor degC."""
 
     state_names = (*MACHINE_STATE_NAMES, "load_resistor_c")
@@ -106,25 +137,18 @@ class DcGenerator(ElectricMachine):
     setting_commands = (("load_resistor_stages", "load_resistor_stages"),)
     params: DcGeneratorParams
     commands: DcGeneratorCommands
-    faults: DcMachineFaults
+    faults: DcGeneratorFaults
 
     def __init__(self, params: DcGeneratorParams) -> None:
         super().__init__(params)
         self.commands = DcGeneratorCommands(load_resistor_stages=params.resistor_stages_at_start)
-        self.faults = DcMachineFaults()
+        self.faults = DcGeneratorFaults()
         self.resistor = params.resistor
-        # evaluate() runs on every solver step: its constants, folded once
-        self._k_emf = params.emf_v_per_rpm / params.reducer.ratio  # E per n_FR at unit flux
-        self._torque_per_flux_a = params.emf_v_per_rpm / (
-            RPM_TO_RAD_S * params.reducer.ratio * params.reducer.efficiency
-        )
-        self._r_a = params.armature_resistance_ohm
         self._r_stage = params.resistor_stage_ohm
         self._stages_total = params.resistor_stages_total
         self._res_c_per_j = 1.0 / params.resistor.heat_capacity_j_per_k
         self._res_g = params.resistor.conductance_w_per_k
         self._res_coolant_c = params.resistor.coolant_c
-        self._natural = params.natural_cooling_share
 
     def load_resistance_ohm(self) -> float:
         """R_L = R_stage/stages (0.0 for an open circuit: no stage in)."""
@@ -139,9 +163,8 @@ class DcGenerator(ElectricMachine):
         return emf, current, r_load
 
     def electromagnetic_torque_nm(self, flux_rel: float, n_fr_rpm: float) -> float:
-        # E*I/w_G with E = k*flux*n_G: the generator torque is k*flux*I*30/pi
         _, current, _ = self._armature(flux_rel, n_fr_rpm)
-        return self._torque_per_flux_a * flux_rel * current
+        return self.torque_per_flux_a * flux_rel * current
 
     def initial_state(self) -> list[float]:
         return [*super().initial_state(), self.resistor.coolant_c]
@@ -159,7 +182,7 @@ class DcGenerator(ElectricMachine):
         if stages > 0:
             r_load = self._r_stage / stages
             current = self._k_emf * flux * n_fr_rpm / (r_load + self._r_a)
-        electromagnetic = self._torque_per_flux_a * flux * current
+        electromagnetic = self.torque_per_flux_a * flux * current
         faults = self.faults
         oil_cooling = self._natural if faults.oil_cooler_lost else 1.0
         friction = self.reducer_rates(x, i, electromagnetic, n_fr_rpm, dx, oil_cooling)
