@@ -19,14 +19,23 @@ from hilgw.endpoints.registry import EndpointsParamsBase, endpoint_kinds, endpoi
 from hilgw.limits import BENCH_ID_PATTERN
 from hilgw.plant.gas_turbine import GasTurbineParams
 from hilgw.plant.loads.dc_generator import DcGeneratorParams
+from hilgw.plant.loads.dc_inverter import DcInverterParams
 from hilgw.plant.loads.hydraulic_brake import HydraulicBrakeParams
+from hilgw.plant.loads.synchronous_drive import SynchronousDriveParams
 from hilgw.plant.loads.synchronous_generator import SynchronousGeneratorParams
+from hilgw.plant.loads.water_pump import WaterPumpParams
 from hilgw.profile.runtime_params import RuntimeParams
 from hilgw.protection.params import ProtectionParams
 from hilgw.schema import PositiveFloat, StrictModel
 
 LoadingDeviceParams = Annotated[
-    HydraulicBrakeParams | DcGeneratorParams | SynchronousGeneratorParams,
+    # the six loading schemes of the paper's §2 (Figs. 1-6), one line each
+    HydraulicBrakeParams  # Fig. 6, §2.2.2
+    | DcGeneratorParams  # Fig. 1, §2.1.1
+    | DcInverterParams  # Fig. 2, §2.1.2
+    | SynchronousGeneratorParams  # Fig. 3, §2.1.3
+    | SynchronousDriveParams  # Fig. 4, §2.1.4
+    | WaterPumpParams,  # Fig. 5, §2.2.1
     Field(discriminator="kind"),
 ]
 
