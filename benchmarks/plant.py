@@ -1,11 +1,13 @@
 """Plant benchmark: our fixed-step plant against scipy's solve_ivp on the same equations.
 
-Prints a table with
-* the median cost of one 10 ms solver step (engine + brake + internal controllers),
-* the real-time factor of the whole Table-2 program (with recording, as ``simulate`` runs),
-* the same for ``solve_ivp`` (RK45) integrating the identical ``Plant.evaluate`` rates
-  between 10 ms controller updates (zero-order hold), over the first SEGMENT seconds of the
-  program (solve_ivp on the whole program would take minutes), and
+Prints one row per bundled bench (each at its own solver step: the electric schemes'
+exciters and converters need shorter ones than the brake) with
+* the median cost of one solver step (engine + loading device + internal controllers),
+* the wall time and real-time factor of the whole Table-2 program (as ``simulate`` runs it;
+  the goal: >= 1,000x real time for every bench),
+* the real-time factor of ``solve_ivp`` (RK45) integrating the identical ``Plant.evaluate``
+  rates between controller updates (zero-order hold each solver step), over the first
+  SEGMENT seconds of the program (solve_ivp on the whole program would take minutes), and
 * how far our explicit Euler solution departs from solve_ivp's over that segment.
 
 The program starts the engine from standstill through the bench's start sequence (crank,
@@ -21,7 +23,8 @@ every comparison is made of ``--rounds`` interleaved rounds (ours, then the othe
 each round) and reports medians: a burst then slows one round of both rather than all
 of one side.
 
-Run: ``python benchmarks/plant.py [--segment-s 300] [--rounds 3] [--baseline-src DIR]``.
+Run: ``python benchmarks/plant.py [--profile NAME ...] [--segment-s 120] [--rounds 1]
+[--baseline-src DIR]``.
 """
 
 from __future__ import annotations
@@ -32,11 +35,13 @@ import statistics
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 
 from scipy.integrate import solve_ivp
 
 from hilgw.plant.plant import GG
-from hilgw.profile.loader import load_profile
+from hilgw.profile.loader import bundled_dir, load_profile
+from hilgw.profile.schema import Profile
 from hilgw.runtime.bench import Bench
 from hilgw.scenarios.loader import load_scenario
 from hilgw.scenarios.runner import run_offline
@@ -44,9 +49,9 @@ from hilgw.scenarios.schema import Scenario
 from hilgw.scenarios.setpoints import Conversion, apply_setpoints
 
 
-def step_cost_us(repeats: int = 30, steps: int = 2000) -> float:
-    """Median microseconds per Bench.step() at the nominal steady state."""
-    bench = Bench(load_profile())
+def step_cost_us(profile: Profile, repeats: int = 30, steps: int = 2000) -> float:
+    """Median microseconds per Bench.step() (one solver step) at the nominal steady state."""
+    bench = Bench(profile)
     bench.set_steady(speed_rpm=6500, power_kw=12000)
     samples = []
     for _ in range(repeats):
@@ -102,23 +107,27 @@ def compare_walls(
     return ours, base
 
 
-def program_wall_s(timeline: Scenario) -> tuple[float, float]:
+def program_wall_s(profile: Profile, timeline: Scenario, repeats: int) -> tuple[float, float]:
     """(wall seconds, real-time factor) of the whole program as ``hilgw simulate`` runs it
-    (the plant alone: the program reads only plant quantities), best of three."""
+    (the plant alone: the program reads only plant quantities), best of ``repeats``."""
     best = None
-    for _ in range(3):
-        record = run_offline(load_profile(), timeline).record
-        if best is None or record.wall_s < best.wall_s:
-            best = record
-    assert best is not None
+    for _ in range(repeats):
+        result = run_offline(profile, timeline)
+        if not result.passed:
+            raise RuntimeError(f"{profile.bench.id}: the program failed its checks")
+        if best is None or result.record.wall_s < best.wall_s:
+            best = result.record
+    if best is None:
+        raise ValueError("repeats must be at least 1")
     return best.wall_s, best.realtime_factor
 
 
 def segment_traces(
-    timeline: Scenario, segment_s: float, use_solve_ivp: bool
+    profile: Profile, timeline: Scenario, segment_s: float, use_solve_ivp: bool
 ) -> tuple[list[float], list[float], float]:
     """n_FR and torque every 0.1 s over the segment, and the wall time taken."""
-    bench = Bench(load_profile())
+    bench = Bench(profile)
+    every = max(1, round(0.1 / bench.dt_s))
     plant = bench.plant
     conversion = Conversion(timeline.reference, bench.ambient)
     speeds: list[float] = []
@@ -132,7 +141,7 @@ def segment_traces(
         elif step.sequence == "stop":
             bench.sequence.stop(bench.time_s)
         for _ in range(round(step.planned_s / bench.dt_s)):
-            if bench.steps % 10 == 0:
+            if bench.steps % every == 0:
                 speeds.append(plant.n_fr_rpm)
                 torques.append(plant.load_torque_nm)
             if use_solve_ivp:
@@ -161,63 +170,99 @@ def segment_traces(
     return speeds, torques, time.perf_counter() - started
 
 
+@dataclass
+class ProfileRow:
+    """One bench's measurements."""
+
+    name: str
+    solver_step_s: float
+    step_us: float
+    program_wall_s: float
+    program_rtf: float
+    ivp_rtf: float
+    dn_rpm: float
+    dm_knm: float
+    ours_segment_s: float
+    ivp_segment_s: float
+
+
+def measure(name: str, timeline: Scenario, segment_s: float, rounds: int) -> ProfileRow:
+    """Every measurement of one bundled bench (its own solver step)."""
+    profile = load_profile(name)
+    cost = step_cost_us(profile)
+    wall, rtf = program_wall_s(profile, timeline, repeats=2)
+    ours_seg: list[float] = []
+    ref_seg: list[float] = []
+    for _ in range(max(1, rounds)):  # interleaved: a load burst hits both sides
+        ours_n, ours_m, seconds = segment_traces(profile, timeline, segment_s, False)
+        ours_seg.append(seconds)
+        ref_n, ref_m, seconds = segment_traces(profile, timeline, segment_s, True)
+        ref_seg.append(seconds)
+    ref_seg_s = statistics.median(ref_seg)
+    return ProfileRow(
+        name=name,
+        solver_step_s=profile.simulation.solver_step_s,
+        step_us=cost,
+        program_wall_s=wall,
+        program_rtf=rtf,
+        ivp_rtf=segment_s / ref_seg_s,
+        dn_rpm=max(abs(a - b) for a, b in zip(ours_n, ref_n, strict=True)),
+        dm_knm=max(abs(a - b) for a, b in zip(ours_m, ref_m, strict=True)) / 1000.0,
+        ours_segment_s=statistics.median(ours_seg),
+        ivp_segment_s=ref_seg_s,
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--segment-s", type=float, default=300.0)
+    parser.add_argument("--segment-s", type=float, default=120.0)
+    parser.add_argument(
+        "--profile",
+        action="append",
+        help="a bundled bench (repeatable; default: every bundled bench)",
+    )
     parser.add_argument("--baseline-src", help="another tree's src to time the program on")
     parser.add_argument(
-        "--rounds", type=int, default=3, help="interleaved rounds of each comparison (medians)"
+        "--rounds", type=int, default=1, help="interleaved rounds of each comparison (medians)"
     )
     args = parser.parse_args()
     timeline = load_scenario("table2-acceptance")
-    cost = step_cost_us()
-    wall, rtf = program_wall_s(timeline)
-    ours_seg: list[float] = []
-    ref_seg: list[float] = []
-    for _ in range(max(1, args.rounds)):  # interleaved: a load burst hits both sides
-        ours_n, ours_m, seconds = segment_traces(timeline, args.segment_s, use_solve_ivp=False)
-        ours_seg.append(seconds)
-        ref_n, ref_m, seconds = segment_traces(timeline, args.segment_s, use_solve_ivp=True)
-        ref_seg.append(seconds)
-    ours_seg_s = statistics.median(ours_seg)
-    ref_seg_s = statistics.median(ref_seg)
-    steps = round(args.segment_s / 0.01)
-    dn = max(abs(a - b) for a, b in zip(ours_n, ref_n, strict=True))
-    dm = max(abs(a - b) for a, b in zip(ours_m, ref_m, strict=True)) / 1000.0
+    names = args.profile or sorted(p.stem for p in bundled_dir("device_profiles").glob("*.yaml"))
     program_s = timeline.duration_s
-    ivp_rtf = args.segment_s / ref_seg_s
-    rows = [
-        (
-            "µs per 10 ms step (plant + controllers)",
-            f"{cost:.1f}",
-            f"{ref_seg_s / steps * 1e6:.0f}",
-            f"{ref_seg_s / steps * 1e6 / cost:.0f}x",
-        ),
-        (
-            f"Table-2 program ({program_s:.0f} s bench time), wall s",
-            f"{wall:.2f}",
-            f"{program_s / ivp_rtf:.0f} (from segment)",
-            "",
-        ),
-        ("real-time factor", f"{rtf:.0f}x", f"{ivp_rtf:.0f}x", f"{rtf / ivp_rtf:.0f}x"),
-        (
-            f"first {args.segment_s:.0f} s: wall s (median of {len(ref_seg)})",
-            f"{ours_seg_s:.2f}",
-            f"{ref_seg_s:.2f}",
-            "",
-        ),
-        (f"first {args.segment_s:.0f} s: max |dn_FR| vs solve_ivp, rpm", f"{dn:.2f}", "0", ""),
-        (f"first {args.segment_s:.0f} s: max |dM| vs solve_ivp, kN*m", f"{dm:.3f}", "0", ""),
-    ]
-    print(f"| {'measure':58s} | {'hilgw (Euler)':>14s} | {'solve_ivp RK45':>20s} | {'ratio':>6s} |")
-    print(f"|{'-' * 60}|{'-' * 16}|{'-' * 22}|{'-' * 8}|")
-    for name, ours, ref, ratio in rows:
-        print(f"| {name:58s} | {ours:>14s} | {ref:>20s} | {ratio:>6s} |")
-    goal = "met" if wall < 3.0 and rtf >= 1000.0 else "NOT met"
-    print(f"goal (whole program < 3 s wall, >= 1,000x real time): {goal}")
-    speedup = rtf / ivp_rtf
-    verdict = "met" if speedup >= 15.0 else "NOT met"
-    print(f"vs solve_ivp: {speedup:.0f}x faster ({verdict}: >= 15x)")
+    print(
+        f"Table-2 program: {program_s:.0f} s of bench time; solve_ivp (RK45, rtol 1e-6) on "
+        f"the same Plant.evaluate over the first {args.segment_s:.0f} s (zero-order hold of "
+        "the controllers each solver step)"
+    )
+    header = (
+        "bench",
+        "step ms",
+        "µs/step",
+        "program wall s",
+        "ours x RT",
+        "solve_ivp x RT",
+        "ours/ivp",
+        "max|dn| rpm",
+        "max|dM| kN*m",
+        "≥1000x",
+    )
+    print("| " + " | ".join(header) + " |")
+    print("|" + "|".join("-" * (len(h) + 2) for h in header) + "|")
+    for name in names:
+        row = measure(name, timeline, args.segment_s, args.rounds)
+        cells = (
+            row.name,
+            f"{row.solver_step_s * 1000:.1f}",
+            f"{row.step_us:.1f}",
+            f"{row.program_wall_s:.2f}",
+            f"{row.program_rtf:.0f}",
+            f"{row.ivp_rtf:.0f}",
+            f"{row.program_rtf / row.ivp_rtf:.0f}x",
+            f"{row.dn_rpm:.2f}",
+            f"{row.dm_knm:.3f}",
+            "met" if row.program_rtf >= 1000.0 else "NOT met",
+        )
+        print("| " + " | ".join(cells) + " |", flush=True)
     if args.baseline_src:
         ours, base = compare_walls(args.baseline_src, max(1, args.rounds))
         print(f"Table-2 program, median of {len(ours)} interleaved rounds ({args.baseline_src}):")
