@@ -144,9 +144,9 @@ protection:
   trips:
     $append:
       # Return water over 50 °C (either thermocouple, 5 s): the usual limit of a cooling
-      # tower's PVC fill (50-55 °C), and the water that hot takes 2.5 m off the suction's
-      # NPSH (vapour pressure 12.3 kPa against 3.2 kPa at 25 °C). A steady 16 MW holds the
-      # basin at 40 °C: only a failing tower reaches it.
+      # tower's PVC fill (50-55 °C); water that hot also takes 0.9 m more off the suction's
+      # NPSH than 25 °C water (vapour pressure 12.3 kPa against 3.2 kPa). A steady 16 MW
+      # holds the basin at 40 °C: only a failing tower reaches it.
       - {name: pump_return_water_hot, channels: [t_pump_return_1_c, t_pump_return_2_c], above: 50.0,
          delay_s: 5.0, description: return water over-temperature}
       # Cavitation margin below 1 m (NPSH_a - NPSH_r), 1 s: the least margin ANSI/HI 9.6.1

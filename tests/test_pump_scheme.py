@@ -175,6 +175,25 @@ def test_switching_pumps_out_changes_the_flow_as_the_parallel_curves_say(
     assert m["pumps_engaged"] == pytest.approx(pumps_in_service, abs=1e-9)
 
 
+def test_loading_mode_valves_hands_the_control_valve_to_the_controller(profile: Profile) -> None:
+    bench = Bench(profile)
+    bench.set_steady(speed_rpm=6500.0, power_kw=12000.0)
+    state = CommandState(build_registry(profile), bench, "trip", idle_power_kw=1000.0)
+    i = bench.plant.device_offset
+    commands = {"governor_mode": 3.0, "power_setpoint_kw": 12000.0, "loading_mode": 5.0}
+    commands |= {"pump_valve_cmd": 0.85, "speed_setpoint_rpm": 6500.0}
+    while bench.time_s < 5.0:
+        _send(state, bench.time_s, **commands)
+        bench.step()
+    assert bench.torque_loop is None  # bypassed: the controller positions the valve
+    assert _pumps(bench).commands.valve == 0.85
+    # the actuator strokes at 0.1/s from 0.796: there after ~0.6 s and its lag
+    assert bench.plant.state[i] == pytest.approx(0.85, abs=1e-3)
+    assert bench.plant.load_torque_nm > 12e6 / (6500 * math.pi / 30)  # more open, more torque
+    _send(state, bench.time_s, **{**commands, "loading_mode": 1.0})
+    assert bench.torque_loop is not None  # speed mode: the loop has the valve back
+
+
 def test_the_basin_follows_a_load_step_with_its_time_constant(profile: Profile) -> None:
     tau_s = BASIN_J_PER_K / TOWER_W_PER_K  # C/G = 627 s
     bench = Bench(profile)

@@ -1,7 +1,8 @@
 """The recycled water supply system (RWSS) of the pump scheme, paper §2.2.1 and Fig. 5.
 
-The paper's pump scheme "assumes a recycled water supply system, so it takes time to cool
-the water that has absorbed the heat of overcoming the hydraulic resistance of the line".
+The paper's pump scheme "assumes the presence of a recycled water supply system (RWSS),
+which means that it takes some time to cool the water that has absorbed heat when
+overcoming the hydraulic resistance of the line".
 Read here as a cooling-tower loop: the pumps draw from the tower's cold-water basin,
 throttle the water through the control valve (all of the pump shaft power, the useful
 head and the pump's own losses, ends up as heat in the water) and return it over the

@@ -1,11 +1,13 @@
 """Water pumps in parallel behind a speed reducer, throttled by a control valve, on a
 recycled water supply: the paper's pump scheme (§2.2.1, Fig. 5).
 
-The paper gives the scheme, not its equations: "a water pump or a set of them connected
-in parallel (parallel connection increases the flow)", "a control valve, driven by an
-electric actuator, as the control device"; with several pumps one may "vary their
-connection" or "adjust the pipeline's characteristic" with the valve; the water supply
-is recycled, so the heat takes time to leave. The relations below are the standard ones
+The paper gives the scheme, not its equations: "a water pump or a set of them with
+parallel connection", "parallel connection increases the flow rate", "a control valve is
+used as a control device, for example, with control from an electric drive"; with
+several pumps "it is possible to vary either their connection, or to adjust the
+characteristics of the pipeline" with the valve; and a recycled water supply system,
+"it takes some time to cool the water that has absorbed heat when overcoming the
+hydraulic resistance of the line". The relations below are the standard ones
 of centrifugal pumps (e.g. Gülich, *Centrifugal Pumps*, ch. 3-6; Karassik, *Pump
 Handbook*, §2), with the readings the paper leaves open stated where they are chosen.
 
@@ -15,7 +17,7 @@ Handbook*, §2), with the readings the paper leaves open stated where they are c
   H = c * (H0 * r^2 - k * Q_pump^2), r = n_pump/n0, with c the cavitation factor below.
   N_p pumps in parallel share the header's flow, Q_pump = Q/N_p, so the set's curve is
   H = c * (H0 * r^2 - k * (Q/N_p)^2): switching a pump in raises the flow the system
-  curve lets through (the paper's "parallel connection increases the flow").
+  curve lets through (the paper's "parallel connection increases the flow rate").
 * Efficiency: the parabola through the origin with its maximum eta_max at the best
   efficiency point, eta = eta_max * q * (2 - q), q = Q_pump/(Q_bep * r) (the best point
   moves with the affinity law). The hydraulic power is rho*g*Q_pump*H, so the shaft
@@ -36,7 +38,7 @@ Handbook*, §2), with the readings the paper leaves open stated where they are c
   C_valve = C_open*(R^u - 1)/(R - 1), rangeability R, 0 at u = 0, C_open at u = 1.
 * The water column: the line (length L, bore area A) is rigid and the water
   incompressible, so its inertia gives the flow its own dynamics,
-  (L/(g*A)) * dQ/dt = H_pump(Q) - H_sys(Q), a lag of 0.03-0.3 s; non-return valves at
+  (L/(g*A)) * dQ/dt = H_pump(Q) - H_sys(Q), a lag of 0.02-0.3 s; non-return valves at
   the pump discharges keep Q >= 0.
 * Valve actuator: electric, a first-order lag with the stroke rate limit of its motor.
 * Cavitation: NPSH_required = NPSH_bep*(s*r^2 + (1 - s)*(Q_pump/Q_bep)^2) (~ n^2 by
