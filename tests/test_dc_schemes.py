@@ -240,6 +240,11 @@ def test_resistor_stages_reach_the_device_in_speed_mode() -> None:
     state.apply(60.0)
     snapshot = bench.plant.snapshot()  # open circuit: no current, the friction only
     assert snapshot["armature_current_a"] == 0.0 and snapshot["electrical_power_kw"] == 0.0
+    bench.run_for(0.01)  # nothing to load: the torque loop de-excites (no surge on reclosing)
+    assert device.commands.excitation_control_v == 0.0
+    assert bench.torque_loop is not None
+    bench.torque_loop.update(0.01, 17000.0, FRICTION_NM, 6500.0)  # a demand, still open
+    assert device.commands.excitation_control_v == 0.0
 
 
 # --- the trips -------------------------------------------------------------------------

@@ -145,7 +145,15 @@ class BrakeTorqueLoop(TorqueLoop):
 
 
 class ExcitationTorqueLoop(TorqueLoop):
-    """Excitation control voltage from a torque PI (DC or synchronous generator)."""
+    """Excitation control voltage from a torque PI (DC or synchronous generator).
+
+    With no load connected (every resistor stage open, a breaker open:
+    :meth:`~hilgw.plant.loads.electric.ElectricMachine.load_connected`) the excitation
+    has no torque to make: the loop de-excites and holds its integral at zero instead of
+    driving the exciter to its ceiling, so reconnecting the load brings the flux (and
+    the armature current) up from zero with the field's lag rather than a surge of the
+    full-flux current into the load (which trips the armature overcurrent).
+    """
 
     def __init__(self, params: TorqueLoopParams, machine: ElectricMachine) -> None:
         super().__init__(params)
@@ -154,6 +162,10 @@ class ExcitationTorqueLoop(TorqueLoop):
         self.pi = PiController(params.kp, params.ti_s, 0.0, limit)
 
     def update(self, dt_s: float, demand_nm: float, torque_nm: float, n_fr_rpm: float) -> None:
+        if not self.machine.load_connected():
+            self.pi.integral = 0.0
+            self.machine.commands.excitation_control_v = 0.0
+            return
         self.machine.commands.excitation_control_v = self.pi.update(
             self.relative_error(demand_nm, torque_nm), dt_s
         )

@@ -192,6 +192,9 @@ class DcGenerator(DcMachine):
         dx[i + RESISTOR] = (heat_w - g * (t_res - self._res_coolant_c)) * self._res_c_per_j
         return electromagnetic + friction
 
+    def load_connected(self) -> bool:
+        return self.commands.load_resistor_stages > 0
+
     def prepare_steady_load(self) -> None:
         if self.commands.load_resistor_stages <= 0:
             self.commands.load_resistor_stages = self.params.resistor_stages_at_start or 1

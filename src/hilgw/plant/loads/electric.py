@@ -277,6 +277,11 @@ class ElectricMachine(LoadingDevice):
             "reducer_bearing_c": x[i + 3],
         }
 
+    def load_connected(self) -> bool:
+        """Whether the armature or stator has a load to feed (a subclass with a breaker
+        or switched stages says when it has none: the torque loop then de-excites)."""
+        return True
+
     def prepare_steady_load(self) -> None:
         """Make sure a load is connected before the static mode solves for the flux."""
 
