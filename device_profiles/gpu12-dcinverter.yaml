@@ -8,8 +8,8 @@
 # so the torque follows the current reference: the torque loop sets it (feedforward
 # through the torque constant plus a PI trim), in loading mode valves a controller does
 # (inverter_current_cmd_a). inverter_enable releases the converter and closes its
-# network breaker (every loading mode). At 12 MW the network gets ~11.1 MW (~92 %):
-# reducer 2 %, armature ~2.6 %, converter 2.5 %, friction 0.3 %.
+# network breaker (every loading mode). At 12 MW the network gets 11.13 MW (92.7 %):
+# reducer 2.0 %, armature 2.5 %, converter 2.4 %, friction 0.3 % of the shaft power.
 extends: bases/gpu12-base   # the engine, its channels, the runtime commands and trips
 bench:
   id: gpu12-dci
