@@ -362,3 +362,25 @@ def test_a_lost_cooling_heats_its_node_at_the_hand_rate_and_trips(
     assert not gateway.protection.tripped  # below the threshold yet
     _control(gateway, 20.0)
     assert gateway.protection.cause == trip
+
+
+def test_inverter_enable_reaches_the_device_in_torque_mode() -> None:
+    profile = load_profile("gpu12-dcinverter")
+    bench = Bench(profile)
+    bench.set_steady(speed_rpm=6500, power_kw=12000)
+    state = CommandState(build_registry(profile), bench, "trip", idle_power_kw=1000.0)
+    device = bench.device
+    assert isinstance(device, DcInverter)
+    assert state.values["inverter_enable"] == 1.0  # the channel's default: released
+    values = {"heartbeat": 1, "governor_mode": 3, "power_setpoint_kw": 12000.0}
+    state.receive({**values, "loading_mode": 2, "torque_setpoint_knm": 17.6}, 0.0)
+    state.apply(0.0)
+    assert device.commands.inverter_enabled is True
+    state.receive({"heartbeat": 2, "inverter_enable": 0}, 0.01)
+    state.apply(0.01)
+    assert bench.dyno.mode == "torque"
+    assert device.commands.inverter_enabled is False  # a bool, as the device keeps it
+    bench.run_for(0.3)  # blocked: the current decays with the loop lag, the torque with it
+    snapshot = bench.plant.snapshot()
+    assert snapshot["armature_current_a"] < 50.0 and snapshot["network_power_kw"] < 150.0
+    assert snapshot["inverter_enabled"] == 0.0
