@@ -116,7 +116,8 @@ def _minimal(kind: str) -> dict[str, Any]:
         data["channels"] = ["n_t_pickup_1_rpm"]
     if issubclass(spec, BusFaultSpec):
         data["endpoint"] = "can"
-    data.update({name: 0.5 for name in spec.required_parameters()})
+    for name in spec.required_parameters():  # a number, or a name (a device's switch)
+        data[name] = "a_switch" if spec.model_fields[name].annotation is str else 0.5
     return data
 
 

@@ -504,6 +504,10 @@ class PlantFaultSpec(FaultSpec):
     #: what the fault acts on, for events and reports
     acts_on: ClassVar[str]
 
+    def switch_name(self) -> str:
+        """The fault switch this fault sets (a kind's own, or one a scenario names)."""
+        return self.switch
+
     def level(self, plant: PlantFaultSwitch) -> bool | float:
         """The value the switch takes while the fault is active."""
         return True
@@ -532,7 +536,7 @@ class SeverityFault(PlantFaultSpec):
     severity: float
 
     def level(self, plant: PlantFaultSwitch) -> bool | float:
-        return plant.level(self.switch, self.severity)
+        return plant.level(self.switch_name(), self.severity)
 
 
 class WaterSupplyLossFault(PlantFaultSpec):
@@ -615,7 +619,7 @@ class LoadCellDriftFault(PlantFaultSpec):
 
     def follow(self, sites: FaultSites, t_s: float) -> None:
         plant = sites.plant
-        plant.hold(self.switch, self.rate_per_s * (t_s - plant.started_s(self, t_s)))
+        plant.hold(self.switch_name(), self.rate_per_s * (t_s - plant.started_s(self, t_s)))
 
 
 class NoLightOffFault(PlantFaultSpec):
@@ -648,6 +652,37 @@ class HotStartFault(SeverityFault):
 
     def target(self) -> str:
         return f"fuel metering valve ({100 * self.severity:g} % over-delivery)"
+
+
+class DeviceFault(PlantFaultSpec):
+    """Any fault switch the bench's loading device declares, by its name: a device brings
+    its own faults (a pump basin's level, a cooling tower, a converter), and a scenario
+    injects them without a fault kind of their own. ``severity`` is given for a graded
+    switch (the device maps it to its unit, as for :class:`SeverityFault`) and left out
+    for an on/off one."""
+
+    kind: Literal["device_fault"]
+    #: the device's fault switch (``hilgw profile check`` lists none; the run refuses an
+    #: unknown one before it starts, naming the device's switches)
+    fault: str = Field(min_length=1, max_length=64, pattern=r"^[a-z][a-z0-9_]*$")
+    severity: float | None = Field(None, ge=0.0, description="for a graded switch")
+
+    def switch_name(self) -> str:
+        return self.fault
+
+    def level(self, plant: PlantFaultSwitch) -> bool | float:
+        if self.severity is None:
+            return True
+        return plant.level(self.fault, self.severity)
+
+    def target(self) -> str:
+        graded = "" if self.severity is None else f" (severity {self.severity:g})"
+        return f"loading device: {self.fault}{graded}"
+
+    def check(self, sites: FaultSites, field: str) -> None:
+        problem = sites.plant.device_problem(self.fault, self.severity is not None)
+        if problem:
+            raise ScenarioError(f"a 'device_fault' fault: {problem}", field=field)
 
 
 # -- the union --
@@ -687,6 +722,7 @@ PLANT_FAULTS: tuple[type[PlantFaultSpec], ...] = (
     NoLightOffFault,
     HungStartFault,
     HotStartFault,
+    DeviceFault,
 )
 FAULT_SPECS: tuple[type[FaultSpec], ...] = (*SENSOR_FAULTS, *BUS_FAULTS, *PLANT_FAULTS)
 #: kind -> its class

@@ -39,16 +39,32 @@ class PlantFaultSwitch:
 
     def problem(self, spec: PlantFaultSpec) -> str | None:
         """Why ``spec`` cannot act on this bench (None: it can)."""
-        if self.switches(spec.switch) is not None:
+        switch = spec.switch_name()
+        if self.switches(switch) is not None:
             return None
         device = self.bench.plant.device
         if device is None:
-            return f"a '{spec.kind}' fault needs a loading device with a {spec.switch} switch"
+            return f"a '{spec.kind}' fault needs a loading device with a {switch} switch"
         own = ", ".join(device.faults.names) if device.faults is not None else "none"
         return (
-            f"a '{spec.kind}' fault needs a loading device with a {spec.switch} switch "
+            f"a '{spec.kind}' fault needs a loading device with a {switch} switch "
             f"(this bench has {type(device).__name__}, whose fault switches are: {own})"
         )
+
+    def device_problem(self, switch: str, graded: bool) -> str | None:
+        """Why the loading device's ``switch`` cannot be set as a ``graded`` (a severity)
+        or an on/off fault (None: it can)."""
+        device = self.bench.plant.device
+        faults = device.faults if device is not None else None
+        if device is None or faults is None or switch not in faults.names:
+            own = ", ".join(faults.names) if faults is not None else "none"
+            what = type(device).__name__ if device is not None else "no loading device"
+            return f"this bench has {what}, whose fault switches are: {own}; not {switch!r}"
+        on_off = isinstance(getattr(faults, switch), bool)
+        if graded == on_off:
+            need = "no severity (it is on or off)" if on_off else "a severity (it is graded)"
+            return f"the switch {switch!r} takes {need}"
+        return None
 
     def level(self, switch: str, severity: float) -> float:
         """The value of ``switch`` for ``severity`` (the device's mapping, if it has it)."""
@@ -59,7 +75,8 @@ class PlantFaultSwitch:
 
     def turn_on(self, spec: PlantFaultSpec, t_s: float) -> None:
         """Start ``spec``: its switch to the fault's value (checked)."""
-        self._owner(spec.switch).set(spec.switch, spec.level(self))
+        name = spec.switch_name()
+        self._owner(name).set(name, spec.level(self))
         self.note_start(spec, t_s)
 
     def note_start(self, spec: PlantFaultSpec, t_s: float) -> None:
@@ -77,9 +94,9 @@ class PlantFaultSwitch:
     def turn_off(self, spec: PlantFaultSpec) -> None:
         """End ``spec``: its switch back to healthy."""
         self._start_s.pop(spec.id, None)
-        owner = self._owner(spec.switch)
-        default = next(f.default for f in fields(owner) if f.name == spec.switch)
-        setattr(owner, spec.switch, default)
+        owner = self._owner(spec.switch_name())
+        default = next(f.default for f in fields(owner) if f.name == spec.switch_name())
+        setattr(owner, spec.switch_name(), default)
 
     def _owner(self, switch: str) -> FaultSwitches:
         owner = self.switches(switch)
