@@ -220,6 +220,10 @@ def test_the_named_time_constant_is_the_plants_smallest(name: str) -> None:
     profile = load_profile(name)
     field, value_s = smallest_time_constant(profile)
     assert value_s == build_plant(profile).min_time_constant_s()
+    if field == "loading_device":  # derived, not one setting (a pump's water column)
+        assert profile.loading_device is not None
+        assert value_s == profile.loading_device.build().min_time_constant_s
+        return
     node: object = profile
     for part in field.split("."):
         node = getattr(node, part)
