@@ -14,7 +14,7 @@ from hilgw.profile.artifacts import build_artifacts, plant_quantities
 from hilgw.profile.loader import bundled_dir, load_profile
 from hilgw.profile.schema import Profile
 from hilgw.ui.mnemonic import SVG_NS, channel_location, mnemonic_svg
-from hilgw.ui.mnemonic_layout import device_kind
+from hilgw.ui.mnemonic_devices import device_kind
 
 PROFILES = sorted(path.stem for path in bundled_dir("device_profiles").glob("*.yaml"))
 NS = {"svg": SVG_NS}
@@ -30,6 +30,16 @@ COMPONENTS: dict[str, tuple[set[str], set[str]]] = {
     "synchronous_generator": (
         {"excitation", "resistor_sections", "resistor_section_1"},
         {"sync-generator", "resistor-banks", "reducer"},
+    ),
+    "dc_generator_inverter": (
+        {"excitation", "inverter"},
+        {"dc-generator", "reducer", "inverter", "network"},
+    ),
+    "synchronous_drive": ({"drive"}, {"sync-machine", "reducer", "drive", "network"}),
+    "water_pump": (
+        {"pump_valve"},
+        {"reducer", "pumps", "pump-1", "suction-header", "discharge-header", "control-valve"}
+        | {"basin", "cooling-tower"},
     ),
     "field_compressor": (set(), {"driven-compressor"}),
 }
@@ -246,3 +256,115 @@ def test_resistor_sections_carry_the_connected_count() -> None:
     assert len([name for name in actuators if name.startswith("resistor_section_")]) == 12
     assert channel_location(registry["i_phase_a"]) == "generator"
     assert channel_location(registry["sections_on"]) == "resistor"
+
+
+def _located(root: ET.Element) -> dict[str | None, str]:
+    """Each value's channel and the location of the panel it sits in."""
+    return {
+        el.get("data-channel"): (g.get("class") or "").split("location-")[1]
+        for g in root.iter()
+        if "location-" in (g.get("class") or "")
+        for el in _values(g)
+    }
+
+
+#: Key channels of the electric and pump benches and where each one's panel sits.
+BENCH_LOCATIONS: dict[str, dict[str, str]] = {
+    "gpu12-pumps": {
+        "p_pump_suction_1_kpa": "pumps",
+        "p_pump_discharge_2_kpa": "pumps",
+        "npsh_available_m": "pumps",
+        "cavitation_margin_m": "pumps",
+        "cavitation_margin_low": "pumps",
+        "pump_head_m": "pumps",
+        "n_pump_rpm": "pumps",
+        "q_pump_water_m3_s": "pumps",
+        "pump_delivering_1": "pumps",
+        "pump_valve_pos": "pump_valve",
+        "pump_valve_closed_ls": "pump_valve",
+        "t_basin_c": "basin",
+        "t_tower_outlet_c": "basin",
+        "t_pump_supply_1_c": "basin",
+        "t_pump_return_2_c": "basin",
+        "oil_pump_running_1": "oil",  # the engine's oil pump, not one of the load's
+        "torque_knm": "output_shaft",
+    },
+    "gpu12-dcinverter": {
+        "p_network_kw": "network",
+        "i_network_a": "network",
+        "regenerated_share": "network",
+        "p_converter_loss_kw": "converter",
+        "inverter_running": "converter",
+        "i_armature_ref_a": "converter",
+        "i_armature_a": "generator",
+        "i_field_a": "generator",
+        "u_excitation_v": "generator",
+        "t_reducer_oil_1_c": "reducer",
+    },
+    "gpu12-syncdrive": {
+        "p_network_kw": "network",
+        "pf_network": "network",
+        "regenerated_share": "network",
+        "t_converter_c": "converter",
+        "converter_temp_high": "converter",
+        "drive_ready": "converter",
+        "torque_ref_fb_knm": "converter",
+        "i_stator_a": "generator",
+        "winding_temp_high": "generator",
+        "t_reducer_bearing_c": "reducer",
+    },
+    "gpu12-dcgen": {"i_field_a": "generator", "r_load_ohm": "resistor"},
+    "gpu12-syncgen": {"i_field_a": "generator", "u_line_v": "generator"},
+}
+
+
+@pytest.mark.parametrize("name", sorted(BENCH_LOCATIONS))
+def test_device_channels_sit_at_their_own_device(name: str) -> None:
+    """The loading device's channels at its own drawing's locations: "other measurements"
+    holds only what the bare field unit leaves there too (gateway, enclosure, fire)."""
+    root = _parse(mnemonic_svg(load_profile(name), _registry(name)))
+    located = _located(root)
+    expected = BENCH_LOCATIONS[name]
+    assert {channel: located[channel] for channel in expected} == expected
+    field = _located(_parse(mnemonic_svg(load_profile("gpu12-field"), _registry("gpu12-field"))))
+    engine_other = {channel for channel, where in field.items() if where == "other"}
+    assert {channel for channel, where in located.items() if where == "other"} <= engine_other
+
+
+def test_device_actuators_carry_their_channels() -> None:
+    channels = {
+        (name, actuator): el.get("data-channel")
+        for name in ("gpu12-pumps", "gpu12-dcinverter", "gpu12-syncdrive")
+        for actuator, el in _actuators(
+            _parse(mnemonic_svg(load_profile(name), _registry(name)))
+        ).items()
+    }
+    assert channels[("gpu12-pumps", "pump_valve")] == "pump_valve_pos"
+    assert channels[("gpu12-dcinverter", "inverter")] == "inverter_running"
+    assert channels[("gpu12-dcinverter", "excitation")] == "u_excitation_v"
+    assert channels[("gpu12-syncdrive", "drive")] == "drive_ready"
+
+
+@pytest.mark.parametrize(("count", "drawn"), [(1, 1), (4, 4), (8, 6)])
+def test_pumps_are_drawn_by_count_and_capped(count: int, drawn: int) -> None:
+    profile = load_profile("gpu12-pumps")
+    device = profile.loading_device
+    assert device is not None
+    bench = profile.model_copy(
+        update={"loading_device": device.model_copy(update={"pump_count": count})}
+    )
+    root = _parse(mnemonic_svg(bench, _registry("gpu12-pumps")))
+    pumps = {i for i in _ids(root) if i.startswith("pump-")}
+    assert pumps == {f"pump-{k + 1}" for k in range(drawn)}
+    texts = {"".join(el.itertext()) for el in root.iter(f"{{{SVG_NS}}}text")}
+    caption = f"{count} pumps in parallel" + ("" if count == drawn else f" ({drawn} drawn)")
+    assert caption in texts
+
+
+@pytest.mark.parametrize(("name", "kv"), [("gpu12-dcinverter", "6"), ("gpu12-syncdrive", "10")])
+def test_network_is_labelled_with_its_voltage(name: str, kv: str) -> None:
+    root = _parse(mnemonic_svg(load_profile(name), _registry(name)))
+    (network,) = (el for el in root.iter() if el.get("id") == "network")
+    assert f"{kv} kV network 3~" in {
+        "".join(el.itertext()) for el in network.iter(f"{{{SVG_NS}}}text")
+    }

@@ -30,15 +30,14 @@ from xml.sax.saxutils import escape
 
 from hilgw.channels.registry import ChannelRegistry, ChannelSpec
 from hilgw.profile.schema import Profile
+from hilgw.ui.mnemonic_devices import DEVICE_DRAWERS, device_kind
 from hilgw.ui.mnemonic_layout import (
-    DEVICE_DRAWERS,
     DRAWING_HEIGHT,
     DRAWING_WIDTH,
     STROKE,
     Anchor,
     AttrValue,
     Drawing,
-    device_kind,
     draw_engine,
     label,
     num,
@@ -49,10 +48,20 @@ OTHER = "other"
 
 #: (location, tokens): the first rule with a token among a channel's words wins; words are
 #: the name (then quantity, then description) split at anything not a letter or digit.
-#: Order matters: the specific before the general (``fuel_shutoff`` before ``fuel``).
+#: Order matters: the specific before the general (``fuel_shutoff`` before ``fuel``, the
+#: pumps' ``pump_suction`` before the field unit's gas compressor's ``suction``, the
+#: converter's ``armature_ref`` before the generator's ``armature``).
 LOCATION_RULES: tuple[tuple[str, tuple[str, ...]], ...] = (
     (OTHER, ("gateway", "watchdog", "protection", "enclosure", "door", "fire", "filter")),
     (OTHER, ("gas_detected", "emergency_stop", "ventilation")),
+    ("pump_valve", ("pump_valve", "control_valve")),
+    ("basin", ("basin", "tower", "cooling_tower", "recycled", "supply_water", "return_water")),
+    ("basin", ("pump_supply", "pump_return")),
+    ("oil", ("oil_pump", "lube_pump")),  # the engine's, not the load's
+    ("pumps", ("pump", "pumps", "npsh", "cavitation_margin", "hydraulic_power")),
+    ("network", ("network", "regenerated", "grid", "mains")),
+    ("converter", ("converter", "inverter", "drive", "armature_ref", "current_reference")),
+    ("converter", ("torque_ref", "torque_reference")),
     ("brake_inlet_valve", ("brake_inlet_valve", "inlet_valve")),
     ("brake_outlet_valve", ("brake_outlet_valve", "outlet_valve")),
     ("brake_inlet", ("brake_inlet", "brake_water_in", "inlet_water", "inlet_pressure")),
@@ -69,11 +78,13 @@ LOCATION_RULES: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("ft_inlet", ("ft_inlet", "free_turbine_inlet", "t45", "p45")),
     ("exhaust", ("exhaust", "t4", "egt")),
     ("ambient", ("ambient", "inlet_air", "dp_inlet", "inlet_depression")),
+    ("reducer", ("reducer_oil", "reducer_bearing")),
     ("oil", ("oil", "bearing", "lube")),
     ("gg_shaft", ("n_t", "gg", "gas_generator", "turbocompressor", "starter")),
     ("resistor", ("resistor", "resistance", "sections")),
     ("generator", ("generator", "armature", "excitation", "exciter", "flux", "phase")),
     ("generator", ("frequency", "electrical", "stator")),
+    ("generator", ("i_field", "field_current", "winding", "airgap", "reactive", "line_voltage")),
     ("reducer", ("reducer", "gearbox")),
     ("driven_compressor", ("suction", "discharge", "gas_compressor", "surge", "pipeline")),
     ("ft_shaft", ("n_fr", "ft", "free_turbine", "strain_shaft")),
@@ -104,6 +115,11 @@ LOCATION_TITLES: Mapping[str, str] = MappingProxyType(
         "generator": "Generator",
         "resistor": "Load resistor",
         "reducer": "Reducer",
+        "converter": "Converter",
+        "network": "Supply network",
+        "pumps": "Pumps",
+        "pump_valve": "Control valve",
+        "basin": "Basin and cooling tower",
         "driven_compressor": "Gas compressor",
         OTHER: "Other measurements",
     }

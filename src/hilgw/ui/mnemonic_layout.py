@@ -1,22 +1,20 @@
-"""Drawing of the bench for the mnemonic diagram: SVG primitives, the engine, the devices.
+"""Drawing of the bench for the mnemonic diagram: SVG primitives and the engine.
 
 Everything here is plain geometry in the drawing's own frame (the shaft centre line at
 ``SHAFT_Y``); :mod:`hilgw.ui.mnemonic` places the drawing on the canvas, puts the channel
 panels around it and joins each panel to its sensor location (an :class:`Anchor`). The
-loading device is drawn by the function :data:`DEVICE_DRAWERS` holds for its kind, so a
-new device kind is one more entry there, not another branch elsewhere.
+engine ends at ``DEVICE_X``, where the loading device's drawing
+(:mod:`hilgw.ui.mnemonic_devices`, one function per device kind) takes over.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from types import MappingProxyType
 from typing import Literal
 from xml.sax.saxutils import escape, quoteattr
 
 from hilgw.channels.registry import ChannelRegistry
-from hilgw.profile.schema import Profile
 
 Band = Literal["top", "bottom", "side"]  # side: the right column (system-wide, no leader)
 AttrValue = str | float | int
@@ -24,7 +22,6 @@ SHAFT_Y = 150.0
 DRAWING_HEIGHT = 345.0  # the drawing's extent below y = 0 (water pipes included)
 DEVICE_X = 700.0  # where the output shaft meets the loading device
 DRAWING_WIDTH = 1000.0
-MAX_SECTIONS_DRAWN = 24  # a larger resistor star is drawn as 24 sections and labelled
 
 STROKE = "#333333"
 METAL = "#d9dee3"
@@ -199,155 +196,3 @@ def draw_engine(registry: ChannelRegistry) -> Drawing:
         ft_shaft=Anchor(470, 237, "bottom"),
     )
     return d
-
-
-def draw_hydraulic_brake(profile: Profile, registry: ChannelRegistry) -> Drawing:
-    """Water brake with its fill, inlet/outlet valves, hydroaccumulator and water supply."""
-    d = Drawing()
-    x0, p = DEVICE_X, d.parts
-    p.append(box(x0, 90, 130, 120, "component", METAL, id="hydraulic-brake"))
-    fill_attrs: dict[str, AttrValue] = {"x": x0 + 8, "y": 202, "width": 114, "height": 0}
-    fill_attrs.update({"class": "fill", "data-fill": "brake_fill", "fill": WATER})
-    fill_attrs.update({"data-base-y": 98, "data-full-height": 104})  # full: y 98, height 104
-    fill_channel = position_channel(registry, "brake_fill", analog_only=True)
-    if fill_channel:
-        fill_attrs["data-channel"] = fill_channel
-    p.append(tag("rect", fill_attrs))
-    p.append(label(x0 + 65, 155, "hydraulic brake", text_anchor="middle"))
-    p.append(line_path(f"M{num(x0 + 130)},110 H{num(x0 + 165)} V85", "torque-arm", STROKE, 3))
-    p.append(box(x0 + 157, 63, 16, 22, "component", "#ffffff", id="load-cell"))
-    p.append(label(x0 + 180, 78, "load cell", size=9))
-    acc = box(x0 - 90, 238, 50, 92, "component", "#ffffff")
-    acc += tag("rect", {"x": x0 - 89, "y": 290, "width": 48, "height": 39, "fill": WATER})
-    acc += label(x0 - 65, 268, "air", size=9, text_anchor="middle")
-    p.append(tag("g", {"id": "hydroaccumulator", "class": "vessel"}, acc))
-    p.append(label(x0 - 65, 232, "hydroaccumulator", size=9, text_anchor="middle"))
-    p.append(line_path(f"M{num(x0 - 200)},318 H{num(x0 - 90)}", "pipe water", WATER, 4))
-    p.append(tag("g", {"id": "water-supply"}, label(x0 - 200, 312, "water supply", size=9)))
-    p.append(line_path(f"M{num(x0 - 40)},300 H{num(x0 + 30)} V210", "pipe water", WATER, 4))
-    p.append(
-        actuator("brake_inlet_valve", position_channel(registry, "inlet_valve_pos"), valve(x0, 300))
-    )
-    p.append(line_path(f"M{num(x0 + 100)},210 V300 H{num(x0 + 200)}", "pipe water", WATER, 4))
-    outlet = valve(x0 + 100, 255, vertical=True)
-    p.append(actuator("brake_outlet_valve", position_channel(registry, "outlet_valve_pos"), outlet))
-    p.append(label(x0 + 200, 292, "drain", size=9, text_anchor="end"))
-    d.anchors.update(
-        brake=Anchor(x0 + 65, 90, "top"),
-        accumulator=Anchor(x0 - 65, 330, "bottom"),
-        brake_inlet_valve=Anchor(x0, 310, "bottom"),
-        brake_inlet=Anchor(x0 + 30, 300, "bottom"),
-        brake_outlet_valve=Anchor(x0 + 110, 255, "bottom"),
-        brake_outlet=Anchor(x0 + 170, 300, "bottom"),
-    )
-    return d
-
-
-def _generator(d: Drawing, registry: ChannelRegistry, machine_id: str, symbol: str) -> None:
-    """Reducer, generator and its exciter: what both generator kinds share."""
-    x0, y, p = DEVICE_X, SHAFT_Y, d.parts
-    p.append(line_path(f"M{num(x0 + 50)},{num(y)} H{num(x0 + 80)}", "shaft", "#555555", 7.0))
-    p.append(box(x0, y - 35, 50, 70, "component", METAL, id="reducer"))
-    p.append(label(x0 + 25, y + 50, "reducer", size=9, text_anchor="middle"))
-    circle: dict[str, AttrValue] = {"cx": x0 + 120, "cy": y, "r": 42, "id": machine_id}
-    circle.update({"class": "component", "fill": "#cfe3d4", "stroke": STROKE, "stroke-width": 1.5})
-    p.append(tag("circle", circle))
-    p.append(label(x0 + 120, y + 6, symbol, size=16, text_anchor="middle"))
-    exciter = box(x0 + 100, 45, 40, 26, "component", "#ffffff")
-    exciter += label(x0 + 120, 62, "exc.", size=9, text_anchor="middle")
-    exciter += line_path(f"M{num(x0 + 120)},71 V{num(y - 42)}", "wire", STROKE, 1.5)
-    p.append(actuator("excitation", position_channel(registry, "excitation_voltage_v"), exciter))
-    d.anchors.update(
-        generator=Anchor(x0 + 150, y - 30, "top"),
-        reducer=Anchor(x0 + 25, y + 35, "bottom"),
-    )
-
-
-def _zigzag(x: float, y: float, h: float) -> str:
-    """A resistor symbol, vertical, from (x, y) down by h."""
-    step = h / 8
-    pts = " ".join(f"l{5 if k % 2 else -5},{num(step)}" for k in range(8))
-    return line_path(f"M{num(x)},{num(y)} {pts}", "resistor", STROKE, 1.5)
-
-
-def draw_dc_generator(profile: Profile, registry: ChannelRegistry) -> Drawing:
-    """DC generator behind a reducer, feeding its load resistor."""
-    d = Drawing()
-    _generator(d, registry, "dc-generator", "G =")
-    x0, y = DEVICE_X, SHAFT_Y
-    wires = f"M{num(x0 + 162)},{num(y - 10)} H{num(x0 + 230)} V{num(y - 40)}"
-    wires += f" M{num(x0 + 162)},{num(y + 10)} H{num(x0 + 230)} V{num(y + 120)}"
-    d.parts.append(line_path(wires, "wire", STROKE, 1.5))
-    res = box(x0 + 218, y - 40, 24, 160, "component", "#f3e6c4") + _zigzag(x0 + 230, y - 30, 140)
-    res += label(x0 + 230, y + 145, "load resistor", size=9, text_anchor="middle")
-    d.parts.append(tag("g", {"id": "load-resistor", "class": "resistor-bank"}, res))
-    d.anchors["resistor"] = Anchor(x0 + 230, y + 120, "bottom")
-    return d
-
-
-def draw_synchronous_generator(profile: Profile, registry: ChannelRegistry) -> Drawing:
-    """Synchronous generator behind a reducer, feeding a switched star of resistor sections."""
-    d = Drawing()
-    _generator(d, registry, "sync-generator", "G 3~")
-    total = int(getattr(profile.loading_device, "sections_total", 1))  # drawn for its kind
-    drawn = min(total, MAX_SECTIONS_DRAWN)
-    x0, y = DEVICE_X, SHAFT_Y
-    d.parts.append(line_path(f"M{num(x0 + 162)},{num(y)} H{num(x0 + 200)}", "wire", STROKE, 1.5))
-    cols, rows = 4, -(-drawn // 4)
-    bus = f"M{num(x0 + 200)},{num(y - 60)} V{num(y - 60 + (rows - 1) * 32)}"
-    for row in range(rows):
-        ry = y - 60 + row * 32
-        bus += f" M{num(x0 + 200)},{num(ry)} H{num(x0 + 213 + (cols - 1) * 22)}"
-        bus += f" M{num(x0 + 213)},{num(ry + 24)} H{num(x0 + 213 + (cols - 1) * 22)}"
-    sections = [line_path(bus, "wire", STROKE, 1.5)]
-    for k in range(drawn):
-        sx, sy = x0 + 213 + (k % cols) * 22, y - 60 + (k // cols) * 32
-        sections.append(actuator(f"resistor_section_{k + 1}", "", _zigzag(sx, sy, 24)))
-    text = f"{total} resistor sections" + ("" if drawn == total else f" ({drawn} drawn)")
-    ty = y - 60 + rows * 32 + 6
-    bank = "".join(sections) + label(x0 + 245, ty, text, size=9, text_anchor="middle")
-    attrs: dict[str, AttrValue] = {"id": "resistor-banks", "class": "resistor-bank"}
-    attrs["data-actuator"] = "resistor_sections"
-    connected = position_channel(registry, "sections_connected")
-    if connected:
-        attrs["data-channel"] = connected
-    d.parts.append(tag("g", attrs, bank))
-    d.anchors["resistor"] = Anchor(x0 + 245, ty - 10, "bottom")
-    return d
-
-
-def draw_driven_compressor(profile: Profile, registry: ChannelRegistry) -> Drawing:
-    """Eq. 8's field unit: the free turbine drives the station's gas compressor."""
-    d = Drawing()
-    x0, y, p = DEVICE_X, SHAFT_Y, d.parts
-    pts = [(x0, y - 40), (x0 + 110, y - 75), (x0 + 110, y + 75), (x0, y + 40)]
-    p.append(polygon(pts, "component", "#d8e6cf", id="driven-compressor"))
-    p.append(label(x0 + 55, y + 100, "gas compressor (eq. 8)", text_anchor="middle"))
-    gas = f"M{num(x0 - 40)},{num(y + 130)} H{num(x0 + 20)} V{num(y + 35)}"
-    gas += f" M{num(x0 + 110)},{num(y - 50)} H{num(x0 + 190)} V{num(y - 110)}"
-    p.append(line_path(gas, "pipe gas", "#7a9a5a", 4))
-    p.append(label(x0 - 40, y + 122, "suction", size=9))
-    p.append(label(x0 + 195, y - 100, "discharge", size=9))
-    d.anchors["driven_compressor"] = Anchor(x0 + 55, y - 58, "top")
-    return d
-
-
-DeviceDrawer = Callable[[Profile, ChannelRegistry], Drawing]
-
-#: The loading device's drawing by its kind (the pydantic discriminator; "field_compressor"
-#: for the field model of eq. 8, which has no loading device of its own).
-DEVICE_DRAWERS: Mapping[str, DeviceDrawer] = MappingProxyType(
-    {
-        "hydraulic_brake": draw_hydraulic_brake,
-        "dc_generator": draw_dc_generator,
-        "synchronous_generator": draw_synchronous_generator,
-        "field_compressor": draw_driven_compressor,
-    }
-)
-
-
-def device_kind(profile: Profile) -> str:
-    """The key of :data:`DEVICE_DRAWERS` for a profile ("" for a bare shaft end)."""
-    if profile.loading_device is not None:
-        return profile.loading_device.kind
-    return "field_compressor" if profile.engine.model == "field" else ""
