@@ -256,10 +256,12 @@ class Station:
     # -- commands --
 
     async def operate(self, request: web.Request) -> web.Response:
-        bench = self._bench(request)
+        # a read-only station refuses every command, for a bench it knows or not (yet):
+        # the refusal does not depend on discovery (CI: 404 for a bench not seen yet)
         if self.settings.read_only:
             self.counters["refused"] += 1
             raise web.HTTPForbidden(text="this station is read-only\n")
+        bench = self._bench(request)
         try:
             body = await request.json()
         except ValueError:
