@@ -489,9 +489,15 @@ def test_timing_claim_periods_on_the_bus_in_real_time() -> None:
 # -- protection trips --
 
 
+#: the default bench in one file (tests/test_profile_inheritance.py keeps it equal)
+FLAT_DEFAULT = Path(__file__).parent / "fixtures" / "gpu12-hydrobrake-flat.yaml"
+
+
 def _overspeed_profile(tmp_path: Path, threshold_rpm: float) -> str:
-    """The default profile with the free-turbine overspeed trip lowered to ``threshold``."""
-    text = Path(PROFILE).read_text(encoding="utf-8")
+    """The default profile with the free-turbine overspeed trip lowered to ``threshold``
+    (edited in the default bench written out in one file: the bundled one inherits the
+    trip from its base)."""
+    text = FLAT_DEFAULT.read_text(encoding="utf-8")
     old = "{name: ft_overspeed, channels: [n_fr_fast_rpm], above: 7250.0,"
     assert old in text
     path = tmp_path / "overspeed.yaml"
