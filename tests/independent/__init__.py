@@ -1,0 +1,1 @@
+"""Independent implementations the tests hold the package's models against."""
