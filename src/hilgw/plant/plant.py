@@ -25,6 +25,7 @@ the torque arm) reports them, so they follow a drifting load cell, while
 from __future__ import annotations
 
 import math
+from operator import add
 
 from hilgw.errors import ConfigError, PlantError
 from hilgw.plant.ambient import Ambient
@@ -201,7 +202,10 @@ class Plant:
         dx = self._rates
         start = self.state
         self.evaluate(start, dx)
-        x = [value + dt_s * rate for value, rate in zip(start, dx)]  # noqa: B905 (hot path)
+        # x = start + dt*dx, element by element: map with the float's own multiply is the
+        # same arithmetic as the comprehension [v + dt_s*r for v, r in zip(start, dx)]
+        # (the same two roundings in the same order) at about half its cost per step
+        x = list(map(add, start, map(float(dt_s).__mul__, dx)))
         self.clamp(x)
         self.gas_generator.update_flame(x, GG)
         self.state = x
