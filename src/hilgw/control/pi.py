@@ -21,17 +21,21 @@ class PiController:
 
     def update(self, error: float, dt_s: float, feedforward: float = 0.0) -> float:
         """One controller step; returns the clamped output."""
+        # runs several times per solver step: each attribute read once, and kp*error
+        # reused (the integral's increment is (kp*error)*dt/ti, the same product first)
         proportional = self.kp * error
-        integral = self.integral + self.kp * error * dt_s / self.ti_s
-        low = self.out_min - feedforward - proportional
-        high = self.out_max - feedforward - proportional
+        integral = self.integral + proportional * dt_s / self.ti_s
+        out_min = self.out_min
+        out_max = self.out_max
+        low = out_min - feedforward - proportional
+        high = out_max - feedforward - proportional
         if integral > high:
             integral = high
         elif integral < low:
             integral = low
         self.integral = integral
         out = feedforward + proportional + integral
-        return self.out_min if out < self.out_min else (self.out_max if out > self.out_max else out)
+        return out_min if out < out_min else (out_max if out > out_max else out)
 
     def preset(self, output: float, feedforward: float = 0.0) -> None:
         """Initialise the integral so the output is ``output`` at zero error (bumpless)."""
@@ -50,11 +54,13 @@ class RateLimiter:
     def update(self, target: float, dt_s: float) -> float:
         """Advance one step toward ``target``."""
         step = self.rate_per_s * dt_s
-        delta = target - self.value
+        value = self.value
+        delta = target - value
         if delta > step:
-            self.value += step
+            value += step
         elif delta < -step:
-            self.value -= step
+            value -= step
         else:
-            self.value = target
-        return self.value
+            value = target
+        self.value = value
+        return value
