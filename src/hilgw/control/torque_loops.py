@@ -166,9 +166,9 @@ class ExcitationTorqueLoop(TorqueLoop):
             self.pi.integral = 0.0
             self.machine.commands.excitation_control_v = 0.0
             return
-        self.machine.commands.excitation_control_v = self.pi.update(
-            self.relative_error(demand_nm, torque_nm), dt_s
-        )
+        floor = self._floor_nm  # relative_error(), written out (every solver step)
+        relative_error = (demand_nm - torque_nm) / (floor if floor > demand_nm else demand_nm)
+        self.machine.commands.excitation_control_v = self.pi.update(relative_error, dt_s)
 
     def preset(self) -> None:
         self.pi.preset(self.machine.commands.excitation_control_v)

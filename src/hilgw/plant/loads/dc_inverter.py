@@ -154,11 +154,19 @@ class DcInverter(DcMachine):
 
     def evaluate(self, x: list[float], i: int, n_fr_rpm: float, dx: list[float]) -> float:
         """The machine's rates, the current loop, the winding's heating and the torque."""
-        self.excitation.evaluate(x, i, self.commands.excitation_control_v, dx)
+        cmd = self.commands
+        self.excitation.evaluate(x, i, cmd.excitation_control_v, dx)
         flux = x[i + 1]
         current = x[i + CURRENT]
         emf = self._k_emf * flux * n_fr_rpm
-        target = self.current_target_a(self.commands.current_reference_a, emf)
+        # current_target_a(), written out: this runs on every solver step
+        target = 0.0
+        if cmd.inverter_enabled and not emf <= 0.0:  # (its test, the same for a NaN)
+            reference = cmd.current_reference_a
+            limit = emf / self._r_a
+            limit = limit if limit < self._i_max else self._i_max
+            if not reference < 0.0:
+                target = reference if reference < limit else limit
         dx[i + CURRENT] = (target - current) / self._t_i
         electromagnetic = self.torque_per_flux_a * flux * current
         faults = self.faults

@@ -86,6 +86,13 @@ class Excitation:
     def __init__(self, params: ExcitationParams) -> None:
         self.params = params
         self.magnetisation = params.magnetisation.build("magnetisation")
+        # evaluate() runs on every solver step: the parameters it reads, folded into
+        # plain attributes (the parameters are frozen)
+        self._control_max_v = params.control_max_v
+        self._exciter_gain = params.exciter_gain
+        self._exciter_time_constant_s = params.exciter_time_constant_s
+        self._rated_field_voltage_v = params.rated_field_voltage_v
+        self._flux_time_constant_s = params.field_time_constant_s + params.eddy_time_constant_s
 
     @property
     def min_time_constant_s(self) -> float:
@@ -93,15 +100,24 @@ class Excitation:
 
     def evaluate(self, x: list[float], i: int, control_v: float, dx: list[float]) -> None:
         """Write the exciter and flux rates."""
-        p = self.params
-        u_ec = min(max(control_v, 0.0), p.control_max_v)
-        dx[i] = (p.exciter_gain * u_ec - x[i]) / p.exciter_time_constant_s
-        target = self.magnetisation(x[i] / p.rated_field_voltage_v)
-        dx[i + 1] = (target - x[i + 1]) / (p.field_time_constant_s + p.eddy_time_constant_s)
+        # min(max(control_v, 0.0), control_max_v) written out with the builtins' exact
+        # results (max keeps its first argument unless the second is larger, min unless
+        # it is smaller): this runs on every solver step
+        u_ec = 0.0 if control_v < 0.0 else control_v
+        limit = self._control_max_v
+        if limit < u_ec:
+            u_ec = limit
+        exciter_v = x[i]
+        dx[i] = (self._exciter_gain * u_ec - exciter_v) / self._exciter_time_constant_s
+        target = self.magnetisation.value(exciter_v / self._rated_field_voltage_v)
+        dx[i + 1] = (target - x[i + 1]) / self._flux_time_constant_s
 
     def clamp(self, x: list[float], i: int) -> None:
-        x[i] = max(x[i], 0.0)
-        x[i + 1] = max(x[i + 1], 0.0)
+        # x[k] = max(x[k], 0.0), written out (every solver step)
+        if x[i] < 0.0:
+            x[i] = 0.0
+        if x[i + 1] < 0.0:
+            x[i + 1] = 0.0
 
     def field_current_a(self, flux_rel: float) -> float:
         """The field current that makes ``flux_rel`` (the magnetisation curve inverted)."""
@@ -182,6 +198,8 @@ class ElectricMachine(LoadingDevice):
         self._bearing_c_per_j = 1.0 / reducer.bearing.heat_capacity_j_per_k
         self._bearing_g = reducer.bearing.conductance_w_per_k
         self._bearing_coolant_c = reducer.bearing.coolant_c
+        self._friction_nm = params.friction_nm
+        self._friction_smoothing_rpm = params.friction_smoothing_rpm
 
     @property
     def inertia_kg_m2(self) -> float:
@@ -227,7 +245,12 @@ class ElectricMachine(LoadingDevice):
         return the friction torque (which heats the bearing). ``oil_cooling`` scales the
         oil cooler's conductance (below 1: a failed cooler, for a device's fault switch)."""
         omega = n_fr_rpm * RPM_TO_RAD_S
-        friction = self.friction_nm(n_fr_rpm)
+        # friction_nm() (coulomb_friction_nm), written out: this runs on every solver step
+        smoothing = self._friction_smoothing_rpm
+        if n_fr_rpm >= smoothing:
+            friction = self._friction_nm
+        else:
+            friction = self._friction_nm * n_fr_rpm / smoothing if n_fr_rpm > 0.0 else 0.0
         power_w = electromagnetic_nm * omega
         oil_w = self._loss_share * power_w if power_w > 0.0 else 0.0
         cooling_w = oil_cooling * self._oil_g * (x[i + 2] - self._oil_coolant_c)
