@@ -174,6 +174,14 @@ class SynchronousDrive(LoadingDevice):
         self._core_nm_per_rpm = self._core_w_per_rpm2 / RPM_TO_RAD_S
         self._three_r = 3.0 * p.stator_resistance_ohm
         self._conv_loss_share = 1.0 - p.converter_efficiency
+        self._friction = p.friction_nm
+        self._friction_smoothing_rpm = p.friction_smoothing_rpm
+        # the thermal nodes' heat balances with their parameters folded (the same
+        # arithmetic as ThermalNodeParams.rate_c_per_s)
+        self._winding_node = p.winding.node()
+        self._converter_node = p.converter.node()
+        self._oil_node = reducer.oil.node()
+        self._bearing_node = reducer.bearing.node()
 
     # -- the device interface --
 
@@ -195,8 +203,9 @@ class SynchronousDrive(LoadingDevice):
         ]
 
     def friction_nm(self, n_fr_rpm: float) -> float:
-        p = self.params
-        return coulomb_friction_nm(p.friction_nm, n_fr_rpm, p.friction_smoothing_rpm)
+        # the parameters folded in __init__: evaluate() and the loop's feedforward call
+        # this on every solver step
+        return coulomb_friction_nm(self._friction, n_fr_rpm, self._friction_smoothing_rpm)
 
     def torque_limit_nm(self, n_g_rpm: float) -> float:
         """The drive's torque limit on the machine shaft: its torque, or its power above
@@ -220,26 +229,38 @@ class SynchronousDrive(LoadingDevice):
     def evaluate(self, x: list[float], i: int, n_fr_rpm: float, dx: list[float]) -> float:
         n_g = n_fr_rpm * self._inv_ratio
         m_ag = x[i]
-        dx[i] = (self.reference_nm(n_g) - m_ag) * self._inv_lag
-        enabled = self.commands.drive_enabled
+        cmd = self.commands
+        enabled = cmd.drive_enabled
+        # reference_nm() and torque_limit_nm(), written out: this runs on every solver step
+        reference = 0.0
+        if enabled:
+            ref = cmd.torque_reference_knm * 1000.0
+            if not ref <= 0.0:  # (reference_nm's test, the same for a NaN)
+                omega_g = n_g * RPM_TO_RAD_S
+                limit = self._max_torque_nm
+                if omega_g * limit > self._max_power_w:
+                    limit = self._max_power_w / omega_g
+                reference = ref if ref < limit else limit
+        dx[i] = (reference - m_ag) * self._inv_lag
         core_nm = self._core_nm_per_rpm * n_g if enabled and n_g > 0.0 else 0.0
         electromagnetic = (m_ag + core_nm) * self._to_shaft
         current = m_ag * self._amps_per_nm
         copper_w = self._three_r * current * current
         stator_w = m_ag * n_g * RPM_TO_RAD_S - copper_w
         conv_w = self._conv_loss_share * (stator_w if stator_w > 0.0 else -stator_w)
-        dx[i + 1] = self.winding.rate_c_per_s(x[i + 1], copper_w)
-        dx[i + 2] = self.converter.rate_c_per_s(x[i + 2], conv_w)
+        dx[i + 1] = self._winding_node.rate_c_per_s(x[i + 1], copper_w)
+        dx[i + 2] = self._converter_node.rate_c_per_s(x[i + 2], conv_w)
         omega = n_fr_rpm * RPM_TO_RAD_S
         friction = self.friction_nm(n_fr_rpm)
         transmitted_w = electromagnetic * omega
         oil_w = self._reducer_loss_share * transmitted_w if transmitted_w > 0.0 else 0.0
-        dx[i + 3] = self.oil.rate_c_per_s(x[i + 3], oil_w)
-        dx[i + 4] = self.bearing.rate_c_per_s(x[i + 4], friction * omega)
+        dx[i + 3] = self._oil_node.rate_c_per_s(x[i + 3], oil_w)
+        dx[i + 4] = self._bearing_node.rate_c_per_s(x[i + 4], friction * omega)
         return electromagnetic + friction
 
     def clamp(self, x: list[float], i: int) -> None:
-        x[i] = max(x[i], 0.0)
+        if x[i] < 0.0:  # x[i] = max(x[i], 0.0), written out (every solver step)
+            x[i] = 0.0
 
     def torque_loop(self, params: TorqueLoopParams) -> TorqueLoop:
         # imported here: the torque loops import the devices

@@ -149,16 +149,30 @@ class SynchronousGenerator(ElectricMachine):
         )
         self._r_s = params.stator_resistance_ohm
         self._torque_per_w_rpm = 1.0 / (RPM_TO_RAD_S * params.reducer.efficiency)
+        self._sections_total = params.sections_total
+        self._section_resistance_ohm = params.section_resistance_ohm
+        # the thermal nodes' heat balances with their parameters folded (the same
+        # arithmetic as ThermalNodeParams.rate_c_per_s)
+        self._winding_node = self.winding.node()
+        self._resistors_node = self.resistors.node()
 
     def initial_state(self) -> list[float]:
         return [*super().initial_state(), self.winding.coolant_c, self.resistors.coolant_c]
 
     def load_resistance_ohm(self) -> float:
         """Per-phase load resistance (infinite with the breaker or every section open)."""
-        if not self.commands.breaker_closed:
+        # min(max(sections, 0), total) written out with the builtins' results, the
+        # parameters folded: evaluate() calls this on every solver step
+        cmd = self.commands
+        if not cmd.breaker_closed:
             return math.inf
-        sections = min(max(self.commands.sections_connected, 0), self.params.sections_total)
-        return self.params.section_resistance_ohm / sections if sections else math.inf
+        sections = cmd.sections_connected
+        if sections < 0:
+            sections = 0
+        total = self._sections_total
+        if total < sections:
+            sections = total
+        return self._section_resistance_ohm / sections if sections else math.inf
 
     def stator(self, flux_rel: float, n_fr_rpm: float) -> StatorPoint:
         """Speed, frequency, EMF and current at ``flux_rel`` and ``n_fr_rpm``."""
@@ -195,8 +209,8 @@ class SynchronousGenerator(ElectricMachine):
             electromagnetic = (copper_w + load_w) * self._torque_per_w_rpm / n_fr_rpm
         friction = self.reducer_rates(x, i, electromagnetic, n_fr_rpm, dx)
         k = i + MACHINE_STATE_COUNT
-        dx[k] = self.winding.rate_c_per_s(x[k], copper_w)
-        dx[k + 1] = self.resistors.rate_c_per_s(x[k + 1], load_w)
+        dx[k] = self._winding_node.rate_c_per_s(x[k], copper_w)
+        dx[k + 1] = self._resistors_node.rate_c_per_s(x[k + 1], load_w)
         return electromagnetic + friction
 
     def prepare_steady_load(self) -> None:

@@ -39,3 +39,27 @@ class ThermalNodeParams(StrictModel):
     def steady_c(self, loss_w: float) -> float:
         """The temperature at which the coolant carries ``loss_w`` away."""
         return self.coolant_c + loss_w / self.conductance_w_per_k
+
+    def node(self) -> ThermalNode:
+        """The node's heat balance with these parameters folded, for a device's
+        ``evaluate()`` (which runs on every solver step)."""
+        return ThermalNode(self)
+
+
+class ThermalNode:
+    """:meth:`ThermalNodeParams.rate_c_per_s` with the parameters in plain slots: the
+    same arithmetic in the same order, at about half the cost per call (a pydantic
+    field costs about three plain attribute reads, and a device's evaluate() runs this
+    for each of its nodes on every solver step)."""
+
+    __slots__ = ("_conductance_w_per_k", "_coolant_c", "_heat_capacity_j_per_k")
+
+    def __init__(self, params: ThermalNodeParams) -> None:
+        self._heat_capacity_j_per_k = params.heat_capacity_j_per_k
+        self._conductance_w_per_k = params.conductance_w_per_k
+        self._coolant_c = params.coolant_c
+
+    def rate_c_per_s(self, temperature_c: float, loss_w: float) -> float:
+        """dT/dt of the node at ``temperature_c`` with ``loss_w`` of heat going in."""
+        cooling_w = self._conductance_w_per_k * (temperature_c - self._coolant_c)
+        return (loss_w - cooling_w) / self._heat_capacity_j_per_k
