@@ -381,12 +381,22 @@ class HydraulicBrake(LoadingDevice):
         return torque + (self._friction_nm * n / smoothing if n > 0.0 else 0.0)
 
     def clamp(self, x: list[float], i: int) -> None:
-        for k in (i, i + 1, i + 2):
-            v = x[k]
-            if v < 0.0:
-                x[k] = 0.0
-            elif v > 1.0:
-                x[k] = 1.0
+        # valves and fill into [0, 1], the loop over the three written out (every step)
+        v = x[i]
+        if v < 0.0:
+            x[i] = 0.0
+        elif v > 1.0:
+            x[i] = 1.0
+        v = x[i + 1]
+        if v < 0.0:
+            x[i + 1] = 0.0
+        elif v > 1.0:
+            x[i + 1] = 1.0
+        v = x[i + 2]
+        if v < 0.0:
+            x[i + 2] = 0.0
+        elif v > 1.0:
+            x[i + 2] = 1.0
         v = x[i + 4]
         if v < self._min_air_volume_m3:
             x[i + 4] = self._min_air_volume_m3
