@@ -554,6 +554,9 @@ class FieldFreeTurbine:
         self.f4 = params.f4_speed.build("f4_speed", "kW", "rpm")
         self.inertia_kg_m2 = params.inertia_kg_m2
         self.t_nfr = self.inertia_kg_m2 * RPM_TO_RAD_S**2
+        # what evaluate() reads on every solver step (the parameters are frozen)
+        self._n_floor_rpm = params.n_floor_rpm
+        self._t_nfr_s_per_rpm = params.t_nfr_s_per_rpm
         self.set_ambient(ambient)
 
     def set_ambient(self, ambient: Ambient) -> None:
@@ -567,10 +570,12 @@ class FieldFreeTurbine:
 
     def evaluate(self, x: list[float], i: int, n_e_w: float, dx: list[float]) -> None:
         """Write dn_FR/dt into ``dx[i]``."""
-        p = self.params
         n_fr = x[i]
-        n_eff = n_fr if n_fr > p.n_floor_rpm else p.n_floor_rpm
-        rate = (self.speed_target_rpm(n_e_w) - n_fr) / (p.t_nfr_s_per_rpm * n_eff)
+        n_floor = self._n_floor_rpm
+        n_eff = n_fr if n_fr > n_floor else n_floor
+        # speed_target_rpm(), written out: this runs on every solver step
+        target = self.f4.value(n_e_w / 1000.0 / self._flow_factor) * self._speed_factor
+        rate = (target - n_fr) / (self._t_nfr_s_per_rpm * n_eff)
         dx[i] = 0.0 if (n_fr <= 0.0 and rate < 0.0) else rate
 
     def implied_load_w(self, n_e_w: float, n_fr_rpm: float, dn_fr_rpm_s: float) -> float:
