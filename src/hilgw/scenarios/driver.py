@@ -21,6 +21,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from itertools import repeat
 from typing import TYPE_CHECKING, Any
 
 from hilgw.errors import ScenarioError
@@ -498,8 +499,8 @@ class ScenarioDriver:
         bench = self.gateway.bench
         quantities = self.gateway.acquisition.quantities or bench.plant.snapshot()
         row = [t_s, float(max(self.index, 0)), 0.0, 0.0, 0.0]
-        get = quantities.get
-        row += [get(name, math.nan) for name in self._row_quantities]
+        # quantities.get(name, NaN) for every column, as one map (a row per cycle offline)
+        row.extend(map(quantities.get, self._row_quantities, repeat(math.nan)))
         values = self.gateway.acquisition.scp.values
         row += [values[k] for k in self._row_channels]
         self._put_commands(row)
