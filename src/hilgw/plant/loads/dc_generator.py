@@ -146,9 +146,7 @@ class DcGenerator(DcMachine):
         self.resistor = params.resistor
         self._r_stage = params.resistor_stage_ohm
         self._stages_total = params.resistor_stages_total
-        self._res_c_per_j = 1.0 / params.resistor.heat_capacity_j_per_k
-        self._res_g = params.resistor.conductance_w_per_k
-        self._res_coolant_c = params.resistor.coolant_c
+        self._resistor_node = params.resistor.node()
 
     def load_resistance_ohm(self) -> float:
         """R_L = R_stage/stages (0.0 for an open circuit: no stage in)."""
@@ -186,10 +184,9 @@ class DcGenerator(DcMachine):
         faults = self.faults
         oil_cooling = self._natural if faults.oil_cooler_lost else 1.0
         friction = self.reducer_rates(x, i, electromagnetic, n_fr_rpm, dx, oil_cooling)
-        g = self._res_g * self._natural if faults.resistor_fans_lost else self._res_g
-        t_res = x[i + RESISTOR]
+        cooling = self._natural if faults.resistor_fans_lost else 1.0
         heat_w = current * current * r_load
-        dx[i + RESISTOR] = (heat_w - g * (t_res - self._res_coolant_c)) * self._res_c_per_j
+        dx[i + RESISTOR] = self._resistor_node.rate_cooled_c_per_s(x[i + RESISTOR], heat_w, cooling)
         return electromagnetic + friction
 
     def load_connected(self) -> bool:

@@ -127,9 +127,7 @@ class DcInverter(DcMachine):
         # evaluate() runs on every solver step: its constants, folded once
         self._i_max = params.max_current_a
         self._t_i = params.current_time_constant_s
-        self._w_c_per_j = 1.0 / params.winding.heat_capacity_j_per_k
-        self._w_g = params.winding.conductance_w_per_k
-        self._w_coolant_c = params.winding.coolant_c
+        self._winding_node = params.winding.node()
 
     @property
     def min_time_constant_s(self) -> float:
@@ -172,9 +170,9 @@ class DcInverter(DcMachine):
         faults = self.faults
         oil_cooling = self._natural if faults.oil_cooler_lost else 1.0
         friction = self.reducer_rates(x, i, electromagnetic, n_fr_rpm, dx, oil_cooling)
-        g = self._w_g * self._natural if faults.winding_cooling_lost else self._w_g
+        cooling = self._natural if faults.winding_cooling_lost else 1.0
         heat_w = current * current * self._r_a
-        dx[i + WINDING] = (heat_w - g * (x[i + WINDING] - self._w_coolant_c)) * self._w_c_per_j
+        dx[i + WINDING] = self._winding_node.rate_cooled_c_per_s(x[i + WINDING], heat_w, cooling)
         return electromagnetic + friction
 
     def clamp(self, x: list[float], i: int) -> None:

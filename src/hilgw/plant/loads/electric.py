@@ -192,12 +192,8 @@ class ElectricMachine(LoadingDevice):
         self.bearing = reducer.bearing
         # evaluate() runs on every solver step: its constants, folded once
         self._loss_share = 1.0 - reducer.efficiency
-        self._oil_c_per_j = 1.0 / reducer.oil.heat_capacity_j_per_k
-        self._oil_g = reducer.oil.conductance_w_per_k
-        self._oil_coolant_c = reducer.oil.coolant_c
-        self._bearing_c_per_j = 1.0 / reducer.bearing.heat_capacity_j_per_k
-        self._bearing_g = reducer.bearing.conductance_w_per_k
-        self._bearing_coolant_c = reducer.bearing.coolant_c
+        self._oil_node = reducer.oil.node()
+        self._bearing_node = reducer.bearing.node()
         self._friction_nm = params.friction_nm
         self._friction_smoothing_rpm = params.friction_smoothing_rpm
 
@@ -253,12 +249,8 @@ class ElectricMachine(LoadingDevice):
             friction = self._friction_nm * n_fr_rpm / smoothing if n_fr_rpm > 0.0 else 0.0
         power_w = electromagnetic_nm * omega
         oil_w = self._loss_share * power_w if power_w > 0.0 else 0.0
-        cooling_w = oil_cooling * self._oil_g * (x[i + 2] - self._oil_coolant_c)
-        dx[i + 2] = (oil_w - cooling_w) * self._oil_c_per_j
-        bearing_w = friction * omega
-        dx[i + 3] = (
-            bearing_w - self._bearing_g * (x[i + 3] - self._bearing_coolant_c)
-        ) * self._bearing_c_per_j
+        dx[i + 2] = self._oil_node.rate_cooled_c_per_s(x[i + 2], oil_w, oil_cooling)
+        dx[i + 3] = self._bearing_node.rate_c_per_s(x[i + 3], friction * omega)
         return friction
 
     def evaluate(self, x: list[float], i: int, n_fr_rpm: float, dx: list[float]) -> float:

@@ -63,3 +63,12 @@ class ThermalNode:
         """dT/dt of the node at ``temperature_c`` with ``loss_w`` of heat going in."""
         cooling_w = self._conductance_w_per_k * (temperature_c - self._coolant_c)
         return (loss_w - cooling_w) / self._heat_capacity_j_per_k
+
+    def rate_cooled_c_per_s(
+        self, temperature_c: float, loss_w: float, cooling_share: float
+    ) -> float:
+        """dT/dt with the conductance scaled by ``cooling_share`` (below 1: a failed fan or
+        oil cooler leaves natural convection, a device's fault switch)."""
+        conductance = self._conductance_w_per_k * cooling_share
+        cooling_w = conductance * (temperature_c - self._coolant_c)
+        return (loss_w - cooling_w) / self._heat_capacity_j_per_k
