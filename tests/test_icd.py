@@ -20,8 +20,10 @@ from pathlib import Path
 import can
 import cantools
 import pytest
+from cantools.database.namedsignalvalue import NamedSignalValue
 
 from hilgw.cli import main
+from hilgw.control.start_sequence import SEQUENCE_STATES
 from hilgw.endpoints.base import OperatorRequest
 from hilgw.endpoints.can.codec import crc8_sae_j1850
 from hilgw.endpoints.can.dbc import dbc_text
@@ -53,6 +55,7 @@ def _gateway(profile: str | None = None, **kwargs: object) -> tuple[Gateway, str
     """A gateway (an external controller unless told) on a virtual CAN bus of its own."""
     channel = f"hilgw-icd-{os.getpid()}-{next(CHANNELS)}"
     kwargs.setdefault("controller", "external")
+    kwargs.setdefault("opcua_port", -1)
     gateway = build_gateway(
         profile,
         can_interface="virtual",
@@ -61,7 +64,6 @@ def _gateway(profile: str | None = None, **kwargs: object) -> tuple[Gateway, str
         modbus_port=-1,
         zenoh_listen="off",
         **kwargs,  # type: ignore[arg-type]
-        opcua_port=-1,
     )
     return gateway, channel
 
@@ -81,6 +83,8 @@ class Peer:
     icd: Icd
     counters: dict[int, int] = field(default_factory=dict)
     latest: dict[str, float] = field(default_factory=dict)
+    #: the newest value of each enumerated signal, named by the DBC's value table
+    named: dict[str, str] = field(default_factory=dict)
     beat: int = 0
     #: command frames sent (each is accepted or rejected by the gateway)
     sent: int = 0
@@ -152,6 +156,12 @@ class Peer:
                     message.arbitration_id, message.data, decode_choices=False
                 )
                 self.latest.update({k: float(v) for k, v in decoded.items()})  # type: ignore[arg-type]
+                names = self.db.decode_message(
+                    message.arbitration_id, message.data, decode_choices=True
+                )
+                self.named.update(
+                    {k: str(v) for k, v in names.items() if isinstance(v, NamedSignalValue)}
+                )
 
     def step(self, values: dict[str, float], cycles: int = 10, beat: bool = True) -> None:
         """One command period: the command frames, then SYNC for its cycles."""
@@ -493,16 +503,18 @@ def test_timing_claim_periods_on_the_bus_in_real_time() -> None:
 FLAT_DEFAULT = Path(__file__).parent / "fixtures" / "gpu12-hydrobrake-flat.yaml"
 
 
-def _overspeed_profile(tmp_path: Path, threshold_rpm: float) -> str:
-    """The default profile with the free-turbine overspeed trip lowered to ``threshold``
-    (edited in the default bench written out in one file: the bundled one inherits the
-    trip from its base)."""
+def _overspeed_profile(
+    tmp_path: Path, threshold_rpm: float, trip: str = "ft_overspeed", channel: str = "n_fr_fast_rpm"
+) -> str:
+    """The default profile with the overspeed trip ``trip`` (on ``channel``) lowered to
+    ``threshold`` (edited in the default bench written out in one file: the bundled one
+    inherits the trip from its base)."""
     text = FLAT_DEFAULT.read_text(encoding="utf-8")
-    old = "{name: ft_overspeed, channels: [n_fr_fast_rpm], above: 7250.0,"
-    assert old in text
-    path = tmp_path / "overspeed.yaml"
-    new = f"{{name: ft_overspeed, channels: [n_fr_fast_rpm], above: {threshold_rpm},"
-    path.write_text(text.replace(old, new), encoding="utf-8")
+    head = f"{{name: {trip}, channels: [{channel}], above: "
+    start = text.index(head) + len(head)
+    end = text.index(",", start)
+    path = tmp_path / f"{trip}.yaml"
+    path.write_text(text[:start] + f"{threshold_rpm}" + text[end:], encoding="utf-8")
     return str(path)
 
 
@@ -663,6 +675,13 @@ def _numbers(icd: Icd) -> list[str]:
         out += [t.name, t.condition, t.clear_rule]
     for r in icd.channels:
         out += [r.name, f"{r.low:g} .. {r.high:g}", f"{r.rate_hz:g} Hz"]
+        out += [r.opcua_node_id or "", r.opcua_browse_path or ""]
+    assert icd.state_channels and icd.opcua_methods
+    for r in icd.state_channels:
+        out += [", ".join(f"{code} {name}" for code, name in r.values)]
+    for method in icd.opcua_methods:
+        out += list(method)
+    out += [icd.opcua_url, icd.opcua_namespace]
     for state, meaning in icd.states:
         out += [state, meaning]
     for tr in icd.transitions:
@@ -718,17 +737,21 @@ def test_state_machine_waiting_controlled_start_stop() -> None:
     for peer in _peer(None, start_speed_rpm=None, start_power_kw=None):
         gateway, icd = peer.gateway, peer.icd
         assert [state for state, _ in icd.states] == ["waiting", "controlled", "running", "tripped"]
-        peer.sync(10)
+        peer.sync(200)
         assert gateway.status().waiting_for_controller  # waiting
+        assert peer.named["bench_state"] == "waiting"
         _transition(icd, "waiting", "controlled")
         base = {"governor_mode": 2, "n_t_setpoint_rpm": 0, "loading_mode": 1}
         peer.step(base)
         assert not gateway.status().waiting_for_controller  # controlled
         assert gateway.bench.sequence.state == "off"
+        peer.step(base, cycles=200)  # the status frames come every 100 ms
+        assert (peer.named["bench_state"], peer.named["sequence_state"]) == ("controlled", "off")
         _transition(icd, "controlled", "running")
         peer.step({**base, "start": 1})
         assert gateway.bench.sequence.state == "crank"  # the start sequence began
         peer.step({**base, "start": 1}, cycles=200)
+        assert (peer.named["bench_state"], peer.named["sequence_state"]) == ("controlled", "crank")
         started = gateway.bench.sequence.started_at_s
         peer.step({**base, "start": 0})
         peer.step({**base, "start": 0, "stop": 1})
@@ -791,3 +814,122 @@ def test_timing_claim_a_deadline_miss_skips_and_counts() -> None:
     gaps = [b - a for a, b in pairwise(sent)]
     assert max(gaps) >= 0.09  # the stall's frames were skipped, not sent late
     assert abs(now_drift) <= 2 * icd.timing.cycle_s
+
+
+# -- the state channels --
+
+
+HOLD = {
+    "governor_mode": 3,
+    "power_setpoint_kw": 12000,
+    "loading_mode": 1,
+    "speed_setpoint_rpm": 6500,
+}
+
+
+def _state_claims(icd: Icd) -> dict[str, dict[int, str]]:
+    return {r.name: dict(r.values) for r in icd.state_channels}
+
+
+def test_state_channels_claim_the_code_enumerations_and_the_trips(default_profile) -> None:  # type: ignore[no-untyped-def]
+    """The ICD lists the three state channels with the values the DBC's VAL_ tables name:
+    the bench states in the state machine's order, the start sequence's states, and 0 none
+    then every trip of the protection section in profile order (each trip's code)."""
+    artifacts = build_artifacts(default_profile)
+    icd = build_icd(default_profile, artifacts)
+    claims = _state_claims(icd)
+    assert list(claims) == ["bench_state", "sequence_state", "trip_cause"]
+    assert list(claims["bench_state"].values()) == [state for state, _ in icd.states]
+    assert list(claims["sequence_state"].values()) == list(SEQUENCE_STATES)
+    trips = [t.name for t in default_profile.protection.trips]
+    assert claims["trip_cause"] == dict(enumerate(["none", *trips]))
+    assert all(t.cause_code == trips.index(t.name) + 1 for t in icd.trips)
+    db = cantools.database.load_string(dbc_text(artifacts.can), "dbc")
+    assert isinstance(db, cantools.database.can.Database)
+    for name, values in claims.items():
+        signal = next(s for m in db.messages for s in m.signals if s.name == name)
+        assert {k: str(v) for k, v in signal.choices.items()} == values, name
+        assert signal.length == 8 and signal.scale == 1
+
+
+def test_bench_state_over_can_waiting_running_tripped_by_the_watchdog() -> None:
+    """Read through the DBC's value tables: waiting before the first heartbeat, running
+    after it (the bench starts at a steady point: the sequence in 'running'), tripped once
+    the watchdog fires (reaction trip), with no protection trip as the cause."""
+    for peer in _peer():
+        peer.sync(200)  # two periods of the 100 ms status frames, no command yet
+        assert peer.named["bench_state"] == "waiting"
+        assert peer.named["trip_cause"] == "none"
+        for _ in range(20):
+            peer.step(HOLD)
+        assert peer.named["bench_state"] == "running"
+        assert peer.named["sequence_state"] == "running"
+        peer.command(HOLD, beat=False)
+        peer.wait_checked()
+        peer.sync(800)  # past the 0.5 s timeout, then the next status frames
+        assert peer.gateway.commands.watchdog.fired
+        assert peer.named["bench_state"] == "tripped"
+        assert peer.named["trip_cause"] == "none"  # the watchdog is no protection trip
+        assert peer.latest["protection_tripped"] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("trip", "channel", "threshold_rpm"),
+    [("ft_overspeed", "n_fr_fast_rpm", 6300.0), ("gg_overspeed", "n_t_fast_rpm", 10000.0)],
+)
+def test_trip_cause_over_can_names_the_first_out_trip(
+    tmp_path: Path, trip: str, channel: str, threshold_rpm: float
+) -> None:
+    """An overspeed trip lowered below the running speed: trip_cause names it (the DBC's
+    value table, decoded by cantools) with the ICD's code, the bench state is tripped and
+    the sequence runs down; protection_tripped agrees."""
+    for peer in _peer(_overspeed_profile(tmp_path, threshold_rpm, trip, channel)):
+        claim = next(t for t in peer.icd.trips if t.name == trip)
+        peer.step(HOLD, cycles=200)
+        assert peer.gateway.protection.cause == trip
+        assert peer.named["trip_cause"] == trip
+        assert peer.latest["trip_cause"] == claim.cause_code
+        assert peer.named["bench_state"] == "tripped"
+        assert peer.named["sequence_state"] in ("rundown", "off")
+        assert peer.latest["protection_tripped"] == 1.0
+
+
+def test_opcua_claims_are_the_live_servers_node_ids_and_browse_paths() -> None:
+    """A live OPC UA server (the bench's, on a free port): every state channel, a command
+    and TripReset sit at the ICD's node id and browse path, and the state channels read
+    the codes of the bench's state (waiting: no heartbeat yet; no trip)."""
+    import asyncio
+
+    from asyncua import Client
+
+    gateway, _ = _gateway(
+        time_mode="realtime", start_speed_rpm=6500, start_power_kw=12000, opcua_port=0
+    )
+    icd = _icd(gateway)
+    command = next(r for r in icd.channels if r.name == "trip_reset")
+    rows = [*icd.state_channels, command]
+    methods = [(path, node_id) for path, node_id, _ in icd.opcua_methods]
+    paths = [(r.opcua_browse_path or "", r.opcua_node_id or "") for r in rows] + methods
+    index = icd.opcua_namespace_index
+
+    async def read(url: str) -> tuple[list[str], dict[str, float]]:
+        async with Client(url) as client:
+            found = []
+            for path, _ in paths:
+                parts = path.split("/")
+                assert parts[0] == "Objects"
+                node = await client.nodes.objects.get_child([f"{index}:{p}" for p in parts[1:]])
+                found.append(node.nodeid.to_string())
+            values = {}
+            for row in icd.state_channels:
+                values[row.name] = await client.get_node(row.opcua_node_id).read_value()
+            return found, values
+
+    with Running(gateway, start_timeout_s=60.0):
+        endpoint = next(e for e in gateway.endpoints if e.kind == "opcua")
+        time.sleep(0.5)  # a few status samples
+        found, values = asyncio.run(asyncio.wait_for(read(endpoint.url), 50.0))  # type: ignore[attr-defined]
+    assert found == [node_id for _, node_id in paths]
+    assert values == {"bench_state": 0.0, "sequence_state": 5.0, "trip_cause": 0.0}
+    claims = _state_claims(icd)
+    assert (claims["bench_state"][0], claims["sequence_state"][5]) == ("waiting", "running")

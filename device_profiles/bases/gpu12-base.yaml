@@ -177,6 +177,12 @@ acquisition:
        description: "runtime deadline misses (wraps: 65,535 + 1 is 0)"}
     - {name: gateway_rejected_commands, quantity: gateway_rejected_commands, unit: "", range: [0, 65535],
        rate_hz: 10, description: "command frames rejected on every endpoint (wraps: 65,535 + 1 is 0)"}
+    - {name: bench_state, quantity: gateway_bench_state, unit: "", range: [0, 255], rate_hz: 10,
+       encoding: {bits: 8}, description: "the bench's state (the ICD's state machine)"}
+    - {name: sequence_state, quantity: gateway_sequence_state, unit: "", range: [0, 255], rate_hz: 10,
+       encoding: {bits: 8}, description: "the start sequence's state"}
+    - {name: trip_cause, quantity: gateway_trip_cause, unit: "", range: [0, 255], rate_hz: 10,
+       encoding: {bits: 8}, description: "the first-out trip the protection latched (0 none, then the trips in profile order)"}
   discrete:
     - {name: gateway_watchdog_fired, quantity: gateway_watchdog_fired, above: 0.5,
        description: the controller heartbeat watchdog has fired (latched until trip_reset)}

@@ -30,7 +30,8 @@ from hilgw.channels.schema import AcquisitionParams
 from hilgw.channels.scp import ScpSystem
 from hilgw.plant.auxiliary import AuxiliaryQuantities
 
-#: the gateway's status record, offered to status channels (zero when run without one)
+#: the gateway's status record, offered to status channels (zero when run without one);
+#: the enumerated ones' codes are :mod:`hilgw.channels.value_tables`'
 GATEWAY_QUANTITIES = frozenset(
     {
         "gateway_cycle",
@@ -41,6 +42,9 @@ GATEWAY_QUANTITIES = frozenset(
         "gateway_protection_tripped",
         "gateway_controller_seen",
         "gateway_active_faults",
+        "gateway_bench_state",
+        "gateway_sequence_state",
+        "gateway_trip_cause",
     }
 )
 

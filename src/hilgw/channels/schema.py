@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, PrivateAttr, field_validator, model_validator
 
 from hilgw.channels.sensors import ComputedParams, SensorParams
 from hilgw.plant.auxiliary import AuxiliaryQuantityParams
@@ -87,6 +87,19 @@ class AnalogChannelParams(ChannelBase):
     adc_range_v: Range = (-10.0, 10.0)
     gate_s: PositiveFloat | None = Field(None, description="counting gate of a speed pickup")
     encoding: EncodingParams = EncodingParams()
+    #: the names of the codes of an enumerated status channel whose table the profile as a
+    #: whole defines (``gateway_trip_cause``: the protection's trips), never typed in the
+    #: entry: :func:`hilgw.channels.value_tables.name_trip_causes` sets it
+    _choices: dict[int, str] = PrivateAttr(default_factory=dict)
+
+    @property
+    def choices(self) -> dict[int, str]:
+        """The value table set by :meth:`set_choices` ({} for a plain analog channel)."""
+        return self._choices
+
+    def set_choices(self, table: dict[int, str]) -> None:
+        """Name the channel's codes (the entry is frozen; its private table is not)."""
+        self._choices = dict(table)
 
     @model_validator(mode="after")
     def _check_analog(self) -> AnalogChannelParams:

@@ -25,7 +25,11 @@ Where a number comes from:
 * lockstep: the CAN parameters' ``sync_id`` / ``sync_done_id`` and the layout's frame sizes.
 * timing: the runtime cycle, every frame's period and stagger offset as the CAN endpoint
   computes them (:func:`hilgw.endpoints.can.endpoint.stagger`).
-* trips: the profile's ``protection`` section (:mod:`hilgw.runtime.protection`).
+* trips: the profile's ``protection`` section (:mod:`hilgw.runtime.protection`); each
+  trip's code on the trip-cause channel and the state channels' value tables from
+  :mod:`hilgw.channels.value_tables` (the DBC's ``VAL_`` tables say the same).
+* OPC UA: each channel's node id and browse path from the address space the OPC UA
+  server serves (:func:`hilgw.endpoints.opcua.space.build_address_space`).
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from dataclasses import dataclass, field
 
 from hilgw.channels.registry import ChannelSpec
 from hilgw.channels.schema import CommandParams, DiscreteChannelParams
+from hilgw.channels.value_tables import BENCH_STATES, value_table
 from hilgw.endpoints.can.codec import COUNTER_MODULUS, crc8_sae_j1850
 from hilgw.endpoints.can.endpoint import stagger
 from hilgw.endpoints.can.layout import (
@@ -47,6 +52,13 @@ from hilgw.endpoints.can.layout import (
     CanLayout,
 )
 from hilgw.endpoints.modbus.register_map import RegisterMap
+from hilgw.endpoints.opcua.space import (
+    FOLDERS,
+    NAMESPACE_INDEX,
+    TRIP_RESET,
+    AddressSpace,
+    Folder,
+)
 from hilgw.endpoints.zenoh.kind import ZenohKeys
 from hilgw.profile.artifacts import ProfileArtifacts
 from hilgw.profile.schema import Profile
@@ -82,6 +94,11 @@ class ChannelRow:
     #: commands: None (applied at the next cycle boundary)
     latency_s: float | None
     description: str
+    #: the OPC UA variable's node id and browse path under Objects (every channel has one)
+    opcua_node_id: str | None = None
+    opcua_browse_path: str | None = None
+    #: an enumerated channel's codes and their names (the DBC's VAL_ table)
+    values: tuple[tuple[int, str], ...] = ()
 
     @property
     def fieldbuses(self) -> tuple[str, ...]:
@@ -198,6 +215,8 @@ class TripClaim:
     condition: str
     reaction: str
     clear_rule: str
+    #: the trip's code on the trip-cause channel (None: the profile has no such channel)
+    cause_code: int | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -228,6 +247,14 @@ class Icd:
     timing: TimingClaim
     trips: tuple[TripClaim, ...]
     rejections: tuple[tuple[str, str], ...] = field(default=())
+    #: the status channels that show the state machine and the trips to every fieldbus:
+    #: bench state, start-sequence state, trip cause (those the profile has)
+    state_channels: tuple[ChannelRow, ...] = ()
+    #: the OPC UA server's endpoint, namespace and methods (name, node id, what it does)
+    opcua_url: str = ""
+    opcua_namespace: str = ""
+    opcua_namespace_index: int = 0
+    opcua_methods: tuple[tuple[str, str, str], ...] = ()
 
 
 REACTIONS = {
@@ -253,7 +280,10 @@ def build_icd(profile: Profile, artifacts: ProfileArtifacts) -> Icd:
         for f in can.frames
         if f.direction == "rx"
     ]
-    rows = tuple(_row(spec, artifacts, command_cycle_s) for spec in artifacts.registry)
+    space = artifacts.view("opcua", AddressSpace)
+    nodes = _opcua_nodes(space)
+    rows = tuple(_row(spec, artifacts, command_cycle_s, nodes) for spec in artifacts.registry)
+    state_channels = tuple(r for r in rows if r.name in _state_channel_names(artifacts))
     commands = [f for f in can.frames if f.direction == "rx"]
     crc = CrcClaim(
         name="CRC-8/SAE-J1850",
@@ -342,6 +372,17 @@ def build_icd(profile: Profile, artifacts: ProfileArtifacts) -> Icd:
         lockstep=lockstep,
         timing=timing,
         trips=_trips(profile, artifacts),
+        state_channels=state_channels,
+        opcua_url=space.url,
+        opcua_namespace=space.namespace_uri,
+        opcua_namespace_index=NAMESPACE_INDEX,
+        opcua_methods=(
+            (
+                f"Objects/{space.bench_id}/{_folder('command').browse_name}/{TRIP_RESET}",
+                f"ns={NAMESPACE_INDEX};s=method.{TRIP_RESET}",
+                "one reset pulse, by the same rule as trip_reset (no arguments)",
+            ),
+        ),
         rejections=(
             ("wrong_dlc", "the frame is not the command frame's length"),
             ("checksum", "byte 7 is not the CRC of bytes 0-6"),
@@ -352,7 +393,37 @@ def build_icd(profile: Profile, artifacts: ProfileArtifacts) -> Icd:
     )
 
 
-def _row(spec: ChannelSpec, artifacts: ProfileArtifacts, command_cycle_s: float) -> ChannelRow:
+#: the gateway quantities of the status channels that carry the state machine and trips
+STATE_QUANTITIES = ("gateway_bench_state", "gateway_sequence_state", "gateway_trip_cause")
+
+
+def _state_channel_names(artifacts: ProfileArtifacts) -> set[str]:
+    return {spec.name for spec in artifacts.registry if spec.quantity in STATE_QUANTITIES}
+
+
+def _folder(identifier: str) -> Folder:
+    return next(f for f in FOLDERS if f.identifier == identifier)
+
+
+def _opcua_nodes(space: AddressSpace) -> dict[tuple[str, str], tuple[str, str]]:
+    """(role, channel) -> (node id, browse path under Objects) of every channel's variable,
+    as the address space the server builds names them."""
+    return {
+        (v.role, v.browse_name): (
+            v.node_id,
+            f"Objects/{space.bench_id}/{_folder(v.folder).browse_name}/{v.browse_name}",
+        )
+        for v in space.variables
+        if v.role != "status"
+    }
+
+
+def _row(
+    spec: ChannelSpec,
+    artifacts: ProfileArtifacts,
+    command_cycle_s: float,
+    nodes: dict[tuple[str, str], tuple[str, str]],
+) -> ChannelRow:
     frame = next(
         (
             f
@@ -374,6 +445,7 @@ def _row(spec: ChannelSpec, artifacts: ProfileArtifacts, command_cycle_s: float)
         None,
     )
     command = spec.group == "command"
+    node = nodes.get((spec.group, spec.name))
     modbus_resolution = None
     if entry is not None:
         scaled = entry.data_type in ("int16", "uint16", "int32", "uint32")
@@ -398,31 +470,28 @@ def _row(spec: ChannelSpec, artifacts: ProfileArtifacts, command_cycle_s: float)
         zenoh_key=key,
         latency_s=None if command else (period_s if period_s is not None else 1.0 / spec.rate_hz),
         description=spec.description,
+        opcua_node_id=node[0] if node else None,
+        opcua_browse_path=node[1] if node else None,
+        values=tuple(value_table(spec).items()),
     )
 
 
-STATES: tuple[tuple[str, str], ...] = (
-    (
-        "waiting",
-        "an external controller is expected and none has beaten yet: the bench holds its "
-        "start point, commands are kept but not applied (status waiting_for_controller)",
-    ),
-    (
-        "controlled",
-        "a controller's heartbeat arrived: its latest accepted commands drive the bench at "
-        "every cycle boundary (gateway_controller_seen); the engine is off or running down",
-    ),
-    (
-        "running",
-        "controlled with the engine lit: the start sequence reached 'running' (or the "
-        "bench started at a steady point), the governor in the commanded mode",
-    ),
-    (
-        "tripped",
-        "the protection latched a trip (protection_tripped = 1, trip_cause), or the "
-        "watchdog fired with reaction 'trip' (gateway_watchdog_fired = 1): fuel off, brake "
-        "to standstill, no start accepted",
-    ),
+#: what each bench state means (the codes and their order: BENCH_STATES, the state
+#: channel's value table)
+STATE_MEANINGS: dict[str, str] = {
+    "waiting": "an external controller is expected and none has beaten yet: the bench holds "
+    "its start point, commands are kept but not applied (status waiting_for_controller)",
+    "controlled": "a controller's heartbeat arrived: its latest accepted commands drive the "
+    "bench at every cycle boundary (gateway_controller_seen); the engine is off, starting "
+    "or running down",
+    "running": "controlled with the engine lit: the start sequence reached 'running' (or the "
+    "bench started at a steady point), the governor in the commanded mode",
+    "tripped": "the protection latched a trip (protection_tripped = 1, trip_cause), or the "
+    "watchdog fired with reaction 'trip' (gateway_watchdog_fired = 1): fuel off, brake "
+    "to standstill, no start accepted",
+}
+STATES: tuple[tuple[str, str], ...] = tuple(
+    (state, STATE_MEANINGS[state]) for state in BENCH_STATES
 )
 
 
@@ -554,10 +623,12 @@ def _trips(profile: Profile, artifacts: ProfileArtifacts) -> tuple[TripClaim, ..
         return ()
     standstill = ", ".join(f"{k} < {v:g} rpm" for k, v in params.standstill_rpm.items())
     reaction = (
-        "latched (protection_tripped = 1, trip_cause = the first trip): fuel shut-off valve "
+        "latched (protection_tripped = 1, trip_cause = the first trip's code): fuel shut-off valve "
         f"closed, governor off, the brake holds speed 0 at {params.stop_rate_rpm_s:g} rpm/s "
         f"until standstill ({standstill}); starts refused"
     )
+    cause = next((s for s in artifacts.registry if s.quantity == "gateway_trip_cause"), None)
+    codes = {name: code for code, name in value_table(cause).items()} if cause else {}
     out = []
     for trip in params.trips:
         if not trip.enabled:
@@ -599,6 +670,7 @@ def _trips(profile: Profile, artifacts: ProfileArtifacts) -> tuple[TripClaim, ..
                     f"longer holds ({_negation(trip.channels, trip.vote, sense, threshold)}"
                     f"{', or disarmed' if armed else ''}); refused while it holds"
                 ),
+                cause_code=codes.get(trip.name),
             )
         )
     return tuple(out)

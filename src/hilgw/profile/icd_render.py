@@ -78,6 +78,26 @@ def _buses(row: ChannelRow) -> str:
     return "; ".join(parts)
 
 
+def _values(row: ChannelRow) -> str:
+    """An enumerated channel's value table, "0 none, 1 ft_overspeed, ..."."""
+    return ", ".join(f"{code} {name}" for code, name in row.values)
+
+
+def _state_channels(icd: Icd) -> tuple[Table, ...]:
+    """The status channels that carry the bench state, the start sequence's state and the
+    trip cause to every fieldbus, with their values (empty without such channels)."""
+    if not icd.state_channels:
+        return ()
+    return (
+        Table(
+            ("status channel", "values", "carried on", "OPC UA node"),
+            tuple(
+                (r.name, _values(r), _buses(r), r.opcua_node_id or "") for r in icd.state_channels
+            ),
+        ),
+    )
+
+
 def _modbus_resolution(row: ChannelRow) -> str:
     if row.modbus_resolution is None:
         return ""
@@ -123,6 +143,7 @@ def sections(icd: Icd) -> list[Section]:
                         "rate",
                         "latency",
                         "fieldbuses",
+                        "OPC UA node",
                     ),
                     tuple(
                         (
@@ -136,6 +157,7 @@ def sections(icd: Icd) -> list[Section]:
                             f"{r.rate_hz:g} Hz",
                             _ms(r.latency_s),
                             _buses(r),
+                            r.opcua_node_id or "",
                         )
                         for r in icd.channels
                     ),
@@ -146,9 +168,15 @@ def sections(icd: Icd) -> list[Section]:
     out.append(
         Section(
             "State machine",
-            ("The states a controller drives, and the rules of every transition.",),
+            (
+                "The states a controller drives, and the rules of every transition. The "
+                "bench state, the start sequence's state and the first-out trip are status "
+                "channels: every fieldbus carries their codes, named by the value tables "
+                "below (the DBC's VAL_ tables, the Modbus map's values column).",
+            ),
             (
                 Table(("state", "meaning"), icd.states),
+                *_state_channels(icd),
                 Table(
                     ("from", "event", "to", "rule"),
                     tuple((t.source, t.event, t.target, t.rule) for t in icd.transitions),
@@ -298,13 +326,46 @@ def sections(icd: Icd) -> list[Section]:
             ),
             (
                 Table(
-                    ("trip", "condition", "cleared by", "description"),
-                    tuple((r.name, r.condition, r.clear_rule, r.description) for r in icd.trips),
+                    ("trip", "trip_cause", "condition", "cleared by", "description"),
+                    tuple(
+                        (
+                            r.name,
+                            "" if r.cause_code is None else str(r.cause_code),
+                            r.condition,
+                            r.clear_rule,
+                            r.description,
+                        )
+                        for r in icd.trips
+                    ),
                 ),
             ),
         )
     )
+    out.append(_opcua_section(icd))
     return out
+
+
+def _opcua_section(icd: Icd) -> Section:
+    """Where each channel and command sits in the OPC UA server's address space."""
+    return Section(
+        "OPC UA",
+        (
+            f"Server {icd.opcua_url}, namespace {icd.opcua_namespace} (index "
+            f"{icd.opcua_namespace_index} on the server): string node ids; browse paths are "
+            "browse names under Objects, all in that namespace. Measurements are read "
+            "(SCP: Double, discrete: Boolean, RCP: the latest block as a Float array), "
+            "commands written by trusted clients; the status record sits under Status.",
+        ),
+        (
+            Table(
+                ("channel", "node id", "browse path"),
+                tuple(
+                    (r.name, r.opcua_node_id or "", r.opcua_browse_path or "") for r in icd.channels
+                ),
+            ),
+            Table(("method", "node id", "does"), icd.opcua_methods),
+        ),
+    )
 
 
 def _md_cell(text: str) -> str:

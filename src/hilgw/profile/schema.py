@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Literal
 from pydantic import Field, model_validator
 
 from hilgw.channels.schema import AcquisitionParams
+from hilgw.channels.value_tables import name_trip_causes
 from hilgw.control.dynamometer import DynamometerParams
 from hilgw.control.governor import GovernorParams
 from hilgw.control.start_sequence import StartSequenceParams
@@ -103,4 +104,11 @@ class Profile(StrictModel):
                 raise ValueError("engine.model 'bench' (eq. 7) needs a loading_device")
         elif self.engine.field_unit is None:
             raise ValueError("engine.model 'field' (eq. 8) needs engine.field_unit")
+        return self
+
+    @model_validator(mode="after")
+    def _name_trip_causes(self) -> Profile:
+        """The trip-cause status channel's value table is the protection's trips (0 none,
+        then each trip in the section's order), so no profile types it twice."""
+        name_trip_causes(self.acquisition, [trip.name for trip in self.protection.trips])
         return self

@@ -38,7 +38,13 @@ from collections.abc import Callable
 from typing import Any, Literal, Protocol
 
 from hilgw.channels.acquisition import Acquisition
-from hilgw.channels.value_tables import TIME_MODE_CODES
+from hilgw.channels.value_tables import (
+    BENCH_STATES,
+    NO_TRIP,
+    SEQUENCE_CODES,
+    TIME_MODE_CODES,
+    trip_cause_codes,
+)
 from hilgw.endpoints.base import Endpoint
 from hilgw.profile.artifacts import ProfileArtifacts, build_artifacts, plant_quantities
 from hilgw.profile.schema import Profile
@@ -62,6 +68,7 @@ __all__ = ["Driver", "Gateway", "GatewayEvent", "GatewayStatus"]
 log = logging.getLogger(__name__)
 ControllerKind = Literal["internal", "external"]
 MODE_CODES = TIME_MODE_CODES
+BENCH_STATE_CODES = {state: code for code, state in enumerate(BENCH_STATES)}
 
 
 class Driver(Protocol):
@@ -124,6 +131,8 @@ class Gateway:
             profile.protection, self.artifacts.registry, self.bench, emit=self.emit
         )
         self.protection.on_reset = self.commands.reapply
+        #: the trip-cause channel's codes (the status record's trip_cause names, 0 none)
+        self._trip_codes = trip_cause_codes([trip.name for trip in profile.protection.trips])
         #: acts on operator requests (endpoints hand them over); who holds manual control
         self.operators = Operators(self)
         self._events_sent = 0
@@ -304,6 +313,18 @@ class Gateway:
         """The health record (the health queryable's answer) as a dict."""
         return self.health_snapshot().as_dict()
 
+    def bench_state(self) -> str:
+        """The ICD's state (:data:`hilgw.channels.value_tables.BENCH_STATES`): tripped
+        (the protection latched, or the watchdog fired with reaction 'trip'), waiting (an
+        external controller expected, no heartbeat yet), running (the start sequence is
+        in 'running': the engine lit and the governor's) or controlled."""
+        commands = self.commands
+        if self.protection.tripped or (commands.watchdog.fired and commands.reaction == "trip"):
+            return "tripped"
+        if self.controller == "external" and not commands.controller_seen:
+            return "waiting"
+        return "running" if self.bench.sequence.state == "running" else "controlled"
+
     def status_quantities(self) -> dict[str, float]:
         """The status record as quantities that status channels may read.
 
@@ -337,6 +358,9 @@ class Gateway:
             "gateway_controller_seen": 1.0 if self.commands.controller_seen else 0.0,
             "gateway_active_faults": float(len(self.active_faults)),
             "gateway_protection_tripped": 1.0 if self.protection.tripped else 0.0,
+            "gateway_bench_state": float(BENCH_STATE_CODES[self.bench_state()]),
+            "gateway_sequence_state": float(SEQUENCE_CODES[self.bench.sequence.state]),
+            "gateway_trip_cause": float(self._trip_codes[self.protection.cause or NO_TRIP]),
         }
 
     # -- running --
