@@ -235,9 +235,10 @@ subscriber.undeclare()
 latest = ask(f"{root}/latest/scp/n_fr_pickup_1_rpm")
 session.close()
 
-counts = {"scp": 0, "snapshot": 0, "rcp": 0, "status": 0, "events": 0, "other": 0}
+counts = {"scp": 0, "snapshot": 0, "overview": 0, "rcp": 0, "status": 0, "events": 0, "other": 0}
 scp_channels, n_fr, rcp, status = set(), [], {}, []
 snapshot_len, snapshot_last, errors, all_finite = None, None, [], True
+overview_len = None
 for key, payload in list(received):
     suffix = key[len(root) + 1:]
     try:
@@ -254,6 +255,9 @@ for key, payload in list(received):
         counts["snapshot"] += 1
         snapshot_len = len(item.values)
         snapshot_last = [float(v) for v in item.values]
+    elif suffix == "scp/overview" and isinstance(item, Snapshot):
+        counts["overview"] += 1
+        overview_len = len(item.values)
     elif suffix.startswith("scp/") and isinstance(item, ScpSample):
         counts["scp"] += 1
         name = suffix[4:]
@@ -275,6 +279,7 @@ for key, payload in list(received):
 print(json.dumps({
     "meta": meta, "counts": counts, "scp_channels": sorted(scp_channels), "n_fr": n_fr,
     "scp_finite": all_finite, "snapshot_len": snapshot_len, "snapshot_last": snapshot_last,
+    "overview_len": overview_len,
     "rcp": rcp, "status": status[-3:], "errors": errors[:20],
     "latest_values": [
         [k, item.value] for k, item in ((k, decode(p)) for k, p in latest)
@@ -315,6 +320,10 @@ def test_other_process_receives_every_kind_of_publication(capture: Capture) -> N
     counts = data["counts"]
     assert counts["scp"] > 1000
     assert counts["snapshot"] > 0.3 * CAPTURE_S * 1000  # every 1 ms cycle
+    # the stations' overview: the same snapshot at 50 Hz, never faster
+    overview_hz = 1.0 / endpoint.params.overview_period_s
+    assert 0.3 * CAPTURE_S * overview_hz < counts["overview"] <= CAPTURE_S * overview_hz + 2
+    assert data["overview_len"] == len(gateway.acquisition.scp.specs)
     assert counts["status"] >= 0.5 * CAPTURE_S / endpoint.params.status_period_s
     assert counts["other"] == 0
     rcp_names = {key.rsplit("/", 1)[-1] for key in endpoint.rcp_keys if key}

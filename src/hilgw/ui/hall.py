@@ -1,14 +1,16 @@
 """What the operator station knows about every bench it sees: the Zenoh side of ``hilgw ui``.
 
 One client session subscribes to ``<prefix>/*/status``, ``.../events`` and
-``.../scp/snapshot`` of every bench (so a bench that appears behind the router shows up
+``.../scp/overview`` of every bench (so a bench that appears behind the router shows up
 by itself), asks a new bench's ``meta/channels`` and ``meta/profile`` once, and keeps per
 bench: the newest status record, the newest values, a decimated history for the trends
 and the newest events. Everything is bounded: the history is a ring of HISTORY_ROWS rows
 at HISTORY_PERIOD_S (10 minutes at 50 Hz), the events a ring of EVENTS_KEPT, and the RCP
 blocks are subscribed to only while a spectrum view asks for them (one block per channel
-kept). The 1 kHz snapshots are decoded on Zenoh's threads here, in the UI process: the
-gateway's cycle only ever pays for one more subscriber of what it publishes anyway.
+kept). The overview is the all-SCP snapshot at 50 Hz (the rate the history keeps): the
+1 kHz ``scp/snapshot`` would cost the station 8 % of a core in Zenoh alone, for 19 of
+every 20 snapshots thrown away, and the gateway as much again to send them. It is decoded
+on Zenoh's threads here, in the UI process.
 
 A bench whose status stops arriving for LOST_AFTER_S is "lost"; when its records come
 back it is live again (a restarted gateway, with a lower cycle count, is asked for its
@@ -34,6 +36,8 @@ from hilgw.endpoints.zenoh.codec import PayloadError, RcpBlock, Snapshot, decode
 
 log = logging.getLogger(__name__)
 
+#: the gateway's all-SCP snapshot every overview_period_s (50 Hz by default)
+OVERVIEW_KEY = "scp/overview"
 #: a bench is shown "lost" once no status record came for this long (records: 10/s)
 LOST_AFTER_S = 1.0
 #: the trends' history: one row every HISTORY_PERIOD_S of bench time, HISTORY_ROWS rows
@@ -309,7 +313,7 @@ class Hall:
         self._subscribers = [
             session.declare_subscriber(f"{p}/*/status", self._on_status),
             session.declare_subscriber(f"{p}/*/events", self._on_event),
-            session.declare_subscriber(f"{p}/*/scp/snapshot", self._on_snapshot),
+            session.declare_subscriber(f"{p}/*/{OVERVIEW_KEY}", self._on_snapshot),
         ]
         self.session = session
         log.info("Zenoh: connected")
@@ -400,7 +404,7 @@ class Hall:
             self.counters["malformed"] += 1
             return
         with self.lock:
-            bench = self._bench_of(str(sample.key_expr), "/scp/snapshot")
+            bench = self._bench_of(str(sample.key_expr), f"/{OVERVIEW_KEY}")
             if bench is None:
                 return
             self.counters["samples"] += 1

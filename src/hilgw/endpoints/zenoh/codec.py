@@ -7,7 +7,8 @@ a subscriber on ``hilgw/*/**`` can tell them apart without the key:
 
     u8 'S' | u8 version | f64 time_s | f64 value | i32 counts | u16 status
 
-``N`` snapshot of every SCP channel (``.../scp/snapshot``, every cycle)::
+``N`` snapshot of every SCP channel (``.../scp/snapshot``, every cycle; ``.../scp/overview``,
+the same at 50 Hz for operator stations)::
 
     u8 'N' | u8 version | f64 time_s | u32 n | f64 value[n] | u16 status[n]
 

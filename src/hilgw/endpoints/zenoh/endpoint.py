@@ -179,6 +179,8 @@ class ZenohEndpoint(Endpoint):
         #: one record per SCP publication, its payload refilled at every put
         self._scp_records: list[BusMessage[bytes] | None] = []
         self._snapshot_record: BusMessage[bytes] = BusMessage(SNAPSHOT_TARGET, b"")
+        #: the same snapshot every overview_period_s (the same fault target: one stream)
+        self._overview_record: BusMessage[bytes] = BusMessage(SNAPSHOT_TARGET, b"")
         self._status_record: BusMessage[bytes | str] = BusMessage(STATUS_TARGET, "")
         self._status: Any = None
         self._events: Any = None
@@ -196,6 +198,7 @@ class ZenohEndpoint(Endpoint):
         )
         self._rcp_puts_per_cycle = max(params.rcp_puts_per_cycle, catch_up)
         self._next_snapshot_s = 0.0
+        self._next_overview_s = 0.0
         self._next_status_s = 0.0
         self._pending_events: list[dict[str, Any]] = []
         #: formats and answers health and latest-value queries off the cycle thread
@@ -265,6 +268,7 @@ class ZenohEndpoint(Endpoint):
             for spec, pub in zip(self.acquisition.scp.specs, self._publishers, strict=True)
         ]
         self._snapshot_record.handle = session.declare_publisher(f"{self.root}/scp/snapshot")
+        self._overview_record.handle = session.declare_publisher(f"{self.root}/scp/overview")
         self._status = session.declare_publisher(f"{self.root}/status")
         self._status_record.handle = self._status
         self._events = session.declare_publisher(f"{self.root}/events")
@@ -289,7 +293,8 @@ class ZenohEndpoint(Endpoint):
         self.session = None
         self._publishers, self._rcp_publishers, self._queryables = [], [], []
         self._scp_records = []
-        self._snapshot_record.handle = self._status_record.handle = None
+        self._snapshot_record.handle = self._overview_record.handle = None
+        self._status_record.handle = None
 
     # -- bus faults --
 
@@ -595,10 +600,20 @@ class ZenohEndpoint(Endpoint):
             if record is not None:
                 record.payload = encode_scp(t_s, scp.values[k], scp.counts[k], scp.status[k])
                 sent += emit(record)
-        snapshot = self._snapshot_due(t_s)
-        if snapshot is not None:
-            self._snapshot_record.payload = snapshot
-            sent += emit(self._snapshot_record)
+        snapshot_due = t_s + 1e-9 >= self._next_snapshot_s
+        overview_due = t_s + 1e-9 >= self._next_overview_s
+        if snapshot_due or overview_due:
+            snapshot = self._snapshot(t_s)
+            if snapshot_due:
+                period_s = self.params.snapshot_period_s
+                self._next_snapshot_s = max(self._next_snapshot_s + period_s, t_s)
+                self._snapshot_record.payload = snapshot
+                sent += emit(self._snapshot_record)
+            if overview_due:
+                period_s = self.params.overview_period_s
+                self._next_overview_s = max(self._next_overview_s + period_s, t_s)
+                self._overview_record.payload = snapshot
+                sent += emit(self._overview_record)
         sent += self._publish_rcp(emit)
         status = self._status_due(t_s)
         if status is not None:
@@ -611,14 +626,11 @@ class ZenohEndpoint(Endpoint):
         message.handle.put(message.payload)
         return 1
 
-    def _snapshot_due(self, t_s: float) -> bytes | None:
-        """The all-SCP snapshot when one is due at ``t_s``."""
-        if t_s + 1e-9 < self._next_snapshot_s:
-            return None
+    def _snapshot(self, t_s: float) -> bytes:
+        """The all-SCP snapshot at ``t_s`` (scp/snapshot and scp/overview carry it)."""
         scp = self.acquisition.scp
         values = np.asarray(scp.values, dtype=np.float64)
         status = np.asarray(scp.status, dtype=np.uint16)
-        self._next_snapshot_s = max(self._next_snapshot_s + self.params.snapshot_period_s, t_s)
         return encode_snapshot(t_s, values, status)
 
     def _status_due(self, t_s: float) -> str | None:

@@ -111,6 +111,7 @@ FIXED = {
     "meta/health": ("metadata_json", "status, timing, endpoints' counters, newest events"),
     "latest/**": ("scp_sample", "the newest sample of every SCP channel the selector matches"),
     "scp/snapshot": ("snapshot", "every SCP channel, each snapshot_period_s"),
+    "scp/overview": ("snapshot", "every SCP channel, each overview_period_s (stations)"),
 }
 
 

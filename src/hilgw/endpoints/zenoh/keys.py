@@ -65,6 +65,7 @@ def build_keys(
         kind = "subscription" if spec.group == "command" else "publication"
         entries.append(KeyEntry(spec, key, kind))
     entries.append(KeyEntry(None, f"{root}/scp/snapshot", "publication"))
+    entries.append(KeyEntry(None, f"{root}/scp/overview", "publication"))
     for fixed in FIXED_KEYS:
         kind = "publication" if fixed in ("status", "events") else "queryable"
         entries.append(KeyEntry(None, f"{root}/{fixed}", kind))

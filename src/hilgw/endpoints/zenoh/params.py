@@ -33,6 +33,12 @@ class ZenohParams(EndpointParams):
         description="more Zenoh configuration: {'path/to/key': value}",
     )
     snapshot_period_s: PositiveFloat = Field(0.001, description="the all-SCP snapshot: each cycle")
+    overview_period_s: PositiveFloat = Field(
+        # what an operator station draws (trends at 50 Hz): a station on the 1 kHz snapshot
+        # spent 8 % of a core in Zenoh alone receiving 2 MB/s it then threw away
+        0.02,
+        description="the all-SCP snapshot for operator stations and dashboards (scp/overview)",
+    )
     status_period_s: PositiveFloat = Field(0.1, description="the status record")
     rcp_puts_per_cycle: int = Field(
         4, ge=1, description="RCP channel blocks published per cycle (spreads a block's puts)"
