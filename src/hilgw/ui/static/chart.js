@@ -69,32 +69,76 @@ class TrendChart {
 
   // One pass per series over the visible points: each pixel column's first, min, max and
   // last value (a trace of 3,000 points on 400 px is drawn as 400 columns, spikes kept)
-  // and the axis range. Called only when something changed.
-  columns(k, t0, t1, left, right) {
-    const series = this.v[k], times = this.t, width = Math.max(1, Math.round(right - left));
-    const cols = new Map();
-    let lo = Infinity, hi = -Infinity;
+  // and the axis range, into typed arrays kept from frame to frame (a Map of one object
+  // per column was a few thousand allocations a frame for 12 trends). A gap (null) is
+  // kept as a column of its own. Called only when something changed.
+  columns(k, t0, t1, width) {
+    const series = this.v[k], times = this.t;
+    const store = this.store(k, times.length + 1);  // at most one entry per point
+    const { px, first, min, max, last } = store;
+    let n = 0, lo = Infinity, hi = -Infinity, open = -2;
     const scale = width / (t1 - t0 || 1);
-    for (let i = 0; i < times.length; i++) {
+    for (let i = lowerBound(times, t0); i < times.length; i++) {
       const tt = times[i];
-      if (tt < t0 || tt > t1) continue;
+      if (tt > t1) break;
       const y = series[i];
-      if (y === null || y === undefined) { cols.set(-1 - i, null); continue; }  // a gap
+      if (y === null || y === undefined) {  // a gap: the pen lifts here
+        if (n < px.length) { px[n] = -1; n++; }
+        open = -2;
+        continue;
+      }
       if (y < lo) lo = y;
       if (y > hi) hi = y;
-      const px = Math.floor((tt - t0) * scale);
-      const col = cols.get(px);
-      if (col) { if (y < col.min) col.min = y; if (y > col.max) col.max = y; col.last = y; }
-      else cols.set(px, { px, first: y, min: y, max: y, last: y });
+      const col = Math.floor((tt - t0) * scale);
+      if (col === open) {
+        const j = n - 1;
+        if (y < min[j]) min[j] = y;
+        if (y > max[j]) max[j] = y;
+        last[j] = y;
+      } else if (n < px.length) {
+        px[n] = col; first[n] = min[n] = max[n] = last[n] = y; n++;
+        open = col;
+      }
     }
-    return { cols, lo, hi };
+    return { store, n, lo, hi };
+  }
+
+  store(k, size) {
+    if (!this.stores) this.stores = [];
+    let store = this.stores[k];
+    if (!store || store.px.length < size) {
+      store = {
+        px: new Int32Array(size), first: new Float64Array(size), min: new Float64Array(size),
+        max: new Float64Array(size), last: new Float64Array(size),
+      };
+      this.stores[k] = store;
+    }
+    return store;
+  }
+
+  // the canvas's CSS size, read once and then kept by a ResizeObserver: reading
+  // clientWidth in draw() forced a layout of the whole page (the mnemonic's live texts
+  // had just changed) in every animation frame
+  size() {
+    if (!this.cssSize) {
+      const c = this.canvas;
+      this.cssSize = { w: c.clientWidth, h: c.clientHeight };
+      if (window.ResizeObserver) {
+        new ResizeObserver((entries) => {
+          const box = entries[entries.length - 1].contentRect;
+          this.cssSize = { w: box.width, h: box.height };
+          this.dirty = true;
+        }).observe(c);
+      }
+    }
+    return this.cssSize;
   }
 
   draw() {
     if (!this.dirty) return false;
     const [t0, t1] = this.range();
     const c = this.canvas, ctx = this.ctx, dpr = window.devicePixelRatio || 1;
-    const w = c.clientWidth, h = c.clientHeight;
+    const { w, h } = this.size();
     this.dirty = false;
     if (c.width !== Math.round(w * dpr) || c.height !== Math.round(h * dpr)) {
       c.width = Math.round(w * dpr); c.height = Math.round(h * dpr);
@@ -109,7 +153,8 @@ class TrendChart {
     });
     const left = 8 + 58 * units.length, right = w - 8, top = 18, bottom = h - 22;
     const x = (t) => left + (t - t0) / (t1 - t0 || 1) * (right - left);
-    const traces = this.channels.map((_, k) => this.columns(k, t0, t1, left, right));
+    const width = Math.max(1, Math.round(right - left));
+    const traces = this.channels.map((_, k) => this.columns(k, t0, t1, width));
     for (const axis of units) {
       for (const k of axis.members) {
         axis.lo = Math.min(axis.lo, traces[k].lo);
@@ -135,17 +180,18 @@ class TrendChart {
         ctx.fillText(formatNumber(val), ax - 56, bottom - (bottom - top) * i / 4 + 4);
       }
       ctx.fillText(axis.unit, ax - 56, 11);
-      const y = (v) => bottom - (v - axis.lo) / (axis.hi - axis.lo) * (bottom - top);
+      const ky = (bottom - top) / (axis.hi - axis.lo), y0 = bottom + axis.lo * ky;
       for (const k of axis.members) {
         ctx.strokeStyle = COLOURS[k % COLOURS.length];
         ctx.beginPath();
+        const { store, n } = traces[k], { px, first, min, max, last } = store;
         let pen = false;
-        for (const col of traces[k].cols.values()) {
-          if (col === null) { pen = false; continue; }
-          const px = left + col.px;
-          if (pen) ctx.lineTo(px, y(col.first)); else ctx.moveTo(px, y(col.first));
-          if (col.max !== col.min) { ctx.lineTo(px, y(col.min)); ctx.lineTo(px, y(col.max)); }
-          ctx.lineTo(px, y(col.last));
+        for (let j = 0; j < n; j++) {
+          if (px[j] < 0) { pen = false; continue; }
+          const cx = left + px[j];
+          if (pen) ctx.lineTo(cx, y0 - first[j] * ky); else ctx.moveTo(cx, y0 - first[j] * ky);
+          if (max[j] !== min[j]) { ctx.lineTo(cx, y0 - min[j] * ky); ctx.lineTo(cx, y0 - max[j] * ky); }
+          ctx.lineTo(cx, y0 - last[j] * ky);
           pen = true;
         }
         ctx.stroke();
@@ -153,10 +199,8 @@ class TrendChart {
     });
     if (this.cursorX !== null && this.cursorX >= left && this.cursorX <= right && this.t.length) {
       const tc = t0 + (this.cursorX - left) / (right - left) * (t1 - t0);
-      let best = 0;
-      for (let i = 0; i < this.t.length; i++) {
-        if (Math.abs(this.t[i] - tc) < Math.abs(this.t[best] - tc)) best = i;
-      }
+      let best = Math.min(lowerBound(this.t, tc), this.t.length - 1);
+      if (best > 0 && Math.abs(this.t[best - 1] - tc) <= Math.abs(this.t[best] - tc)) best--;
       ctx.strokeStyle = "#888"; ctx.beginPath();
       ctx.moveTo(this.cursorX, top); ctx.lineTo(this.cursorX, bottom); ctx.stroke();
       const lines = [`t = ${this.t[best].toFixed(2)} s`].concat(this.channels.map(
@@ -216,6 +260,16 @@ class SpectrumChart {
     }
     return true;
   }
+}
+
+// the first index whose time is >= t (times ascending), times.length if none
+function lowerBound(times, t) {
+  let lo = 0, hi = times.length;
+  while (lo < hi) {
+    const mid = (lo + hi) >> 1;
+    if (times[mid] < t) lo = mid + 1; else hi = mid;
+  }
+  return lo;
 }
 
 function formatNumber(v) {
