@@ -45,9 +45,9 @@ deployment the station and the browsers run on another machine and the gateway o
 pays for one more Zenoh subscriber.
 
 Run: ``python benchmarks/ui.py [--minutes 10] [--heap-every 30] [--rounds 6] [--round-seconds 60]
-[--modes default,rcp] [--quick]``. Default runtime ~55 min: per bench 20 s start, 20 s
-station idle, 60 s warm-up, ``--minutes`` (10) of window, then rounds x 2 x
-(``--round-seconds`` + ~10 s) = 14 min. ``--quick``: a ~3 min smoke run of everything.
+[--modes default,rcp] [--rt-priority 50] [--quick]``. Default runtime ~55 min: per bench
+20 s start, 20 s station idle, 60 s warm-up, ``--minutes`` (10) of window, then rounds x 2
+x (``--round-seconds`` + ~10 s) = 14 min. ``--quick``: a ~3 min smoke run of everything.
 Every process binds to 127.0.0.1, runs in its own process group and is stopped
 (SIGTERM, then SIGKILL) on exit and on Ctrl-C.
 """
@@ -176,7 +176,7 @@ class Procs:
 #: where the gateway's cycle thread runs alone (``--cycle-cpu``; None: no placement) and
 #: the CPUs left to everything else: the station and the browsers run there, at nice 10,
 #: as on a bench PC that hosts both (set by main from the options)
-PLACEMENT: dict[str, Any] = {"cycle_cpu": None, "others": None}
+PLACEMENT: dict[str, Any] = {"cycle_cpu": None, "others": None, "rt_priority": 0}
 
 
 def station_prefix() -> list[str]:
@@ -199,6 +199,8 @@ def gateway_args(zenoh_port: int, profile: str | None, *extra: str) -> list[str]
     args += ["--opcua-port", "-1"]
     if PLACEMENT["cycle_cpu"] is not None:
         args += ["--cycle-cpu", str(PLACEMENT["cycle_cpu"])]
+    if PLACEMENT["rt_priority"]:
+        args += ["--rt-priority", str(PLACEMENT["rt_priority"])]
     return [
         *args,
         "--socketcand-port",
@@ -555,8 +557,16 @@ def main() -> None:
         help="the gateway's cycle thread alone on this CPU, the station and the browsers on "
         "the others at nice 10 (default: the last CPU; -1: no placement, no nice)",
     )
+    parser.add_argument(
+        "--rt-priority",
+        type=int,
+        default=0,
+        help="SCHED_FIFO priority of the gateway's cycle thread, as on a bench PC and as "
+        "benchmarks/loop.py offers (0: normal scheduling, the default)",
+    )
     parser.add_argument("--show-logs", action="store_true", help="print the processes' logs' ends")
     args = parser.parse_args()
+    PLACEMENT["rt_priority"] = args.rt_priority
     if args.quick:
         args.minutes, args.heap_every, args.rounds, args.round_seconds = 0.5, 10.0, 1, 15.0
         args.warmup_seconds, args.idle_seconds = 5.0, 5.0
