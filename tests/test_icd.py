@@ -28,11 +28,12 @@ from hilgw.endpoints.base import OperatorRequest
 from hilgw.endpoints.can.codec import crc8_sae_j1850
 from hilgw.endpoints.can.dbc import dbc_text
 from hilgw.endpoints.can.layout import SYNC_DONE_DLC
+from hilgw.errors import ConfigError
 from hilgw.launch import build_gateway
 from hilgw.profile.artifacts import build_artifacts
 from hilgw.profile.icd import Icd, build_icd
 from hilgw.profile.icd_render import render_html, render_markdown
-from hilgw.profile.loader import DEFAULT_PROFILE, resolve
+from hilgw.profile.loader import DEFAULT_PROFILE, load_profile, resolve
 from hilgw.runtime.gateway import Gateway
 from livegateway import Running, wait_for
 
@@ -933,3 +934,13 @@ def test_opcua_claims_are_the_live_servers_node_ids_and_browse_paths() -> None:
     assert values == {"bench_state": 0.0, "sequence_state": 5.0, "trip_cause": 0.0}
     claims = _state_claims(icd)
     assert (claims["bench_state"][0], claims["sequence_state"][5]) == ("waiting", "running")
+
+
+def test_a_trip_named_like_no_trip_is_refused(tmp_path: Path) -> None:
+    """trip_cause 0 is 'none': a trip of that name would read as no trip, so the profile
+    is refused."""
+    text = FLAT_DEFAULT.read_text(encoding="utf-8")
+    path = tmp_path / "none-trip.yaml"
+    path.write_text(text.replace("{name: gg_overspeed,", "{name: none,"), encoding="utf-8")
+    with pytest.raises(ConfigError, match="may not be named 'none'"):
+        load_profile(str(path))

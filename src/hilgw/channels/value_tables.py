@@ -41,7 +41,10 @@ def trip_cause_codes(trips: Sequence[str]) -> dict[str, int]:
 def name_trip_causes(acquisition: AcquisitionParams, trips: Sequence[str]) -> None:
     """Give every channel reading ``gateway_trip_cause`` the value table of the profile's
     ``trips`` (called by the profile once it is read: the trips are the protection
-    section's, which the channel's own entry cannot see)."""
+    section's, which the channel's own entry cannot see). A trip named like code 0
+    would make the cause ambiguous: refused."""
+    if NO_TRIP in trips:
+        raise ValueError(f"a trip may not be named '{NO_TRIP}' (trip_cause 0: no trip)")
     table = {code: name for name, code in trip_cause_codes(trips).items()}
     for entry in acquisition.scp:
         if entry.quantity == "gateway_trip_cause":
