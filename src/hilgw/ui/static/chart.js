@@ -10,7 +10,9 @@ class TrendChart {
   // channels: [{name, unit, low, high}]; one value axis per unit
   constructor(canvas, channels, spanS) {
     this.canvas = canvas;
-    this.ctx = canvas.getContext("2d");
+    // opaque: the compositor need not blend the trend over the page (it is drawn white);
+    // on this machine's software compositor that halved the page's main-thread time
+    this.ctx = canvas.getContext("2d", { alpha: false });
     this.channels = channels;
     this.spanS = spanS;
     this.paused = false;
@@ -144,7 +146,8 @@ class TrendChart {
       c.width = Math.round(w * dpr); c.height = Math.round(h * dpr);
     }
     ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-    ctx.clearRect(0, 0, w, h);
+    ctx.fillStyle = "#fff";
+    ctx.fillRect(0, 0, w, h);
     const units = [];
     this.channels.forEach((ch, k) => {
       let axis = units.find((a) => a.unit === ch.unit);
