@@ -282,6 +282,7 @@ class Gateway:
             governor_mode=bench.governor.mode,
             dyno_mode=bench.dyno.mode,
             manual_operator=self.operators.manual,
+            bench_state=self.bench_state(),
             program=program,
             program_step=step,
             program_steps=steps,

@@ -67,6 +67,9 @@ class GatewayStatus:
     dyno_mode: str = ""
     #: the operator who holds manual control ("" if none)
     manual_operator: str = ""
+    #: the ICD's state (waiting, controlled, running, tripped: Gateway.bench_state); a
+    #: watchdog with reaction hold or idle leaves the bench controlled, not tripped
+    bench_state: str = ""
     #: the scenario program ("" if none), its step (1-based, 0 before the first) of
     #: ``program_steps``, that step's name, and whether it is over (done, stopped)
     program: str = ""

@@ -245,7 +245,10 @@ class BenchView:
         if not self.status or now_s - self.status_received_s > LOST_AFTER_S:
             return "lost"
         s = self.status
-        if s.get("protection_tripped") or s.get("watchdog_fired"):
+        # the gateway's own state where it sends one: a watchdog that reacts hold or idle
+        # fires without tripping the bench
+        tripped = s.get("protection_tripped") or s.get("watchdog_fired")
+        if s.get("bench_state", "tripped" if tripped else "") == "tripped":
             return "tripped"
         if s.get("waiting_for_controller"):
             return "waiting"
