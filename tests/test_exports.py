@@ -614,6 +614,9 @@ def test_zenoh_keys_json_describes_every_key(tmp_path: Path, default_profile: Pr
     assert described[f"{root}/latest/**"]["kind"] == "queryable"
     assert doc["payloads"]["scp_sample"]["struct"] == "<BBddiH"
     assert "ft_overspeed" in doc["status_record"]["trip_cause"]["values"]
+    assert "bench_state" in doc["status_record"]["fields"]
+    assert doc["status_record"]["bench_state"]["values"][3] == "tripped"
+    assert described[f"{root}/scp/overview"]["payload"] == "snapshot"
     text_json = main(
         ["profile", "export-zenoh-keys", "--format", "json", "-o", str(tmp_path / "k")]
     )

@@ -17,6 +17,7 @@ from typing import Any
 
 from hilgw.channels import status as status_bits
 from hilgw.channels.registry import ChannelSpec
+from hilgw.channels.value_tables import BENCH_STATES
 from hilgw.endpoints.zenoh.codec import (
     MAX_OPERATOR_CHARS,
     RCP_HEADER,
@@ -183,6 +184,7 @@ def key_doc(profile: Profile, artifacts: ProfileArtifacts) -> dict[str, Any]:
             "period_s": params.status_period_s,
             "trip_cause": {"values": ["", *trips], "text": "the first-out trip ('' none)"},
             "time_mode": {"values": sorted(MODE_CODES, key=MODE_CODES.__getitem__)},
+            "bench_state": {"values": list(BENCH_STATES), "text": "the ICD's state machine"},
             "counters": "cycle, overruns and rejected_commands are full counts (no wrap)",
         },
         "keys": keys,
