@@ -244,6 +244,50 @@ def test_station_commands_origin_read_only_and_refusals(bench: int) -> None:
         assert status == 403
 
 
+async def _events_after_watch(ws: Any, bench_id: str | None, within_s: float) -> list[Any]:
+    """Send a watch for ``bench_id``; the events pushed in the next ``within_s``, each with
+    the bench the push said they are of."""
+    await ws.send_json({"type": "watch", "bench": bench_id, "trend": []})
+    seen: list[Any] = []
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + within_s
+    while (left := deadline - loop.time()) > 0:
+        try:
+            message = await ws.receive_json(timeout=left)
+        except TimeoutError:
+            break
+        seen += [(message.get("events_bench"), e) for e in message.get("events", [])]
+    return seen
+
+
+def test_a_page_switching_bench_gets_that_benches_events(bench: int) -> None:
+    import aiohttp
+
+    with station(UiSettings(port=free_port()), bench) as (url, hall):
+        assert wait_for(lambda: "gpu12-hb" in hall.benches, 10)
+        op = f"{url}/api/benches/gpu12-hb/op"
+        body = {"operator": "dora", "values": {"speed_setpoint_rpm": 99999}}
+        assert json.loads(_request(op, body=body)[1])["accepted"] is False
+        assert wait_for(lambda: len(hall.benches["gpu12-hb"].events) > 0, 10)
+
+        async def switch() -> tuple[list[Any], list[Any], list[Any]]:
+            async with (
+                aiohttp.ClientSession() as session,
+                session.ws_connect(url.replace("http", "ws") + "/ws") as ws,
+            ):
+                first = await _events_after_watch(ws, "gpu12-hb", 1.5)
+                elsewhere = await _events_after_watch(ws, "another-bench", 0.5)
+                back = await _events_after_watch(ws, "gpu12-hb", 1.5)
+                return first, elsewhere, back
+
+        first, elsewhere, back = asyncio.run(switch())
+        assert first and all(of == "gpu12-hb" for of, _ in first)
+        assert not elsewhere
+        # back on the bench: its events again (the page dropped them when it left), not
+        # only those newer than the last one it was sent
+        assert {e["seq"] for _, e in first} <= {e["seq"] for _, e in back}
+
+
 def test_station_with_a_token_refuses_requests_without_it(bench: int) -> None:
     with station(UiSettings(port=free_port(), token=TOKEN), bench) as (url, _):
         assert _request(f"{url}/api/hall")[0] == 401

@@ -346,14 +346,17 @@ class Station:
         if not isinstance(data, dict):
             return
         if data.get("type") == "watch":
-            bench = data.get("bench")
+            bench = str(data["bench"]) if data.get("bench") else None
             trend = [str(n) for n in data.get("trend") or []][:MAX_TREND_CHANNELS]
             if bench != watch.bench or trend != watch.trend:
                 watch.trend_seen = -1
-            watch.bench = str(bench) if bench else None
+            if bench != watch.bench:
+                # another bench: its newest events from the start (the page keeps those it
+                # has by seq), not from where the bench before left off
+                watch.events_seen = 0
+            watch.bench = bench
             watch.trend = trend
             watch.spectrum = str(data["spectrum"]) if data.get("spectrum") else None
-            watch.events_seen = 0 if bench != watch.bench else watch.events_seen
 
     async def _push(self, ws: web.WebSocketResponse, watch: Watch) -> None:
         next_hall = next_values = next_spectrum = 0.0
@@ -374,6 +377,7 @@ class Station:
                 events = self._new_events(bench, watch)
                 if events:
                     message["events"] = events
+                    message["events_bench"] = bench.bench_id  # a page just switched drops them
                 if watch.spectrum and now >= next_spectrum:
                     next_spectrum = now + SPECTRUM_PERIOD_S
                     spectrum = self._spectrum(bench, watch.spectrum)
