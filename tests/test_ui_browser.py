@@ -18,10 +18,13 @@ from uiprocs import (
     bench_args,
     browser_page,
     get_json,
+    hold_step,
     processes,
     screenshot,
+    send_command,
     start_ui,
     wait_for,
+    write_program,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -31,32 +34,8 @@ N_FR = "n_fr_pickup_1_rpm"
 
 def step_scenario(tmp: Path, hold_s: float = 300.0) -> Path:
     """A steady start at 5,000 rpm, then a speed and power step the page must follow."""
-    path = tmp / "ui-step.yaml"
-    path.write_text(
-        yaml.safe_dump(
-            {
-                "name": "ui step",
-                "description": "a speed step for the operator station's tests",
-                "reference": "physical",
-                "start": {"speed_rpm": 5000, "power_kw": 6000},
-                "steps": [
-                    {
-                        "name": "hold",
-                        "duration_s": 4,
-                        "governor": {"mode": "power", "power_kw": 6000},
-                        "dynamometer": {"mode": "speed", "speed_rpm": 5000},
-                    },
-                    {
-                        "name": "step up",
-                        "duration_s": hold_s,
-                        "governor": {"mode": "power", "power_kw": 9000},
-                        "dynamometer": {"mode": "speed", "speed_rpm": 6200},
-                    },
-                ],
-            }
-        )
-    )
-    return path
+    steps = [hold_step("hold", 4, 6000, 5000), hold_step("step up", hold_s, 9000, 6200)]
+    return write_program(tmp / "ui-step.yaml", "ui step", steps)
 
 
 def local_only(requests: list[str], base_url: str) -> None:
@@ -72,7 +51,9 @@ def number(text: str) -> float:
 
 
 def mnemonic_value(page: Any, channel: str) -> float | None:
-    text = page.locator(f'#mnemonic svg text[data-channel="{channel}"]').first.text_content()
+    """The reading the page wrote (the value's tspan: its <title> and unit stay apart)."""
+    node = f'#mnemonic svg text[data-channel="{channel}"] tspan.reading'
+    text = page.locator(node).first.text_content()
     return None if text is None or "—" in text else number(text)
 
 
@@ -127,17 +108,6 @@ def test_hall_mnemonic_trends_and_channels_follow_the_program(tmp_path: Path) ->
             assert wait_for(lambda: "step 2 of 2" in (page.text_content("#timeline") or ""), 10)
             screenshot(page, "events")
             local_only(requests, url)
-
-
-def send_command(page: Any, section: str, values: dict[str, str], mode: str) -> str:
-    page.select_option(f"#{section}", label=mode)
-    for field, value in values.items():
-        page.fill(f"#{field}", value)
-    page.click(f"#send-{section}")
-    page.click("#confirm-yes")
-    result = page.locator("#command-result")
-    assert wait_for(lambda: (result.text_content() or "").startswith(("accepted", "refused")), 10)
-    return result.text_content() or ""
 
 
 def test_operator_switches_loading_mode_and_the_bench_follows(tmp_path: Path) -> None:

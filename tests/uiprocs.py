@@ -136,16 +136,20 @@ def start_ui(start: Callable[..., Proc], zenoh_ports: list[int], *extra: str) ->
     for zenoh_port in zenoh_ports:
         args += ["--connect", f"tcp/127.0.0.1:{zenoh_port}"]
     proc = start("ui", [*args, *extra])
-    url = f"http://127.0.0.1:{port}"
-    if not proc.wait_for_output("serving http", 20.0):
+    scheme = "https" if "--tls-cert" in extra else "http"
+    url = f"{scheme}://127.0.0.1:{port}"
+    if not proc.wait_for_output(f"serving {scheme}://", 20.0):
         raise AssertionError(f"hilgw ui did not start:\n{proc.output()}")
     return proc, url
 
 
 @contextmanager
-def browser_page(name: str, base_url: str) -> Iterator[tuple[Any, list[str]]]:
+def browser_page(
+    name: str, base_url: str, ignore_https_errors: bool = False
+) -> Iterator[tuple[Any, list[str]]]:
     """A headless Chromium page and the list of every URL it requested (to check that
-    nothing left the station's own address)."""
+    nothing left the station's own address); ``ignore_https_errors`` for a station with a
+    self-signed certificate."""
     from playwright.sync_api import sync_playwright
 
     if not Path(CHROMIUM).exists():
@@ -157,7 +161,9 @@ def browser_page(name: str, base_url: str) -> Iterator[tuple[Any, list[str]]]:
             executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS
         )
         try:
-            context = browser.new_context(viewport={"width": 1400, "height": 900})
+            context = browser.new_context(
+                viewport={"width": 1400, "height": 900}, ignore_https_errors=ignore_https_errors
+            )
             page = context.new_page()
             page.on("request", lambda request: requests.append(request.url))
             page.on("websocket", lambda ws: requests.append(ws.url))
@@ -169,3 +175,51 @@ def browser_page(name: str, base_url: str) -> Iterator[tuple[Any, list[str]]]:
 
 def screenshot(page: Any, name: str) -> None:
     page.screenshot(path=str(SHOTS / f"{name}.png"), full_page=True)
+
+
+def send_command(page: Any, section: str, values: dict[str, str], mode: str) -> str:
+    """Choose ``mode`` in the commands page's ``section``, fill ``values``, send and confirm;
+    the page's answer (``accepted: ...`` or ``refused: ...``)."""
+    page.select_option(f"#{section}", label=mode)
+    for name, value in values.items():
+        page.fill(f"#{name}", value)
+    page.click(f"#send-{section}")
+    return confirm_and_wait(page)
+
+
+def confirm_and_wait(page: Any) -> str:
+    """Confirm the dialog a command button opened; the page's answer once it is there."""
+    result = page.locator("#command-result")
+    result.evaluate("(node) => { node.textContent = ''; }")
+    page.click("#confirm-yes")
+    assert wait_for(lambda: (result.text_content() or "").startswith(("accepted", "refused")), 10)
+    return result.text_content() or ""
+
+
+def hold_step(name: str, duration_s: float, power_kw: float, speed_rpm: float) -> dict[str, Any]:
+    """A scenario step that holds the engine's power and the brake's speed."""
+    return {
+        "name": name,
+        "duration_s": duration_s,
+        "governor": {"mode": "power", "power_kw": power_kw},
+        "dynamometer": {"mode": "speed", "speed_rpm": speed_rpm},
+    }
+
+
+def write_program(path: Path, name: str, steps: list[dict[str, Any]]) -> Path:
+    """A physical-reference scenario file starting at the first step's speed and power."""
+    import yaml
+
+    first = steps[0]
+    program = {
+        "name": name,
+        "description": f"{name}, for the operator station's tests",
+        "reference": "physical",
+        "start": {
+            "speed_rpm": first["dynamometer"]["speed_rpm"],
+            "power_kw": first["governor"]["power_kw"],
+        },
+        "steps": steps,
+    }
+    path.write_text(yaml.safe_dump(program))
+    return path

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 from collections import Counter
 from pathlib import Path
@@ -368,3 +369,62 @@ def test_network_is_labelled_with_its_voltage(name: str, kv: str) -> None:
     assert f"{kv} kV network 3~" in {
         "".join(el.itertext()) for el in network.iter(f"{{{SVG_NS}}}text")
     }
+
+
+# -- the limits the front end colours against --
+
+STYLE = Path(__file__).resolve().parents[2] / "src" / "hilgw" / "ui" / "static" / "style.css"
+
+
+def test_values_carry_the_profiles_alarm_and_trip_limits() -> None:
+    profile = load_profile("gpu12-hydrobrake")
+    registry = _registry("gpu12-hydrobrake")
+    root = _parse(mnemonic_svg(profile, registry))
+    by_channel = {el.get("data-channel"): el for el in _values(root)}
+
+    def limits(name: str) -> tuple[str | None, ...]:
+        el = by_channel[name]
+        keys = ("data-alarm-low", "data-alarm-high", "data-trip-low", "data-trip-high")
+        return tuple(el.get(key) for key in keys)
+
+    # exhaust_temp_high: t4_c above 520 -> every exhaust thermocouple, no trip of its own
+    assert limits("t_exhaust_13_c") == (None, "520", None, None)
+    # brake_water_temp_high (65) and the protection's trip at 70 on the outlet channels
+    assert limits("t_brake_water_out_1_c") == (None, "65", None, "70")
+    # brake_inlet_pressure_low: below 150
+    assert limits("p_brake_inlet_2_kpa")[0] == "150"
+    # the ft overspeed trip (7250) and its switch (7400) on the fast channel
+    assert limits("n_fr_fast_rpm") == (None, "7400", None, "7250")
+    # the switch itself is an alarm when it reads 1; a status switch is not an alarm
+    assert limits("exhaust_temp_high") == (None, "0.5", None, None)
+    assert limits("gg_running") == (None, None, None, None)
+    # a trip armed by another channel (hung_start, below 4,000 rpm once lit) sets none
+    assert limits("n_t_fast_rpm")[2] is None
+    # the clean filters' stand-in (ambient_c above 1000) is beyond the air sensors' range
+    assert limits("t_inlet_air_1_c") == (None, None, None, None)
+    # the tooltip says them, in the unit as shown
+    title = by_channel["t_exhaust_13_c"].find("svg:title", NS)
+    assert title is not None and "alarm > 520 \u00b0C" in (title.text or "")
+    unit = by_channel["t_exhaust_13_c"].find("svg:tspan[@class='unit']", NS)
+    assert unit is not None and unit.text == "\u00b0C"
+
+
+def test_a_disabled_protection_sets_no_trip_limit() -> None:
+    profile = load_profile("gpu12-hydrobrake")
+    off = profile.model_copy(
+        update={"protection": profile.protection.model_copy(update={"enabled": False})}
+    )
+    root = _parse(mnemonic_svg(off, _registry("gpu12-hydrobrake")))
+    assert not [el for el in _values(root) if el.get("data-trip-high") or el.get("data-trip-low")]
+    assert [el for el in _values(root) if el.get("data-alarm-high")]
+
+
+def test_alarm_trip_fault_and_range_classes_have_distinct_styles() -> None:
+    css = STYLE.read_text()
+    fills = {
+        cls: re.search(rf"\.mnemonic \.{cls} \{{[^}}]*fill: (#[0-9a-f]{{6}})", css)
+        for cls in ("alarm", "trip", "fault")
+    }
+    assert all(fills.values()), fills
+    assert len({m.group(1) for m in fills.values() if m}) == 3
+    assert re.search(r"\.mnemonic \.limit-high[^{]*\{[^}]*underline", css)

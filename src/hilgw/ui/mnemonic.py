@@ -11,8 +11,12 @@ Conventions the front end relies on (kept in step with the operator station's sc
 
 * ``<text class="value" data-channel= data-unit= data-low= data-high= data-group=>``
   holds a ``<title>`` (description and range) and ``<tspan class="reading">`` (initially
-  an em dash) then ``<tspan class="unit">``; CSS classes ``limit-low``, ``limit-high``,
-  ``fault`` on the text colour it.
+  an em dash) then ``<tspan class="unit">`` (the profile's unit as shown: ``°C``); the
+  front end writes the reading only. ``data-alarm-low``/``data-alarm-high`` and
+  ``data-trip-low``/``data-trip-high`` (where the profile sets them, :func:`channel_limits`)
+  are the limits the front end colours against: CSS classes ``alarm`` (amber), ``trip``
+  (red), ``fault`` (NE43: the reading is not the quantity) and ``limit-low``/``limit-high``
+  (outside the sensor's range) on the text.
 * ``<g data-actuator= data-channel=>`` for valves, excitation and resistor sections
   (``open``/``closed`` classes); ``<rect data-fill="brake_fill" data-base-y=
   data-full-height=>`` is the brake's water level (full: ``y`` = data-base-y, ``height`` =
@@ -24,11 +28,12 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from xml.sax.saxutils import escape
 
 from hilgw.channels.registry import ChannelRegistry, ChannelSpec
+from hilgw.channels.schema import DiscreteChannelParams
 from hilgw.profile.schema import Profile
 from hilgw.ui.mnemonic_devices import DEVICE_DRAWERS, device_kind
 from hilgw.ui.mnemonic_layout import (
@@ -125,6 +130,111 @@ LOCATION_TITLES: Mapping[str, str] = MappingProxyType(
     }
 )
 
+#: A discrete channel is an alarm switch (not a status such as ``gg_running``) when its name
+#: has one of these words: ``exhaust_temp_high``, ``vibration_alarm_gg``,
+#: ``ft_overspeed_switch``, ``brake_inlet_pressure_low``.
+ALARM_SWITCH_TOKENS = ("high", "low", "alarm", "overspeed")
+
+
+@dataclass(frozen=True, slots=True)
+class Limits:
+    """Where a channel's reading becomes an alarm (amber) or a trip (red); None: no limit.
+
+    Alarm limits come from the profile's discrete alarm switches (``exhaust_temp_high``:
+    quantity t4_c above 520, so every channel measuring t4_c has 520 as its alarm), trip
+    limits from the protection's trips on the channel itself. A trip armed only while
+    another channel reads something (``hung_start``: below 4,000 rpm once lit) gives no
+    limit: the diagram cannot tell when it is armed, and at standstill it would colour a
+    healthy reading."""
+
+    alarm_low: float | None = None
+    alarm_high: float | None = None
+    trip_low: float | None = None
+    trip_high: float | None = None
+
+    def tighter(self, other: Limits) -> Limits:
+        """Both limits together: the lower high and the higher low of each kind."""
+
+        def pick(a: float | None, b: float | None, high: bool) -> float | None:
+            if a is None or b is None:
+                return a if b is None else b
+            return min(a, b) if high else max(a, b)
+
+        return Limits(
+            pick(self.alarm_low, other.alarm_low, False),
+            pick(self.alarm_high, other.alarm_high, True),
+            pick(self.trip_low, other.trip_low, False),
+            pick(self.trip_high, other.trip_high, True),
+        )
+
+    def attrs(self) -> dict[str, AttrValue]:
+        """The ``data-*`` attributes the front end reads (only the limits that are set)."""
+        named = {
+            "data-alarm-low": self.alarm_low,
+            "data-alarm-high": self.alarm_high,
+            "data-trip-low": self.trip_low,
+            "data-trip-high": self.trip_high,
+        }
+        return {key: num(value) for key, value in named.items() if value is not None}
+
+    def text(self, unit: str) -> str:
+        """The limits for the tooltip: ``alarm > 520 degC; trip > 700 degC``."""
+        parts = []
+        for kind, low, high in (
+            ("alarm", self.alarm_low, self.alarm_high),
+            ("trip", self.trip_low, self.trip_high),
+        ):
+            bounds = [
+                f"< {num(low)}" if low is not None else "",
+                f"> {num(high)}" if high is not None else "",
+            ]
+            if any(bounds):
+                parts.append(f"{kind} {' or '.join(b for b in bounds if b)} {unit}".strip())
+        return "; ".join(parts)
+
+
+def _is_alarm_switch(spec: ChannelSpec) -> bool:
+    words = set(re.split(r"[^a-z0-9]+", spec.name.lower()))
+    return any(token in words for token in ALARM_SWITCH_TOKENS)
+
+
+def channel_limits(profile: Profile, registry: ChannelRegistry) -> dict[str, Limits]:
+    """Every channel's alarm and trip limits from the profile (channels without: absent).
+
+    An alarm switch's own channel is an alarm when it reads 1 (above 0.5); an analog
+    channel gets the switches' thresholds on the quantity it measures, where its sensor's
+    range can show them."""
+    by_quantity: dict[str, Limits] = {}
+    limits: dict[str, Limits] = {}
+    for spec in registry.group("discrete"):
+        params = spec.params
+        if not isinstance(params, DiscreteChannelParams) or not _is_alarm_switch(spec):
+            continue
+        limit = Limits(alarm_low=params.below, alarm_high=params.above)
+        by_quantity[params.quantity] = by_quantity.get(params.quantity, Limits()).tighter(limit)
+        limits[spec.name] = Limits(alarm_high=0.5)
+    for spec in registry.group("scp"):
+        found = by_quantity.get(spec.quantity or "")
+        if found is not None:
+            # a switch on a stand-in quantity (the clean filters' ``ambient_c above 1000``)
+            # sets a limit the sensor cannot read: not one to colour against
+            seen = [
+                v if v is not None and spec.low <= v <= spec.high else None
+                for v in (found.alarm_low, found.alarm_high)
+            ]
+            if any(v is not None for v in seen):
+                limits[spec.name] = Limits(alarm_low=seen[0], alarm_high=seen[1])
+    protection = profile.protection
+    for trip in protection.trips if protection.enabled else ():
+        if not trip.enabled or trip.armed_when is not None:
+            continue
+        limit = Limits(trip_low=trip.below, trip_high=trip.above)
+        for name in trip.channels:
+            if name in registry:
+                limits[name] = limits.get(name, Limits()).tighter(limit)
+    return limits
+
+
 #: How a unit is shown after a value (``data-unit`` keeps the profile's spelling).
 UNIT_DISPLAY: Mapping[str, str] = MappingProxyType(
     {"degC": "\u00b0C", "kN*m": "kN\u00b7m", "m3": "m\u00b3", "1": ""}
@@ -166,14 +276,24 @@ def _families(specs: Sequence[ChannelSpec]) -> Iterator[list[ChannelSpec]]:
         yield run
 
 
-def value_text(spec: ChannelSpec, x: float, y: float, anchor: str = "start") -> str:
-    """The live value the front end fills in, with its range and description as a tooltip."""
+def value_text(
+    spec: ChannelSpec,
+    x: float,
+    y: float,
+    anchor: str = "start",
+    limits: Limits | None = None,
+) -> str:
+    """The live value the front end fills in, with its range, limits and description as a
+    tooltip."""
     unit = UNIT_DISPLAY.get(spec.unit, spec.unit)
     what = spec.description or spec.name.replace("_", " ")
-    title = f"{what} [{spec.name}: {num(spec.low)}..{num(spec.high)} {spec.unit}]".strip()
+    limit_text = limits.text(unit) if limits else ""
+    bounds = f"{num(spec.low)}..{num(spec.high)} {unit}".strip()
+    title = f"{what} [{spec.name}: {bounds}{'; ' + limit_text if limit_text else ''}]"
     attrs: dict[str, AttrValue] = {"x": x, "y": y, "class": "value"}
     attrs.update({"data-channel": spec.name, "data-unit": spec.unit, "data-group": spec.group})
     attrs.update({"data-low": num(spec.low), "data-high": num(spec.high)})
+    attrs.update(limits.attrs() if limits else {})
     attrs.update({"text-anchor": anchor, "font-size": 10, "font-family": "monospace"})
     attrs["fill"] = "#003366"
     content = tag("title", {}, escape(title))
@@ -202,6 +322,7 @@ class Panel:
     location: str
     specs: list[ChannelSpec]
     cols: int
+    limits: Mapping[str, Limits] = field(default_factory=dict)
     x: float = 0.0
     y: float = 0.0
     row: int = 0  # in its band; row 0 is nearest the drawing
@@ -257,7 +378,9 @@ class Panel:
                 cx = left + k * step
                 if kind == "members":
                     parts.append(label(cx, y + 11, f"{spec.instance + 1}", "index", 7.5))
-                    parts.append(value_text(spec, cx + 12, y + 11))
+                    parts.append(
+                        value_text(spec, cx + 12, y + 11, limits=self.limits.get(spec.name))
+                    )
                 else:
                     name = _short(
                         re.sub(r"_(c|kpa|rpm|deg|kg_s|kn|knm|kw|m3|g)$", "", spec.name),
@@ -265,7 +388,9 @@ class Panel:
                         9,
                     )
                     parts.append(label(cx, y + 11, name, "channel-name", 9))
-                    parts.append(value_text(spec, cx + step - 6, y + 11, "end"))
+                    parts.append(
+                        value_text(spec, cx + step - 6, y + 11, "end", self.limits.get(spec.name))
+                    )
             y += ROW_H
         return tag("g", {"class": f"panel-group location-{self.location}"}, "".join(parts))
 
@@ -346,13 +471,16 @@ def mnemonic_svg(profile: Profile, registry: ChannelRegistry) -> str:
         location = channel_location(spec)
         by_location.setdefault(location if location in anchors else OTHER, []).append(spec)
     others = by_location.pop(OTHER, [])
-    panels = [Panel(loc, specs, _cols_for(specs)) for loc, specs in by_location.items()]
+    limits = channel_limits(profile, registry)
+    panels = [Panel(loc, specs, _cols_for(specs), limits) for loc, specs in by_location.items()]
     top = [p for p in panels if anchors[p.location].band == "top"]
     bottom = [p for p in panels if anchors[p.location].band == "bottom"]
     side = [
-        Panel(p.location, p.specs, OTHER_COLS) for p in panels if anchors[p.location].band == "side"
+        Panel(p.location, p.specs, OTHER_COLS, limits)
+        for p in panels
+        if anchors[p.location].band == "side"
     ]
-    side += [Panel(OTHER, others, OTHER_COLS)] if others else []
+    side += [Panel(OTHER, others, OTHER_COLS, limits)] if others else []
     column_y = TOP_H
     for panel in side:
         panel.x, panel.y = DRAWING_WIDTH + GAP, column_y

@@ -59,6 +59,7 @@ async function route() {
   const r = state.route;
   state.charts = [];
   state.spectrum = null;
+  state.channelCells = null;
   document.querySelectorAll("#nav a").forEach((a) => a.classList.toggle("active", a.dataset.page === r.page));
   $("#bench-nav").classList.toggle("hidden", !r.bench);
   if (r.bench) {
@@ -75,6 +76,8 @@ async function route() {
 }
 
 async function loadBench(id) {
+  state.events = [];  // another bench: none of the last one's events (the push brings this one's)
+  state.live = null;
   const response = await fetch(`/api/benches/${encodeURIComponent(id)}`);
   if (!response.ok) { state.bench = { id, name: id, channels: [] }; return; }
   state.bench = await response.json();
@@ -112,7 +115,7 @@ function onTick(msg) {
   if (msg.hall) { state.hall = msg.hall; onHall(); }
   if (msg.bench && state.route.bench === msg.bench.id) { state.live = msg.bench; onValues(); }
   if (msg.trend && state.route.bench === msg.trend.id) onTrend(msg.trend);
-  if (msg.events) { onEvents(msg.events); }
+  if (msg.events && msg.events_bench === state.route.bench) onEvents(msg.events);
   if (msg.spectrum && state.spectrum) state.spectrum.chart.set(msg.spectrum);
 }
 
@@ -185,7 +188,14 @@ const PAGES = {
     const span = el("select", { id: "span" }, ...SPANS_S.map((s) => el("option", { value: s }, s < 60 ? `${s} s` : `${s / 60} min`)));
     span.value = String(spanS);
     span.onchange = () => setTrendParams(groups, Number(span.value));
-    const pause = el("button", { id: "pause", onclick: () => { for (const c of state.charts) { c.paused = !c.paused; c.zoom = c.paused ? c.zoom : null; c.dirty = true; } pause.textContent = state.charts[0] && state.charts[0].paused ? "Resume" : "Pause"; } }, "Pause");
+    // paused, a chart keeps the window it showed (a hover or redraw does not move it on);
+    // resumed, it follows the newest data again
+    const showPaused = () => { pause.textContent = state.charts.some((c) => c.paused) ? "Resume" : "Pause"; };
+    const pause = el("button", { id: "pause", onclick: () => {
+      const paused = !state.charts.some((c) => c.paused);
+      for (const c of state.charts) { c.zoom = paused ? (c.zoom || c.range()) : null; c.paused = paused; c.dirty = true; }
+      showPaused();
+    } }, "Pause");
     bar.append(search, span, pause, el("button", { onclick: () => setTrendParams([...groups, []], spanS) }, "New chart"));
     const fill = () => {
       const q = search.value.toLowerCase();
@@ -211,6 +221,9 @@ const PAGES = {
       charts.append(box);
       const chart = new TrendChart(canvas, members, spanS);
       chart.onDraw = noteLatency;
+      // the wheel zooms (and pauses) one chart; a double click resets it to the live window
+      canvas.addEventListener("wheel", showPaused, { passive: true });
+      canvas.addEventListener("dblclick", () => { chart.zoom = null; chart.paused = false; chart.dirty = true; showPaused(); });
       state.charts.push(chart);
       const q = new URLSearchParams({ channels: members.map((c) => c.name).join(","), span_s: spanS, points: 1500 });
       fetch(`/api/benches/${encodeURIComponent(r.bench)}/history?${q}`).then((x) => x.json()).then((h) => chart.load(h.t, h.v));
@@ -231,16 +244,34 @@ const PAGES = {
     const filter = el("input", { id: "channel-filter", placeholder: "filter" });
     const table = el("table", { class: "grid", id: "channels" });
     const head = ["name", "group", "value", "unit", "low", "high", "status", "rate Hz", "description"];
-    let sortKey = "name";
+    let sortKey = "name", descending = false;
+    const keyOf = (c) => {
+      if (sortKey !== "value") return c[sortKey];
+      return state.live && c.index !== null ? state.live.values[c.index] : null;
+    };
+    const compare = (a, b) => {
+      const x = keyOf(a), y = keyOf(b);
+      if (x === null || x === undefined || y === null || y === undefined) return (x === null || x === undefined) - (y === null || y === undefined);
+      const order = typeof x === "number" && typeof y === "number" ? x - y : String(x).localeCompare(String(y), undefined, { numeric: true });
+      return descending ? -order : order;
+    };
     const render = () => {
       const q = filter.value.toLowerCase();
       const rows = (state.bench.channels || []).filter((c) => !q || `${c.name} ${c.group} ${c.unit} ${c.description}`.toLowerCase().includes(q));
-      rows.sort((a, b) => String(a[sortKey] ?? "").localeCompare(String(b[sortKey] ?? ""), undefined, { numeric: true }));
-      table.replaceChildren(el("thead", {}, el("tr", {}, ...head.map((h) => el("th", { onclick: () => { sortKey = h === "rate Hz" ? "rate_hz" : h; render(); } }, h)))),
+      rows.sort(compare);
+      const sortBy = (h) => {
+        const key = h === "rate Hz" ? "rate_hz" : h;
+        descending = key === sortKey ? !descending : false;
+        sortKey = key;
+        render();
+      };
+      const mark = (h) => ((h === "rate Hz" ? "rate_hz" : h) === sortKey ? (descending ? " ▼" : " ▲") : "");
+      table.replaceChildren(el("thead", {}, el("tr", {}, ...head.map((h) => el("th", { "data-key": h === "rate Hz" ? "rate_hz" : h, onclick: () => sortBy(h) }, h + mark(h))))),
         el("tbody", {}, ...rows.map((c) => el("tr", { "data-channel": c.name },
           el("td", {}, c.name), el("td", {}, c.group), el("td", { class: "num value", "data-index": c.index ?? "" }, c.group === "rcp" ? "stream" : "—"),
           el("td", {}, c.unit), el("td", { class: "num" }, fmt(c.low)), el("td", { class: "num" }, fmt(c.high)),
           el("td", { class: "bits", "data-index": c.index ?? "" }, ""), el("td", { class: "num" }, fmt(c.rate_hz)), el("td", {}, c.description)))));
+      state.channelCells = null;
       onValues();
     };
     filter.oninput = render;
@@ -335,8 +366,10 @@ const PAGES = {
     }
     if (run.plot) doc.append(el("h2", {}, "Graphs"), el("img", { src: `/api/protocols/${encodeURIComponent(r.run)}/plot.png`, alt: "run plot", class: "plot" }));
     if (run.compare) {
-      doc.append(el("h2", {}, "Adequacy (Theil)"), table(["channel", "unit", "Theil U %", "deviation U %"],
-        (run.compare.channels || []).map((c) => [c.channel, c.unit, fmt(c.theil_u_pct), fmt(c.deviation_theil_u_pct)])));
+      const theil = table(["channel", "unit", "Theil U %", "deviation U %", "RMSE", "samples"],
+        (run.compare.channels || []).map((c) => [c.channel, c.unit, fmt(c.theil_u_pct), fmt(c.deviation_theil_u_pct), fmt(c.rmse, c.unit), c.n_samples ?? ""]));
+      theil.id = "theil";
+      doc.append(el("h2", {}, "Adequacy (Theil)"), theil);
     }
     main.append(el("button", { class: "noprint", onclick: () => window.print() }, "Print"), doc);
   },
@@ -366,6 +399,44 @@ function setTrendParams(groups, spanS) {
 
 // -- live values into the page --
 
+// the limits a diagram's value carries (mnemonic.py: the protection's trips and the
+// profile's alarm switches), null where the profile sets none
+function limitsOf(node) {
+  const read = (key) => (node.dataset[key] === undefined || node.dataset[key] === "" ? null : Number(node.dataset[key]));
+  return { tripLow: read("tripLow"), tripHigh: read("tripHigh"), alarmLow: read("alarmLow"), alarmHigh: read("alarmHigh") };
+}
+
+// a value's colour classes: an NE43 fault first (the reading is not the quantity), then a
+// trip limit passed, then an alarm limit; beside them, outside the sensor's range
+function valueClass(v, bits, c, lim) {
+  if (bits & 3) return "fault";
+  if (v === null || v === undefined) return "";
+  const beyond = (low, high) => (low !== null && v < low) || (high !== null && v > high);
+  const out = [];
+  if (beyond(lim.tripLow, lim.tripHigh)) out.push("trip");
+  else if (beyond(lim.alarmLow, lim.alarmHigh)) out.push("alarm");
+  if (c.high !== null && v > c.high) out.push("limit-high");
+  if (c.low !== null && v < c.low) out.push("limit-low");
+  return out.join(" ");
+}
+
+// the diagram's live nodes, found once per diagram: its value texts (the reading tspan
+// only: the unit and the <title> tooltip stay as the server drew them), levels and actuators
+function mnemonicNodes(svg) {
+  const byName = Object.fromEntries(state.bench.channels.map((c) => [c.name, c]));
+  return [...svg.querySelectorAll("[data-channel]")]
+    .map((node) => ({ node, c: byName[node.dataset.channel], shown: null, text: null, cls: "",
+      reading: node.querySelector("tspan.reading"), limits: limitsOf(node) }))
+    .filter((entry) => entry.c && entry.c.index !== null);
+}
+
+function setClasses(entry, cls) {
+  if (entry.cls === cls) return;
+  if (entry.cls) entry.node.classList.remove(...entry.cls.split(" "));
+  if (cls) entry.node.classList.add(...cls.split(" "));
+  entry.cls = cls;
+}
+
 function onValues() {
   const live = state.live;
   if (!live || !state.bench) return;
@@ -373,14 +444,9 @@ function onValues() {
   const page = state.route.page;
   const svg = $("#mnemonic svg");
   if (svg) {
-    // the diagram's live nodes, found once per diagram; each one is touched only when its
-    // text or state changes (re-laying out ~200 SVG texts 10x a second costs the page frames)
-    if (!svg.hilgwNodes) {
-      const byName = Object.fromEntries(state.bench.channels.map((c) => [c.name, c]));
-      svg.hilgwNodes = [...svg.querySelectorAll("[data-channel]")]
-        .map((node) => ({ node, c: byName[node.dataset.channel], shown: null }))
-        .filter((entry) => entry.c && entry.c.index !== null);
-    }
+    // each node is touched only when its value or status changes (re-laying out ~200 SVG
+    // texts 10x a second costs the page frames)
+    if (!svg.hilgwNodes) svg.hilgwNodes = mnemonicNodes(svg);
     for (const entry of svg.hilgwNodes) {
       const { node, c } = entry;
       const v = values[c.index], b = bits[c.index] || 0;
@@ -398,29 +464,35 @@ function onValues() {
       }
       if (node.dataset.actuator !== undefined) {
         const lo = c.low ?? 0, open = v > lo + 0.05 * ((c.high ?? 1) - lo);
-        node.classList.toggle("open", open);
-        node.classList.toggle("closed", !open);
+        setClasses(entry, open ? "open" : "closed");
         continue;
       }
-      const text = fmt(v, c.unit);
-      if (node.textContent !== text) node.textContent = text;
-      node.classList.toggle("fault", (b & 3) !== 0);
-      node.classList.toggle("limit-high", c.high !== null && v > c.high);
-      node.classList.toggle("limit-low", c.low !== null && v < c.low);
+      const text = entry.reading ? fmt(v) : fmt(v, c.unit);
+      if (entry.text !== text) { entry.text = text; (entry.reading || node).textContent = text; }
+      setClasses(entry, valueClass(v, b, c, entry.limits));
     }
     const banner = svg.querySelector("#trip-banner");
-    if (banner) banner.classList.toggle("hidden", live.state !== "tripped");
-    $("#mnemonic").classList.toggle("lost", live.state === "lost");
+    if (banner) {
+      const tripped = live.state === "tripped";
+      if (banner.classList.contains("hidden") === tripped) banner.classList.toggle("hidden", !tripped);
+      const s = live.status || {};
+      const cause = tripped ? `TRIP: ${s.trip_cause || (s.watchdog_fired ? "controller watchdog" : "protection")}` : "TRIP";
+      const bannerText = svg.querySelector("#trip-banner-text");
+      if (bannerText && bannerText.textContent !== cause) bannerText.textContent = cause;
+    }
+    const holder = $("#mnemonic"), lost = live.state === "lost";
+    if (holder.classList.contains("lost") !== lost) holder.classList.toggle("lost", lost);
   }
   if (page === "channels") {
-    document.querySelectorAll("#channels td.value").forEach((td) => {
-      if (td.dataset.index === "") return;
-      const k = Number(td.dataset.index);
-      td.textContent = fmt(values[k]);
-      const bitCell = td.parentElement.querySelector("td.bits");
-      bitCell.textContent = bitsText(bits[k] || 0);
-      bitCell.classList.toggle("warn", (bits[k] || 0) !== 0);
-    });
+    if (!state.channelCells) {
+      state.channelCells = [...document.querySelectorAll("#channels td.value")].filter((td) => td.dataset.index !== "")
+        .map((td) => ({ td, k: Number(td.dataset.index), bitCell: td.parentElement.querySelector("td.bits"), text: null, bits: null }));
+    }
+    for (const cell of state.channelCells) {
+      const text = fmt(values[cell.k]), b = bits[cell.k] || 0;
+      if (cell.text !== text) { cell.text = text; cell.td.textContent = text; }
+      if (cell.bits !== b) { cell.bits = b; cell.bitCell.textContent = bitsText(b); cell.bitCell.classList.toggle("warn", b !== 0); }
+    }
   } else if (page === "events") {
     renderTimeline();
   }
@@ -495,6 +567,9 @@ function renderTimeline() {
   const s = state.live.status || {};
   const verdicts = state.events.filter((e) => e.kind === "assertion");
   const steps = s.program_steps || 0, step = s.program_step || 0;
+  const key = [s.program, step, steps, s.program_step_name, s.program_done, s.manual_operator, verdicts.length].join("|");
+  if (box.dataset.shown === key) return;
+  box.dataset.shown = key;
   box.replaceChildren(
     el("div", {}, s.program ? `Program ${s.program}: step ${step} of ${steps} — ${s.program_step_name || ""}${s.program_done ? " (done)" : ""}` : "No test program running",
       s.manual_operator ? ` · manual control by ${s.manual_operator}` : ""),
