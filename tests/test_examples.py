@@ -1,10 +1,11 @@
 """The controller-author examples (``examples/``) against the real bench.
 
-``hilgw run --controller external`` runs as a process at the nominal point; the DBC and
-the register map come from ``hilgw profile export-*`` processes; each example runs as a
-process with only python-can + cantools (CAN over socketcand) or pymodbus (Modbus TCP):
-it takes control, holds nominal, stops. A start from standstill (``--start``) takes
-about 3 minutes before the hold begins, too long here: it is left to a manual run.
+``hilgw run --controller external`` runs as a process; the DBC and the register map come
+from ``hilgw profile export-*`` processes; each example runs as a process with only
+python-can + cantools (CAN over socketcand) or pymodbus (Modbus TCP): at the nominal
+point it takes control, holds nominal and stops. The CAN example also starts the engine
+from standstill (``--start``) in real time, as a controller does: about 4.5 min until
+the band (the brake's speed setpoint ramps at 25 rpm/s from 0), then settle, hold, stop.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import subprocess
 import sys
 import uuid
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -37,6 +39,8 @@ CASES = {
     ),
 }
 HOLD_S = 20
+#: from standstill: the example's longest way to the band, its settling, its hold
+REACH_S, SETTLE_S, START_HOLD_S = 330, 10, 10
 
 
 def imported_modules(path: Path) -> set[str]:
@@ -58,17 +62,20 @@ def test_example_imports_nothing_of_hilgw(transport: str) -> None:
     assert modules <= ALLOWED, modules - ALLOWED
 
 
-def start_bench(tmp_path: Path, server_line: str) -> tuple[subprocess.Popen[str], dict[str, int]]:
-    """``hilgw run`` at the nominal point, waiting for a controller, once the transport's
-    server listens; (process, its ports by transport)."""
+def start_bench(
+    tmp_path: Path, server_line: str, *, at_nominal: bool = True, duration_s: float = 150
+) -> tuple[subprocess.Popen[str], dict[str, int]]:
+    """``hilgw run`` at the nominal point (or at standstill), waiting for a controller,
+    once the transport's server listens; (process, its ports by transport)."""
     ports = {"can": free_port(), "modbus": free_port()}
+    nominal = ("--start-speed-rpm", "6500", "--start-power-kw", "12000") if at_nominal else ()
     bench = subprocess.Popen(
         [
             *HILGW,
-            *("run", "--controller", "external"),
-            *("--start-speed-rpm", "6500", "--start-power-kw", "12000"),
+            *("run", "--controller", "external", *nominal),
             *("--socketcand-port", str(ports["can"]), "--modbus-port", str(ports["modbus"])),
-            *("--zenoh-listen", "off", "--quiet", "--duration", "150"),
+            *("--zenoh-listen", "off", "--opcua-port", "-1"),  # neither is used here
+            *("--quiet", "--duration", str(duration_s)),
             # the bench's own CAN bus: python-can's virtual bus, a channel of its own
             *("--can-interface", "virtual", "--can-channel", f"examples-{uuid.uuid4().hex}"),
             *("--status-json", str(tmp_path / "status.json")),
@@ -88,37 +95,49 @@ def start_bench(tmp_path: Path, server_line: str) -> tuple[subprocess.Popen[str]
     return bench, ports
 
 
-@pytest.mark.parametrize("transport", sorted(CASES))
-def test_example_takes_control_holds_nominal_and_stops(tmp_path: Path, transport: str) -> None:
-    """The example, as a process, against ``hilgw run`` at nominal: exit 0 with the hold
-    in Table 2's band; the bench saw the controller, refused none of its commands, did
-    not trip, and stopped on its ``stop`` before any watchdog reaction."""
-    example, file_option, export, server_line = CASES[transport]
+def export(tmp_path: Path, transport: str) -> Path:
+    """The transport's exported file (the DBC or the register map), from ``hilgw profile``."""
     exported = tmp_path / ("bench.dbc" if transport == "can" else "map.csv")
-    subprocess.run(
-        [*HILGW, "profile", export, "-o", str(exported)],
-        check=True,
-        timeout=60,
-        capture_output=True,
+    command = [*HILGW, "profile", CASES[transport][2], "-o", str(exported)]
+    subprocess.run(command, check=True, timeout=60, capture_output=True)
+    return exported
+
+
+def run_example(
+    tmp_path: Path, transport: str, *options: str, at_nominal: bool = True, timeout_s: float
+) -> tuple[subprocess.CompletedProcess[str], dict[str, Any], str]:
+    """The example as a process against its own ``hilgw run`` (stopped by SIGINT once the
+    example exited); (the example's run, the bench's status record, the bench's stdout)."""
+    example, file_option, _, server_line = CASES[transport]
+    exported = export(tmp_path, transport)
+    bench, ports = start_bench(
+        tmp_path, server_line, at_nominal=at_nominal, duration_s=timeout_s + 60
     )
-    bench, ports = start_bench(tmp_path, server_line)
     try:
         done = subprocess.run(
             [
                 *(sys.executable, str(EXAMPLES / example), file_option, str(exported)),
-                *("--port", str(ports[transport]), "--hold-s", str(HOLD_S)),
+                *("--port", str(ports[transport]), *options),
             ],
             capture_output=True,
             text=True,
-            timeout=HOLD_S + 60,
+            timeout=timeout_s,
             check=False,
         )
     finally:
         bench.send_signal(signal.SIGINT)  # the run stops cleanly and writes its status
         out, err = bench.communicate(timeout=60)
     assert bench.returncode == 0, err
-    record = json.loads((tmp_path / "status.json").read_text())
     print(done.stdout)  # the example's once-a-second lines and its hold summary
+    return done, json.loads((tmp_path / "status.json").read_text()), out
+
+
+def check_held_and_stopped(
+    done: subprocess.CompletedProcess[str], record: dict[str, Any], out: str
+) -> list[tuple[float, str, str]]:
+    """Exit 0 with the hold in Table 2's band; the bench saw the controller, refused none
+    of its commands, did not trip, and stopped on its ``stop`` before any watchdog
+    reaction. The bench's events (time, kind, text)."""
     # a watchdog trip here is mostly a starved machine: the bench's timing says so
     assert done.returncode == 0, f"{done.stdout}{done.stderr}\nbench: {record['timing']}"
     assert "nominal held in band" in done.stdout
@@ -141,3 +160,29 @@ def test_example_takes_control_holds_nominal_and_stops(tmp_path: Path, transport
     # the example beats on for 5 s after its stop: a watchdog reaction can only come
     # after it exited, never while it held the bench
     assert all(t > stops[0] for t, kind, _ in events if kind == "watchdog"), events
+    return events
+
+
+@pytest.mark.parametrize("transport", sorted(CASES))
+def test_example_takes_control_holds_nominal_and_stops(tmp_path: Path, transport: str) -> None:
+    """The example, as a process, against ``hilgw run`` at nominal: it holds nominal in
+    Table 2's band and stops (:func:`check_held_and_stopped`)."""
+    options = ("--hold-s", str(HOLD_S))  # and the default 10 s settling, in band already
+    check_held_and_stopped(*run_example(tmp_path, transport, *options, timeout_s=HOLD_S + 70))
+
+
+def test_can_example_starts_from_standstill_holds_nominal_and_stops(tmp_path: Path) -> None:
+    """The CAN example with ``--start`` against ``hilgw run`` at standstill, in real time:
+    the bench's start sequence runs from its ``start`` edge and hands the fuel to the
+    governor in the commanded power mode; then the example holds nominal in Table 2's band
+    and stops (:func:`check_held_and_stopped`)."""
+    options = ("--start", "--reach-s", str(REACH_S), "--settle-s", str(SETTLE_S))
+    options += ("--hold-s", str(START_HOLD_S))
+    timeout_s = 1 + REACH_S + SETTLE_S + START_HOLD_S + 5 + 60  # its phases, and a margin
+    run = run_example(tmp_path, "can", *options, at_nominal=False, timeout_s=timeout_s)
+    events = check_held_and_stopped(*run)
+    sequence = [(t, text) for t, kind, text in events if kind == "sequence"]
+    assert sequence[0][1] == "start: cranking", sequence  # from standstill, on its edge
+    handover = [t for t, text in sequence if "governor (power) takes over" in text]
+    assert len(handover) == 1, sequence  # the governor took the fuel in the power mode
+    assert sequence[0][0] < handover[0] < sequence[-1][0], sequence  # before the stop
