@@ -1,4 +1,9 @@
-"""``hilgw identify``: eq. 7 coefficients and f1..f3 from a step-load record."""
+"""``hilgw identify``: eq. 7 coefficients and f1..f3 from step-load records.
+
+Several records are fitted jointly (each from its own start); their columns may be
+named and scaled as the bench wrote them (``--columns``, ``--columns-file``), and a
+record with gaps is split into segments there.
+"""
 
 from __future__ import annotations
 
@@ -11,11 +16,28 @@ def add_parser(subparsers: Any) -> None:
     parser: argparse.ArgumentParser = subparsers.add_parser(
         "identify", help="identify the engine model from step-load records (paper §4.1, §5)"
     )
-    columns = "time_s, a_diz_deg, load_power_kw, g_f_kg_s, n_t_rpm, n_fr_rpm (a_di_deg)"
-    parser.add_argument("data", type=Path, metavar="DATA.csv", help=columns)
+    columns = (
+        "time_s, a_diz_deg (or only a_di_deg), load_power_kw, g_f_kg_s, n_t_rpm, n_fr_rpm; "
+        "several records are fitted jointly"
+    )
+    parser.add_argument("data", type=Path, nargs="+", metavar="DATA.csv", help=columns)
     parser.add_argument("--profile", default=None, metavar="P", help="prior profile (start)")
     parser.add_argument("--out", type=Path, required=True, metavar="FILE.yaml")
     parser.add_argument("--xml", type=Path, default=None, metavar="FILE.xml")
+    parser.add_argument(
+        "--columns",
+        default=None,
+        metavar="MAP",
+        help="the records' own column names: a_diz_deg=ALPHA_CMD,n_t_rpm=NT[1/min],... "
+        "(a unit in brackets is converted)",
+    )
+    parser.add_argument(
+        "--columns-file",
+        type=Path,
+        default=None,
+        metavar="MAP.yaml",
+        help="canonical name -> the record's column, or {column: NAME, unit: UNIT}",
+    )
     parser.set_defaults(run=run)
 
 
@@ -24,24 +46,43 @@ def run(args: argparse.Namespace) -> int:
 
     from hilgw.files import check_output_file
     from hilgw.identification.identify import identify
-    from hilgw.identification.records import ANGLE, LOAD, read_record
+    from hilgw.identification.records import (
+        LOAD,
+        ColumnMap,
+        parse_columns_option,
+        read_column_map,
+        read_records,
+    )
     from hilgw.profile.loader import load_profile
     from hilgw.profile.model_files import model_xml
 
     check_output_file(args.out, "--out")
     if args.xml is not None:
         check_output_file(args.xml, "--xml")
+    mapping = ColumnMap()
+    if args.columns_file is not None:
+        mapping = read_column_map(args.columns_file)
+    if args.columns is not None:
+        mapping = mapping.merged(parse_columns_option(args.columns))
     prior = load_profile(args.profile)
-    required = ("time_s", ANGLE, LOAD, "g_f_kg_s", "n_t_rpm", "n_fr_rpm")
-    result = identify(read_record(args.data, required=required), prior)
+    required = ("time_s", LOAD, "g_f_kg_s", "n_t_rpm", "n_fr_rpm")
+    segments = read_records(list(args.data), required, mapping)
+    result = identify(segments, prior)
     data = result.profile.model_dump(mode="json")
     args.out.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
     if args.xml is not None:
         args.xml.write_text(model_xml(result.profile), encoding="utf-8")
-    print(f"{len(result.steady_points)} steady points; identified in {result.wall_s:.2f} s")
+    print(
+        f"{len(args.data)} record(s), {result.segments} segment(s), {result.gaps} gap(s); "
+        f"{len(result.steady_points)} steady points; identified in {result.wall_s:.2f} s"
+    )
     for name, value in result.constants.as_dict().items():
-        print(f"  {name:20s} {value:.6g}")
+        print(
+            f"  {name:20s} {value:.6g}" + ("  (held at the prior)" if name in result.held else "")
+        )
     for name, value in result.theil.items():
         print(f"  C_T({name}) = {100.0 * value:.4f} %")
+    for note in result.notes:
+        print(f"note: {note}")
     print(f"wrote {args.out}" + (f" and {args.xml}" if args.xml else ""))
     return 0

@@ -6,6 +6,8 @@ the discretisation of a first-order lag, a linear recursion that ``scipy.signal.
 runs in C: no ODE solver, no Python loop per sample.
 
 * A_DI from A_DIZ: zero-order hold (the command is held over each record step), exact.
+  A record that carries only the measured position A_DI (no command) gives A_DI itself,
+  linear between samples (a measured, continuous quantity), and no regulator lag.
 * G_F from f1(A_DI), n_T from f2(G_F), the imbalance lag z: first-order hold (input
   linear between fine-grid points), exact up to the curvature of the input within a
   fine step.
@@ -129,12 +131,23 @@ class FineGrid:
     substeps: int
     a_diz_deg: FloatArray
     load_power_w: FloatArray
+    #: True when ``a_diz_deg`` is the measured regulator position A_DI, not the command
+    position: bool = False
 
     @classmethod
     def from_record(
-        cls, time_s: FloatArray, a_diz_deg: FloatArray, load_power_kw: FloatArray, substeps: int
+        cls,
+        time_s: FloatArray,
+        a_diz_deg: FloatArray,
+        load_power_kw: FloatArray,
+        substeps: int,
+        *,
+        position: bool = False,
     ) -> FineGrid:
-        """Build the fine grid; the record must be equally spaced (within 1 %)."""
+        """Build the fine grid; the record must be equally spaced (within 1 %).
+
+        With ``position`` the angle is the measured A_DI: taken linear between samples.
+        """
         steps = np.diff(time_s)
         step = float(np.mean(steps))
         if np.max(np.abs(steps - step)) > 0.01 * step:
@@ -143,10 +156,14 @@ class FineGrid:
                 field="time_s",
             )
         m = substeps
-        a_fine = np.append(np.repeat(a_diz_deg[:-1], m), a_diz_deg[-1])
-        k = np.arange(a_fine.size) / m
-        load_fine = 1000.0 * np.interp(k, np.arange(time_s.size), load_power_kw)
-        return cls(step_s=step / m, substeps=m, a_diz_deg=a_fine, load_power_w=load_fine)
+        k = np.arange((time_s.size - 1) * m + 1) / m
+        samples = np.arange(time_s.size)
+        if position:
+            a_fine = np.interp(k, samples, a_diz_deg)
+        else:
+            a_fine = np.append(np.repeat(a_diz_deg[:-1], m), a_diz_deg[-1])
+        load_fine = 1000.0 * np.interp(k, samples, load_power_kw)
+        return cls(step / m, m, a_fine, load_fine, position)
 
     def sample(self, fine: FloatArray) -> FloatArray:
         """The fine series at the record's sample times."""
@@ -154,8 +171,13 @@ class FineGrid:
 
 
 def regulator(grid: FineGrid, maps: StaticMaps, t_di_s: float) -> FloatArray:
-    """A_DI on the fine grid, starting steady; A_DIZ limited to the stroke as the plant does."""
+    """A_DI on the fine grid, starting steady; A_DIZ limited to the stroke as the plant does.
+
+    A measured position (``grid.position``) is A_DI already: returned as it is.
+    """
     a_diz = np.clip(grid.a_diz_deg, 0.0, maps.a_di_max_deg)
+    if grid.position:
+        return a_diz
     return lag_zoh(a_diz, grid.step_s, t_di_s, float(a_diz[0]))
 
 

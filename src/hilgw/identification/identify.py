@@ -1,5 +1,10 @@
 """Identification of eq. 7 from step-load records (paper §4.1, §5).
 
+Several records (and the segments of a record split at its gaps) are fitted jointly, as
+the paper's §5 uses a step increase and a step decrease together: steady points from all
+of them, each simulated from its own start on its own time axis, one cost summed over
+them (never one concatenated time series).
+
 1. Static characteristics f1, f2, f3 from the steady points
    (:mod:`hilgw.identification.steady_points`), converted to corrected (ISO) values with
    the profile's ambient, as the plant's tables are.
@@ -44,7 +49,15 @@ from hilgw.identification.dynamics import (
     gas_generator_speed,
     regulator,
 )
-from hilgw.identification.records import ANGLE, LOAD, FloatArray, IntArray, Record
+from hilgw.identification.records import (
+    ANGLE,
+    LOAD,
+    POSITION,
+    FloatArray,
+    IntArray,
+    Record,
+    Segments,
+)
 from hilgw.identification.replay import _device_inertia, replay
 from hilgw.identification.steady_points import (
     SteadyPoint,
@@ -69,7 +82,14 @@ class Identification:
     engine: GasTurbineParams
     profile: Profile
     steady_points: list[SteadyPoint]
-    n_fr0_rpm: float
+    n_fr0_rpm: float  # of the first segment
+    n_fr0_segments_rpm: list[float] = field(default_factory=list)
+    segments: int = 1
+    gaps: int = 0
+    #: parameters the records could not determine, held at the prior's value
+    held: dict[str, float] = field(default_factory=dict)
+    #: what the user should know about how the records were used (gaps, held values)
+    notes: list[str] = field(default_factory=list)
     theil: dict[str, float] = field(default_factory=dict)
     wall_s: float = 0.0
 
@@ -161,50 +181,92 @@ def _rising(table: RisingTableParams) -> RisingTableParams:
     return RisingTableParams(x=list(table.x), y=[float(v) for v in y])
 
 
+def _grid(record: Record, substeps: int) -> FineGrid:
+    """The fine grid of one segment, driven by A_DIZ or (without it) the measured A_DI."""
+    position = not record.has(ANGLE)
+    angle = record.column(POSITION if position else ANGLE)
+    return FineGrid.from_record(
+        record.time_s, angle, record.column(LOAD), substeps, position=position
+    )
+
+
+def _stacked(
+    grids: list[FineGrid], one: Callable[[FloatArray, int, FineGrid], FloatArray]
+) -> Callable[[FloatArray], FloatArray]:
+    """The residuals of every segment end to end: a cost summed over the segments."""
+    return lambda p: np.concatenate([one(p, k, grid) for k, grid in enumerate(grids)])
+
+
 def fit_constants(
-    record: Record,
+    records: Record | list[Record],
     maps: StaticMaps,
     start: EngineConstants,
     *,
     substeps: int = 10,
     points: list[SteadyPoint] | None = None,
-) -> tuple[EngineConstants, float, StaticMaps]:
-    """The time constants, stage by stage; returns them, the fitted n_FR(0) and the maps.
+) -> tuple[EngineConstants, list[float], StaticMaps, list[str]]:
+    """The time constants, stage by stage, jointly over ``records`` (segments).
 
+    Returns them, each segment's fitted n_FR(0), the maps and the held parameters. Each
+    segment is simulated from its own start on its own time axis; the residuals of all
+    of them make one cost. T_DI is fitted from the segments with both A_DIZ and A_DI;
+    without any A_DIZ (only the measured position A_DI) it is held at ``start``'s.
     With ``points`` (the steady points ``maps`` was built from), the ordinates of f2 and
     f3 at those points are fitted along with T_NT and with the free turbine's constants.
     """
-    grid = FineGrid.from_record(record.time_s, record.column(ANGLE), record.column(LOAD), substeps)
-    g_meas = record.column("g_f_kg_s")
+    segments = records if isinstance(records, list) else [records]
+    grids = [_grid(r, substeps) for r in segments]
+    g_meas = [r.column("g_f_kg_s") for r in segments]
     lo1, hi1 = _log_bounds(1)
-    if record.has("a_di_deg"):
-        a_meas = record.columns["a_di_deg"]
+    held: list[str] = []
+    both = [k for k, r in enumerate(segments) if r.has(ANGLE) and r.has(POSITION)]
+    t_di, t_gf = start.t_di_s, start.t_gf_s
+    if both:
         x = _fit(
-            lambda p: grid.sample(regulator(grid, maps, math.exp(p[0]))) - a_meas,
+            lambda p: np.concatenate(
+                [
+                    grids[k].sample(regulator(grids[k], maps, math.exp(p[0])))
+                    - segments[k].columns[POSITION]
+                    for k in both
+                ]
+            ),
             [math.log(start.t_di_s)],
             lo1,
             hi1,
         )
         t_di = math.exp(x[0])
-        a_di = regulator(grid, maps, t_di)
+    elif all(r.has(ANGLE) for r in segments):
+
+        def fuel_residual(p: FloatArray, k: int, grid: FineGrid) -> FloatArray:
+            a = regulator(grid, maps, math.exp(p[0]))
+            return grid.sample(fuel_flow(grid, maps, a, math.exp(p[1]))) - g_meas[k]
+
+        lo2, hi2 = _log_bounds(2)
         x = _fit(
-            lambda p: grid.sample(fuel_flow(grid, maps, a_di, math.exp(p[0]))) - g_meas,
+            _stacked(grids, fuel_residual),
+            [math.log(start.t_di_s), math.log(start.t_gf_s)],
+            lo2,
+            hi2,
+        )
+        t_di, t_gf = math.exp(x[0]), math.exp(x[1])
+    else:
+        held.append("t_di_s")
+    if both or held:
+        a_di = [regulator(grid, maps, t_di) for grid in grids]
+        x = _fit(
+            _stacked(
+                grids,
+                lambda p, k, grid: (
+                    grid.sample(fuel_flow(grid, maps, a_di[k], math.exp(p[0]))) - g_meas[k]
+                ),
+            ),
             [math.log(start.t_gf_s)],
             lo1,
             hi1,
         )
         t_gf = math.exp(x[0])
-    else:
-
-        def fuel_residual(p: FloatArray) -> FloatArray:
-            a = regulator(grid, maps, math.exp(p[0]))
-            return grid.sample(fuel_flow(grid, maps, a, math.exp(p[1]))) - g_meas
-
-        lo2, hi2 = _log_bounds(2)
-        x = _fit(fuel_residual, [math.log(start.t_di_s), math.log(start.t_gf_s)], lo2, hi2)
-        t_di, t_gf = math.exp(x[0]), math.exp(x[1])
-    g_f = fuel_flow(grid, maps, regulator(grid, maps, t_di), t_gf)
-    nt_meas = record.column("n_t_rpm")
+    g_f = [fuel_flow(grid, maps, regulator(grid, maps, t_di), t_gf) for grid in grids]
+    nt_meas = [r.column("n_t_rpm") for r in segments]
     f2, f3 = maps.tables.f2_gas_generator_speed, maps.tables.f3_available_power
     if points:
         g_corrected = np.array([p.g_f_kg_s for p in points]) / maps.flow_factor
@@ -215,7 +277,12 @@ def fit_constants(
 
     def speed_residual(p: FloatArray) -> FloatArray:
         trial = maps.replaced(f2=_with_ordinates(f2, f2_nodes, p[1:]))
-        return grid.sample(gas_generator_speed(grid, trial, g_f, math.exp(p[0]))) - nt_meas
+        return np.concatenate(
+            [
+                grid.sample(gas_generator_speed(grid, trial, g_f[k], math.exp(p[0]))) - nt_meas[k]
+                for k, grid in enumerate(grids)
+            ]
+        )
 
     f2_y = np.asarray(f2.y)[f2_nodes]
     x = _fit(
@@ -226,24 +293,33 @@ def fit_constants(
     )
     t_nt = math.exp(x[0])
     maps = maps.replaced(f2=_rising(_with_ordinates(f2, f2_nodes, x[1:])))
-    n_t = gas_generator_speed(grid, maps, g_f, t_nt)
-    nfr_meas = record.column("n_fr_rpm")
-    n0 = float(np.mean(nfr_meas[: max(1, min(10, nfr_meas.size))]))
+    n_t = [gas_generator_speed(grid, maps, g_f[k], t_nt) for k, grid in enumerate(grids)]
+    nfr_meas = [r.column("n_fr_rpm") for r in segments]
+    n0 = [float(np.mean(n[: max(1, min(10, n.size))])) for n in nfr_meas]
+    count = len(grids)  # p: T_NFR, K_N, T_N, n_FR(0) of every segment, f3's ordinates
+    first_y = 3 + count
 
     def turbine_residual(p: FloatArray) -> FloatArray:
-        trial = maps.replaced(f3=_with_ordinates(f3, f3_nodes, p[4:]))
-        imbalance_w = trial.n_e_w(n_t) - grid.load_power_w
-        n = free_turbine_speed(grid, imbalance_w, math.exp(p[0]), p[1], math.exp(p[2]), p[3])
-        return grid.sample(n) - nfr_meas
+        trial = maps.replaced(f3=_with_ordinates(f3, f3_nodes, p[first_y:]))
+        out = []
+        for k, grid in enumerate(grids):
+            imbalance_w = trial.n_e_w(n_t[k]) - grid.load_power_w
+            n = free_turbine_speed(
+                grid, imbalance_w, math.exp(p[0]), p[1], math.exp(p[2]), p[3 + k]
+            )
+            out.append(grid.sample(n) - nfr_meas[k])
+        return np.concatenate(out)
 
     f3_y = np.asarray(f3.y)[f3_nodes]
+    n0_lo = [0.5 * v for v in n0]
+    n0_hi = [1.5 * v for v in n0]
     x = _fit(
         turbine_residual,
-        [math.log(start.t_nfr_w_s_per_rpm2), start.k_n, math.log(start.t_n_s), n0, *f3_y],
-        [math.log(1e-4), 0.0, math.log(MIN_TIME_CONSTANT_S), 0.5 * n0, *(f3_y - np.inf)],
-        [math.log(1e4), 100.0, math.log(MAX_TIME_CONSTANT_S), 1.5 * n0, *(f3_y + np.inf)],
+        [math.log(start.t_nfr_w_s_per_rpm2), start.k_n, math.log(start.t_n_s), *n0, *f3_y],
+        [math.log(1e-4), 0.0, math.log(MIN_TIME_CONSTANT_S), *n0_lo, *(f3_y - np.inf)],
+        [math.log(1e4), 100.0, math.log(MAX_TIME_CONSTANT_S), *n0_hi, *(f3_y + np.inf)],
     )
-    maps = maps.replaced(f3=_rising(_with_ordinates(f3, f3_nodes, x[4:])))
+    maps = maps.replaced(f3=_rising(_with_ordinates(f3, f3_nodes, x[first_y:])))
     constants = EngineConstants(
         t_di_s=t_di,
         t_gf_s=t_gf,
@@ -252,7 +328,7 @@ def fit_constants(
         k_n=float(x[1]),
         t_n_s=math.exp(x[2]),
     )
-    return constants, float(x[3]), maps
+    return constants, [float(v) for v in x[3:first_y]], maps, held
 
 
 def engine_profile(prior: Profile, engine: GasTurbineParams, constants: EngineConstants) -> Profile:
@@ -278,8 +354,54 @@ def engine_profile(prior: Profile, engine: GasTurbineParams, constants: EngineCo
     return Profile.model_validate(data)
 
 
+def _segments(records: Record | list[Record] | Segments) -> Segments:
+    if isinstance(records, Segments):
+        return records
+    return Segments(records=records if isinstance(records, list) else [records])
+
+
+def _check_columns(record: Record) -> None:
+    """The columns identification needs; the angle either commanded or measured."""
+    if not (record.has(ANGLE) or record.has(POSITION)):
+        raise ConfigError(
+            f"the record has no column '{ANGLE}' (the command) nor '{POSITION}' "
+            "(the measured regulator position)",
+            source=record.source,
+            field=ANGLE,
+        )
+    for name in (LOAD, "g_f_kg_s", "n_t_rpm", "n_fr_rpm"):
+        record.column(name)
+
+
+def theil_over_segments(
+    records: list[Record], profile: Profile, n_fr0_rpm: list[float]
+) -> dict[str, float]:
+    """Theil's C_T of every measured output over all segments (each replayed from its start).
+
+    A segment without A_DIZ is replayed with its measured A_DI as the command: the plant
+    then lags it by T_DI once more (held, not fitted), a small extra error in C_T.
+    """
+    from hilgw.analysis.adequacy import theil_u
+
+    measured: dict[str, list[FloatArray]] = {}
+    model: dict[str, list[FloatArray]] = {}
+    for record, n0 in zip(records, n_fr0_rpm, strict=True):
+        driven = record
+        if not record.has(ANGLE):
+            columns = {**record.columns, ANGLE: record.columns[POSITION]}
+            driven = Record(record.time_s, columns, record.source)
+        result = replay(driven, profile, n_fr0_rpm=n0)
+        for name in result.theil:
+            measured.setdefault(name, []).append(record.columns[name])
+            model.setdefault(name, []).append(result.model[name])
+    return {
+        name: theil_u(np.concatenate(measured[name]), np.concatenate(model[name]))
+        for name in measured
+    }
+
+
 def identify(
-    record: Record,
+    records: Record | list[Record] | Segments,
     prior: Profile,
     *,
     substeps: int = 10,
@@ -288,29 +410,50 @@ def identify(
     assess: bool = True,
     passes: int = 2,
 ) -> Identification:
-    """Identify eq. 7 of ``prior``'s engine from a step-load ``record``."""
+    """Identify eq. 7 of ``prior``'s engine from step-load records, fitted jointly.
+
+    ``records``: one record, several, or the segments of :func:`read_records` (records
+    split at their gaps); steady points are sought in each, the dynamics fitted over all.
+    """
     started = time.perf_counter()
-    for name in (ANGLE, LOAD, "g_f_kg_s", "n_t_rpm", "n_fr_rpm"):
-        record.column(name)
+    segments = _segments(records)
+    for record in segments.records:
+        _check_columns(record)
     constants = prior_constants(prior)
+    held: list[str] = []
     for _ in range(passes):  # the steady points need the constants, the fit the points
-        points = find_steady_points(
-            record, window_s=window_s, drift_tolerance=drift_tolerance, constants=constants
-        )
-        engine, maps = static_engine(record, prior, points)
-        constants, n_fr0, maps = fit_constants(
-            record, maps, constants, substeps=substeps, points=points
+        points = [
+            point
+            for record in segments.records
+            for point in find_steady_points(
+                record, window_s=window_s, drift_tolerance=drift_tolerance, constants=constants
+            )
+        ]
+        engine, maps = static_engine(segments.records[0], prior, points)
+        constants, n_fr0, maps, held = fit_constants(
+            segments.records, maps, constants, substeps=substeps, points=points
         )
     engine = engine.model_copy(update={"gas_generator": maps.tables})
     profile = engine_profile(prior, engine, constants)
+    notes = list(segments.notes)
+    if "t_di_s" in held:
+        notes.append(
+            f"no commanded angle {ANGLE}: the measured {POSITION} drives the model and "
+            f"T_DI is held at the prior's {constants.t_di_s:.6g} s"
+        )
     result = Identification(
         constants=constants,
         engine=profile.engine,
         profile=profile,
         steady_points=points,
-        n_fr0_rpm=n_fr0,
+        n_fr0_rpm=n_fr0[0],
+        n_fr0_segments_rpm=n_fr0,
+        segments=len(segments.records),
+        gaps=segments.gaps,
+        held={name: constants.as_dict()[name] for name in held},
+        notes=notes,
     )
     if assess:
-        result.theil = replay(record, profile, n_fr0_rpm=n_fr0).theil
+        result.theil = theil_over_segments(segments.records, profile, n_fr0)
     result.wall_s = time.perf_counter() - started
     return result

@@ -26,7 +26,7 @@ import numpy as np
 
 from hilgw.errors import ConfigError
 from hilgw.identification.dynamics import EngineConstants
-from hilgw.identification.records import ANGLE, LOAD, FloatArray, Record
+from hilgw.identification.records import ANGLE, LOAD, POSITION, FloatArray, Record
 from hilgw.plant.params import RisingTableParams
 
 
@@ -57,6 +57,12 @@ def _drift(time_s: FloatArray, values: FloatArray) -> float:
     return abs(_slope(time_s, values)) * float(time_s[-1] - time_s[0]) / scale
 
 
+def _noise(values: FloatArray) -> float:
+    """A robust estimate of a signal's white noise (sigma) from its sample differences."""
+    diff = np.diff(values)
+    return float(1.4826 * np.median(np.abs(diff - np.median(diff))) / np.sqrt(2.0))
+
+
 def find_steady_points(
     record: Record,
     *,
@@ -67,6 +73,9 @@ def find_steady_points(
 ) -> list[SteadyPoint]:
     """The settled window at the end of every constant-A_DIZ segment.
 
+    A record with only the measured position A_DI is cut where A_DI moves by more than
+    eight times its noise (a settled A_DI is the held command).
+
     With ``constants`` (an estimate of the time constants), the small rest of each
     transient still in the window is corrected for through the model's own equations,
     so each point pairs an input with the *static* output for it:
@@ -75,7 +84,11 @@ def find_steady_points(
     the second time with the constants of the first.
     """
     time_s = record.time_s
-    a_diz = record.column(ANGLE)
+    if record.has(ANGLE):
+        a_diz = record.columns[ANGLE]
+    else:  # the measured position: cut where it moves by more than its noise
+        a_diz = record.column(POSITION)
+        angle_tolerance_deg = max(angle_tolerance_deg, 8.0 * _noise(a_diz))
     load = record.column(LOAD)
     measured = {name: record.column(name) for name in ("g_f_kg_s", "n_t_rpm", "n_fr_rpm")}
     cuts = np.flatnonzero(np.abs(np.diff(a_diz)) > angle_tolerance_deg) + 1
