@@ -116,9 +116,15 @@ def test_mnemonic_keeps_units_and_tooltips_and_colours_alarms_and_faults(
         assert exhaust.locator("tspan.unit").text_content() == "°C"
         assert "exhaust" in (exhaust.locator("title").text_content() or "")
         assert "alarm > 520 °C" in (exhaust.locator("title").text_content() or "")
-        assert float(value.text_content() or "nan") == pytest.approx(
-            live_value(page, "t_exhaust_01_c"), abs=0.6
-        )
+        # the text shown is the live value (both read again until one push apart: the
+        # exhaust still warms up while the bench settles)
+        assert wait_for(
+            lambda: (
+                abs(float(value.text_content() or "nan") - live_value(page, "t_exhaust_01_c"))
+                <= 0.6
+            ),
+            5,
+        ), (value.text_content(), live_value(page, "t_exhaust_01_c"))
         torque = reading(page, "torque_knm")
         assert torque.locator("tspan.unit").text_content() == "kN·m"
 

@@ -285,7 +285,36 @@ def test_a_page_switching_bench_gets_that_benches_events(bench: int) -> None:
         assert not elsewhere
         # back on the bench: its events again (the page dropped them when it left), not
         # only those newer than the last one it was sent
-        assert {e["seq"] for _, e in first} <= {e["seq"] for _, e in back}
+        assert said(first) <= said(back)
+
+
+def said(events: list[Any]) -> set[tuple[float, str, str]]:
+    """Events by what they say: the station renumbers its events when it merges those
+    the bench logged before it joined."""
+    return {(e["time_s"], e["kind"], e["text"]) for _, e in events}
+
+
+def test_a_station_that_joins_late_shows_what_the_bench_logged_before(bench: int) -> None:
+    """The bench's health record's newest events, merged in bench time with those heard
+    since: a refusal logged before the station existed shows up on it."""
+    with station(UiSettings(port=free_port()), bench) as (url, hall):
+        assert wait_for(lambda: "gpu12-hb" in hall.benches, 10)
+        body = {"operator": "early-erin", "values": {"speed_setpoint_rpm": 99999}}
+        assert (
+            json.loads(_request(f"{url}/api/benches/gpu12-hb/op", body=body)[1])["accepted"]
+            is False
+        )
+    with station(UiSettings(port=free_port()), bench) as (url, hall):
+
+        def texts() -> list[str]:
+            status, text = _request(f"{url}/api/benches/gpu12-hb")
+            return [e["text"] for e in json.loads(text)["events"]] if status == 200 else []
+
+        assert wait_for(lambda: any("early-erin" in t for t in texts()), 10), texts()
+        events = list(hall.benches["gpu12-hb"].events)
+        assert [e.time_s for e in events] == sorted(e.time_s for e in events)
+        assert len({(e.time_s, e.kind, e.text) for e in events}) == len(events)
+        assert [e.seq for e in events] == sorted({e.seq for e in events})
 
 
 def test_station_with_a_token_refuses_requests_without_it(bench: int) -> None:

@@ -447,14 +447,43 @@ class Hall:
         root = f"{self.prefix}/{bench_id}"
         rows = self._query_json(f"{root}/meta/channels")
         profile = self._query_text(f"{root}/meta/profile")
+        health = self._query_json(f"{root}/meta/health")
         if not isinstance(rows, list):
             return
         channels = [ChannelInfo.from_meta(row) for row in rows if isinstance(row, dict)]
+        backlog = health.get("events") if isinstance(health, dict) else None
         with self.lock:
             bench = self.benches[bench_id]
             bench.channels = channels
             bench.profile_json = profile or ""
             bench.history = None  # the channel set may differ after a restart
+            self._merge_backlog(bench, backlog if isinstance(backlog, list) else [])
+
+    def _merge_backlog(self, bench: BenchView, backlog: list[Any]) -> None:
+        """The events the bench logged before this station joined (its health record's
+        newest): a fault injected or a scenario started at the run's start happened
+        before any station was there to hear it. Merged with those heard since, in bench
+        time, each once; numbered afresh so the pages' push brings them."""
+        heard = {(e.time_s, e.kind, e.text): e for e in bench.events}
+        missed: list[Event] = []
+        for row in backlog:
+            try:
+                key = (float(row["t_s"]), str(row["kind"]), str(row["text"]))
+            except (KeyError, TypeError, ValueError):
+                self.counters["malformed"] += 1
+                continue
+            if key not in heard:
+                heard[key] = Event(0, *key)
+                missed.append(heard[key])
+        if not missed:
+            return
+        merged = sorted(heard.values(), key=lambda e: e.time_s)
+        bench.events.clear()
+        for event in merged[-EVENTS_KEPT:]:
+            self._event_seq += 1
+            event.seq = self._event_seq
+            bench.events.append(event)
+        self.counters["events"] += len(missed)
 
     def _query_text(self, selector: str) -> str | None:
         for reply in self.session.get(selector, timeout=META_TIMEOUT_S):

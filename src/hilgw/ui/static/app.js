@@ -528,8 +528,18 @@ function frame() {
 // -- events --
 
 function onEvents(events) {
-  const known = new Set(state.events.map((e) => e.seq));
-  for (const e of events) if (!known.has(e.seq)) state.events.push(e);
+  // an event is known by what it says (the station renumbers its events when it merges
+  // the ones logged before it joined); kept in bench time
+  const id = (e) => `${e.time_s}|${e.kind}|${e.text}`;
+  const known = new Map(state.events.map((e) => [id(e), e]));
+  let late = false;
+  for (const e of events) {
+    const old = known.get(id(e));
+    if (old) { Object.assign(old, e); continue; }
+    if (state.events.length && e.time_s < state.events[state.events.length - 1].time_s) late = true;
+    state.events.push(e);
+  }
+  if (late) state.events.sort((a, b) => a.time_s - b.time_s);
   if (state.events.length > 2000) state.events.splice(0, state.events.length - 2000);
   if (state.route.page === "events") { renderEvents(); renderTimeline(); }
 }
