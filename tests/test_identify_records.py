@@ -221,3 +221,26 @@ def test_a_record_with_only_the_measured_position_holds_t_di(
     assert any("a_di_deg" in note for note in result.notes)
     assert _error(found, "t_gf_s") < 0.10
     assert _error(found, "t_nt_s") < 0.05
+
+
+def test_a_segment_that_starts_in_a_transient_starts_from_its_measured_state(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Rows lost just after the second step: the segment after the gap starts with n_T
+    and n_FR still rising, so a model started steady at its first A_DIZ would be wrong."""
+    record = _runs()["inc"]
+    t = record["time_s"]
+    keep = (t < 20.0) | (t > 20.55)
+    data = _write(tmp_path / "late.csv", {n: v[keep] for n, v in record.items()}, foreign=False)
+    found = _identify(tmp_path, str(data))
+    out = capsys.readouterr().out
+    assert "1 record(s), 2 segment(s), 1 gap(s)" in out
+    theil = {
+        line.split("(")[1].split(")")[0]: float(line.split("=")[1].strip(" %\n"))
+        for line in out.splitlines()
+        if "C_T(" in line
+    }
+    assert theil["n_t_rpm"] < 0.05  # percent, as Table 3's 0.05 %
+    assert theil["n_fr_rpm"] < 0.3
+    assert _error(found, "t_nt_s") < 0.05
+    assert _error(found, "t_gf_s") < 0.05

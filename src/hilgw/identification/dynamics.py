@@ -25,7 +25,7 @@ similarity factors as the plant does.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -133,6 +133,8 @@ class FineGrid:
     load_power_w: FloatArray
     #: True when ``a_diz_deg`` is the measured regulator position A_DI, not the command
     position: bool = False
+    #: measured initial states (A_DI, G_F, n_T) where known; else each starts steady
+    start: dict[str, float] = field(default_factory=dict)
 
     @classmethod
     def from_record(
@@ -143,10 +145,12 @@ class FineGrid:
         substeps: int,
         *,
         position: bool = False,
+        start: dict[str, float] | None = None,
     ) -> FineGrid:
         """Build the fine grid; the record must be equally spaced (within 1 %).
 
         With ``position`` the angle is the measured A_DI: taken linear between samples.
+        ``start``: the measured initial states (a record need not start steady).
         """
         steps = np.diff(time_s)
         step = float(np.mean(steps))
@@ -163,7 +167,7 @@ class FineGrid:
         else:
             a_fine = np.append(np.repeat(a_diz_deg[:-1], m), a_diz_deg[-1])
         load_fine = 1000.0 * np.interp(k, samples, load_power_kw)
-        return cls(step / m, m, a_fine, load_fine, position)
+        return cls(step / m, m, a_fine, load_fine, position, dict(start or {}))
 
     def sample(self, fine: FloatArray) -> FloatArray:
         """The fine series at the record's sample times."""
@@ -171,28 +175,29 @@ class FineGrid:
 
 
 def regulator(grid: FineGrid, maps: StaticMaps, t_di_s: float) -> FloatArray:
-    """A_DI on the fine grid, starting steady; A_DIZ limited to the stroke as the plant does.
+    """A_DI on the fine grid from its measured start (else steady); A_DIZ limited to the
+    stroke as the plant does.
 
     A measured position (``grid.position``) is A_DI already: returned as it is.
     """
     a_diz = np.clip(grid.a_diz_deg, 0.0, maps.a_di_max_deg)
     if grid.position:
         return a_diz
-    return lag_zoh(a_diz, grid.step_s, t_di_s, float(a_diz[0]))
+    return lag_zoh(a_diz, grid.step_s, t_di_s, grid.start.get("a_di_deg", float(a_diz[0])))
 
 
 def fuel_flow(grid: FineGrid, maps: StaticMaps, a_di_deg: FloatArray, t_gf_s: float) -> FloatArray:
-    """G_F on the fine grid, from A_DI, starting steady."""
+    """G_F on the fine grid, from A_DI, from its measured start (else steady)."""
     g_fs = maps.g_fs(a_di_deg)
-    return lag_foh(g_fs, grid.step_s, t_gf_s, float(g_fs[0]))
+    return lag_foh(g_fs, grid.step_s, t_gf_s, grid.start.get("g_f_kg_s", float(g_fs[0])))
 
 
 def gas_generator_speed(
     grid: FineGrid, maps: StaticMaps, g_f_kg_s: FloatArray, t_nt_s: float
 ) -> FloatArray:
-    """n_T on the fine grid, from G_F, starting steady."""
+    """n_T on the fine grid, from G_F, from its measured start (else steady)."""
     n_ts = maps.n_ts(g_f_kg_s)
-    return lag_foh(n_ts, grid.step_s, t_nt_s, float(n_ts[0]))
+    return lag_foh(n_ts, grid.step_s, t_nt_s, grid.start.get("n_t_rpm", float(n_ts[0])))
 
 
 def free_turbine_speed(
@@ -214,7 +219,7 @@ def free_turbine_speed(
 def simulate(
     grid: FineGrid, maps: StaticMaps, constants: EngineConstants, n_fr0_rpm: float
 ) -> dict[str, FloatArray]:
-    """Every output of eq. 7 at the record's samples, starting steady at the first input."""
+    """Every output of eq. 7 at the record's samples, from the grid's start (else steady)."""
     a_di = regulator(grid, maps, constants.t_di_s)
     g_f = fuel_flow(grid, maps, a_di, constants.t_gf_s)
     n_t = gas_generator_speed(grid, maps, g_f, constants.t_nt_s)

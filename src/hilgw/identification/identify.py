@@ -57,6 +57,7 @@ from hilgw.identification.records import (
     IntArray,
     Record,
     Segments,
+    initial_state,
 )
 from hilgw.identification.replay import _device_inertia, replay
 from hilgw.identification.steady_points import (
@@ -186,7 +187,12 @@ def _grid(record: Record, substeps: int) -> FineGrid:
     position = not record.has(ANGLE)
     angle = record.column(POSITION if position else ANGLE)
     return FineGrid.from_record(
-        record.time_s, angle, record.column(LOAD), substeps, position=position
+        record.time_s,
+        angle,
+        record.column(LOAD),
+        substeps,
+        position=position,
+        start=initial_state(record),
     )
 
 
@@ -295,7 +301,7 @@ def fit_constants(
     maps = maps.replaced(f2=_rising(_with_ordinates(f2, f2_nodes, x[1:])))
     n_t = [gas_generator_speed(grid, maps, g_f[k], t_nt) for k, grid in enumerate(grids)]
     nfr_meas = [r.column("n_fr_rpm") for r in segments]
-    n0 = [float(np.mean(n[: max(1, min(10, n.size))])) for n in nfr_meas]
+    n0 = [grid.start.get("n_fr_rpm", float(n[0])) for grid, n in zip(grids, nfr_meas, strict=True)]
     count = len(grids)  # p: T_NFR, K_N, T_N, n_FR(0) of every segment, f3's ordinates
     first_y = 3 + count
 
@@ -378,7 +384,8 @@ def theil_over_segments(
 ) -> dict[str, float]:
     """Theil's C_T of every measured output over all segments (each replayed from its start).
 
-    A segment without A_DIZ is replayed with its measured A_DI as the command: the plant
+    Each starts from the states measured at its start (:func:`initial_state`). A segment
+    without A_DIZ is replayed with its measured A_DI as the command: the plant
     then lags it by T_DI once more (held, not fitted), a small extra error in C_T.
     """
     from hilgw.analysis.adequacy import theil_u
@@ -390,7 +397,7 @@ def theil_over_segments(
         if not record.has(ANGLE):
             columns = {**record.columns, ANGLE: record.columns[POSITION]}
             driven = Record(record.time_s, columns, record.source)
-        result = replay(driven, profile, n_fr0_rpm=n0)
+        result = replay(driven, profile, n_fr0_rpm=n0, start_state=initial_state(record))
         for name in result.theil:
             measured.setdefault(name, []).append(record.columns[name])
             model.setdefault(name, []).append(result.model[name])

@@ -255,6 +255,34 @@ def read_record(
     return Record(time_s=time_s, columns=arrays, source=source)
 
 
+#: the span at a segment's start its initial state is estimated over
+START_SPAN_S = 0.5
+#: the states whose initial values a record may carry
+STATES = ("a_di_deg", "g_f_kg_s", "n_t_rpm", "n_fr_rpm")
+
+
+def initial_state(record: Record, span_s: float = START_SPAN_S) -> dict[str, float]:
+    """The measured states at the record's first instant, from its first ``span_s``.
+
+    A straight line fitted over the span, taken at the first instant: the mean of a few
+    samples beats the noise, the line removes the bias a mean would have when the record
+    starts in a transient (a segment after a gap).
+    """
+    t = record.time_s - record.time_s[0]
+    count = max(int(np.searchsorted(t, span_s, side="right")), 1)
+    out: dict[str, float] = {}
+    for name in STATES:
+        if not record.has(name):
+            continue
+        values = record.columns[name][:count]
+        if count < 3:
+            out[name] = float(values[0])
+            continue
+        _, intercept = np.polyfit(t[:count], values, 1)
+        out[name] = float(intercept)
+    return out
+
+
 @dataclass
 class Segments:
     """The gap-free stretches of one or more records, each fitted from its own start."""

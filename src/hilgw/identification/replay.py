@@ -26,7 +26,8 @@ N_G = N_G,rec * (n_FR / n_FR,rec)^k (k = 3: a hydraulic brake at a fixed fill, F
 law), which keeps an open-loop replay from drifting when the record's power is biased;
 k = 0 (the default) feeds the recorded power as the paper does.
 
-The replay starts from the steady state at the first input (the static mode): the gas
+The replay starts from the measured states where given (``start_state``), else from the
+steady state at the first input (the static mode): the gas
 generator at A_DIZ(0), the free turbine at the record's first n_FR, the imbalance lag at
 the imbalance the record starts with (so a start slightly off balance gives no kick).
 """
@@ -121,8 +122,12 @@ def replay(
     solver_step_s: float | None = None,
     speed_exponent: float = 0.0,
     n_fr0_rpm: float | None = None,
+    start_state: dict[str, float] | None = None,
 ) -> ReplayResult:
     """Feed the record's A_DIZ and load power through the profile's plant.
+
+    ``start_state``: measured initial A_DI, G_F, n_T (any of them) in place of the
+    steady state at the first input (a record that starts in a transient).
 
     Row k's A_DIZ is the command in effect from t_k on and is held until t_k+1 (the
     module's convention, which ``run.csv`` follows); the model's outputs are taken at
@@ -144,6 +149,8 @@ def replay(
     dt = solver_step_s or profile.simulation.solver_step_s
     check_step(profile, dt, "simulation.solver_step_s", plant=plant)
     _start_steady(plant, device, record, float(a_diz[0]), float(load_kw[0]), n_fr0_rpm)
+    if start_state:
+        _start_measured(plant, device, start_state, float(load_kw[0]))
     if device is not None:
         device.speed_exponent = speed_exponent
     rows: list[dict[str, float]] = []
@@ -208,3 +215,16 @@ def _start_steady(
     plant.state = x
     if device is not None:
         device.power_w = 1000.0 * load_kw
+
+
+def _start_measured(
+    plant: Plant, device: PrescribedLoad | None, start: dict[str, float], load_kw: float
+) -> None:
+    """The gas generator's states from ``start`` where given (the rest stays steady)."""
+    x = list(plant.state)
+    for offset, name in enumerate(("a_di_deg", "g_f_kg_s", "n_t_rpm")):
+        if name in start:
+            x[GG + offset] = start[name]
+    if device is not None and plant.field_turbine is None:
+        x[FT + 1] = plant.gas_generator.available_power_w(x[GG + 2]) - 1000.0 * load_kw
+    plant.state = x
