@@ -28,7 +28,7 @@ class TrendChart {
       this.cursorX = e.clientX - r.left;
       this.dirty = true;
     });
-    canvas.addEventListener("mouseleave", () => { this.cursorX = null; this.dirty = true; });
+    canvas.addEventListener("mouseleave", () => { this.cursorX = null; this.readout = null; this.dirty = true; });
     canvas.addEventListener("wheel", (e) => {
       e.preventDefault();
       const [t0, t1] = this.range();
@@ -118,23 +118,7 @@ class TrendChart {
     return store;
   }
 
-  // the canvas's CSS size, read once and then kept by a ResizeObserver: reading
-  // clientWidth in draw() forced a layout of the whole page (the mnemonic's live texts
-  // had just changed) in every animation frame
-  size() {
-    if (!this.cssSize) {
-      const c = this.canvas;
-      this.cssSize = { w: c.clientWidth, h: c.clientHeight };
-      if (window.ResizeObserver) {
-        new ResizeObserver((entries) => {
-          const box = entries[entries.length - 1].contentRect;
-          this.cssSize = { w: box.width, h: box.height };
-          this.dirty = true;
-        }).observe(c);
-      }
-    }
-    return this.cssSize;
-  }
+  size() { return canvasSize(this); }
 
   draw() {
     if (!this.dirty) return false;
@@ -229,12 +213,16 @@ class SpectrumChart {
 
   set(view) { this.view = view; this.dirty = true; }
 
+  size() { return canvasSize(this); }
+
   draw() {
     if (!this.dirty || !this.view) return false;
     this.dirty = false;
     const c = this.canvas, ctx = this.ctx, dpr = window.devicePixelRatio || 1;
-    const w = c.clientWidth, h = c.clientHeight;
-    c.width = Math.round(w * dpr); c.height = Math.round(h * dpr);
+    const { w, h } = this.size();
+    if (c.width !== Math.round(w * dpr) || c.height !== Math.round(h * dpr)) {
+      c.width = Math.round(w * dpr); c.height = Math.round(h * dpr);
+    }
     ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     ctx.clearRect(0, 0, w, h);
     const f = this.view.frequencies_hz, a = this.view.amplitudes;
@@ -263,6 +251,24 @@ class SpectrumChart {
     }
     return true;
   }
+}
+
+// a chart's canvas CSS size, read once and then kept by a ResizeObserver: reading
+// clientWidth in draw() forced a layout of the whole page (the mnemonic's live texts had
+// just changed) in every animation frame
+function canvasSize(chart) {
+  if (!chart.cssSize) {
+    const c = chart.canvas;
+    chart.cssSize = { w: c.clientWidth, h: c.clientHeight };
+    if (window.ResizeObserver) {
+      new ResizeObserver((entries) => {
+        const box = entries[entries.length - 1].contentRect;
+        chart.cssSize = { w: box.width, h: box.height };
+        chart.dirty = true;
+      }).observe(c);
+    }
+  }
+  return chart.cssSize;
 }
 
 // the first index whose time is >= t (times ascending), times.length if none
