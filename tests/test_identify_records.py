@@ -244,3 +244,15 @@ def test_a_segment_that_starts_in_a_transient_starts_from_its_measured_state(
     assert theil["n_fr_rpm"] < 0.3
     assert _error(found, "t_nt_s") < 0.05
     assert _error(found, "t_gf_s") < 0.05
+
+
+def test_too_few_steady_points_over_the_records_names_every_record(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    record = _runs()["inc"]
+    one_level = {n: v[record["time_s"] < HOLD_S] for n, v in record.items()}
+    paths = [str(_write(tmp_path / f"{n}.csv", one_level, foreign=False)) for n in "ab"]
+    assert main(["identify", *paths, "--out", str(tmp_path / "out.yaml")]) == 2
+    error = capsys.readouterr().err
+    assert "found 2 steady points, need at least 3" in error
+    assert all(path in error for path in paths)

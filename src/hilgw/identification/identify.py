@@ -130,14 +130,18 @@ def _log_bounds(n: int) -> tuple[list[float], list[float]]:
 
 
 def static_engine(
-    record: Record, prior: Profile, points: list[SteadyPoint]
+    record: Record, prior: Profile, points: list[SteadyPoint], *, source: str | None = None
 ) -> tuple[GasTurbineParams, StaticMaps]:
-    """The prior engine with f1, f2, f3 through the steady points (corrected tables)."""
+    """The prior engine with f1, f2, f3 through the steady points (corrected tables).
+
+    ``source`` names the records the points came from in errors (``record``'s otherwise).
+    """
+    source = record.source if source is None else source
     if len(points) < MIN_STEADY_POINTS:
         raise ConfigError(
             f"found {len(points)} steady points, need at least {MIN_STEADY_POINTS} "
             "(segments of constant A_DIZ that settle)",
-            source=record.source,
+            source=source,
             field=ANGLE,
         )
     ambient = Ambient(prior.ambient.temperature_c, prior.ambient.pressure_kpa)
@@ -154,7 +158,7 @@ def static_engine(
         f2 = characteristic_table(g / ff, n_t / sf, gg.f2_gas_generator_speed, name="f2")
         f3 = characteristic_table(n_t / sf, n_e / ff, gg.f3_available_power, name="f3")
     except ConfigError as exc:
-        raise ConfigError(exc.reason, source=record.source, field=exc.field) from exc
+        raise ConfigError(exc.reason, source=source, field=exc.field) from exc
     new_gg = gg.model_copy(
         update={"f1_fuel_flow": f1, "f2_gas_generator_speed": f2, "f3_available_power": f3}
     )
@@ -426,6 +430,7 @@ def identify(
     segments = _segments(records)
     for record in segments.records:
         _check_columns(record)
+    sources = ", ".join(dict.fromkeys(record.source for record in segments.records))
     constants = prior_constants(prior)
     held: list[str] = []
     for _ in range(passes):  # the steady points need the constants, the fit the points
@@ -436,7 +441,7 @@ def identify(
                 record, window_s=window_s, drift_tolerance=drift_tolerance, constants=constants
             )
         ]
-        engine, maps = static_engine(segments.records[0], prior, points)
+        engine, maps = static_engine(segments.records[0], prior, points, source=sources)
         constants, n_fr0, maps, held = fit_constants(
             segments.records, maps, constants, substeps=substeps, points=points
         )

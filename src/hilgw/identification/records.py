@@ -3,7 +3,8 @@
 The columns an input record may carry (aliases in brackets, our own ``run.csv`` names):
 
 * ``time_s`` — sample times, strictly increasing;
-* ``a_diz_deg`` — commanded gas-regulator angle A_DIZ (the model's input);
+* ``a_diz_deg`` — commanded gas-regulator angle A_DIZ (the model's input; a record
+  without it drives the model with the measured position ``a_di_deg``);
 * ``load_power_kw`` [``n_g_kw``] — load power N_G absorbed by the loading device;
 * measured outputs, compared with the model where present: ``a_di_deg``, ``g_f_kg_s``,
   ``n_t_rpm``, ``n_fr_rpm``, ``n_e_kw``.
