@@ -170,12 +170,15 @@ def test_a_bad_unit_or_column_is_refused_naming_file_and_column(
     assert not out.exists()
 
 
+@pytest.mark.parametrize("dec_every", [1, 2])
 def test_a_step_increase_and_a_step_decrease_fit_jointly(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], dec_every: int
 ) -> None:
+    """``dec_every`` = 2: the decrease sampled at 0.2 s, the increase at 0.1 s."""
     runs = _runs()
     inc = _write(tmp_path / "inc.csv", runs["inc"], foreign=False)
-    dec = _write(tmp_path / "dec.csv", runs["dec"], foreign=False)
+    decimated = {name: values[::dec_every] for name, values in runs["dec"].items()}
+    dec = _write(tmp_path / "dec.csv", decimated, foreign=False)
     alone = [_identify(tmp_path, str(inc)), _identify(tmp_path, str(dec))]
     capsys.readouterr()
     joint = _identify(tmp_path, str(inc), str(dec))
