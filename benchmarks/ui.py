@@ -17,9 +17,9 @@ Measured for each bench:
 1. sample-to-screen latency p50/p99 of page A (``window.hilgwStats.latencies_ms``: at each
    chart redraw, now - the newest sample's bench time mapped to wall time by the status
    record, same host clock), emptied after the warm-up and drained every few seconds;
-   the floor is the station's push: history rows every 20 ms, pushes every 25 ms;
-2. rAF frames/s and chart redraws/s of page A over the window; the push brings ~40
-   messages/s, so redraws/s cannot exceed ~40 whatever the browser does;
+   the floor is the station's history: a row every 20 ms, pushed when it comes;
+2. rAF frames/s and chart redraws/s of page A over the window; the push brings ~50
+   messages/s, so redraws/s cannot exceed ~50 whatever the browser does;
 3. the ``hilgw ui`` process's CPU (``/proc/<pid>/stat`` utime+stime, % of one core) with
    both pages attached over the window, beside the same process before any browser
    attached (what decoding the 1 kHz snapshots costs alone); the gateway's CPU too;
@@ -493,12 +493,12 @@ def report(name: str, station: dict[str, Any], runs: dict[str, Any], minutes: fl
     print("|---|---|---|---|")
     print(
         f"| 1. sample-to-screen latency p50 / p99, ms (page A, {len(lat)} chart redraws) | "
-        f"{p50:.1f} / {p99:.1f} | floor: 20 ms history rows + 25 ms push period | "
+        f"{p50:.1f} / {p99:.1f} | floor: a history row every 20 ms, pushed on arrival | "
         f"p99 <= 100 ({ok[p99 <= 100]}) |"
     )
     print(
         f"| 2. rAF frames/s / chart redraws/s (page A) | {station['fps']:.1f} / "
-        f"{station['dps']:.1f} | redraws <= ~40/s: the push's rate (1 / 25 ms) | "
+        f"{station['dps']:.1f} | redraws <= ~50/s: the push's rate (a row / 20 ms) | "
         f">= 30 fps ({ok[station['fps'] >= 30]}) |"
     )
     print(

@@ -5,6 +5,7 @@ its bounded history and spectrum, and its protocol pages from a real ``simulate 
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import subprocess
 import sys
@@ -373,3 +374,46 @@ def test_spectrum_joins_consecutive_blocks_and_restarts_after_a_gap() -> None:
     spectrum.add(block(205))  # blocks 200..204 were lost
     record = spectrum.record()
     assert record is not None and len(record.samples) == 256 and record.sequence == 205
+
+
+def test_trend_rows_are_pushed_once_each_at_most_fifty_a_second(bench: int) -> None:
+    """Each new history row goes out once, in order, and no page gets more than the
+    history's own 50 updates a second (the push now follows the rows, not a clock; what
+    that takes off the latency is measured by benchmarks/ui.py)."""
+    import aiohttp
+
+    with station(UiSettings(port=free_port()), bench) as (url, hall):
+        assert wait_for(lambda: "gpu12-hb" in hall.benches, 10)
+        assert wait_for(lambda: len(hall.benches["gpu12-hb"].channels) > 0, 10)
+
+        async def watch(seconds: float) -> list[tuple[float, list[float]]]:
+            async with (
+                aiohttp.ClientSession() as session,
+                session.ws_connect(url.replace("http", "ws") + "/ws") as ws,
+            ):
+                await ws.send_json(
+                    {"type": "watch", "bench": "gpu12-hb", "trend": ["n_fr_pickup_1_rpm"]}
+                )
+                loop = asyncio.get_running_loop()
+                got: list[tuple[float, list[float]]] = []
+                end = loop.time() + seconds
+                while (left := end - loop.time()) > 0:
+                    try:
+                        message = await ws.receive_json(timeout=left)
+                    except TimeoutError:
+                        break
+                    if "trend" in message:
+                        got.append((loop.time(), message["trend"]["t"]))
+                return got
+
+        pushes = asyncio.run(watch(4.0))
+        assert pushes, "no trend rows were pushed"
+        times = [t for _, rows in pushes for t in rows]
+        # every row once, in order, 20 ms of bench time apart (a gap of a few rows is a
+        # lost overview sample on a starved machine, not a row the push held back)
+        assert times == sorted(set(times))
+        gaps = [b - a for a, b in itertools.pairwise(times)]
+        assert max(gaps) < 0.1 and len(times) > 0.5 * 50 * 3.5
+        # at most one push per 20 ms, the history's rate
+        span_s = pushes[-1][0] - pushes[0][0]
+        assert len(pushes) - 1 <= 50 * span_s * 1.05 + 1

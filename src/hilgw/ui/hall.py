@@ -292,6 +292,8 @@ class Hall:
         self._connect_failed = False
         #: called (from Zenoh's threads) with (bench_id, event) for every new event
         self.on_event: Callable[[str, Event], None] | None = None
+        #: called (from Zenoh's threads, outside the lock) when a history row was added
+        self.on_rows: Callable[[], None] | None = None
 
     # -- lifecycle --
 
@@ -420,9 +422,12 @@ class Hall:
                 bench.next_history_s = float("-inf")
             if snapshot.time_s < bench.next_history_s - 1.0:  # bench time restarted
                 bench.next_history_s = float("-inf")
-            if snapshot.time_s >= bench.next_history_s - 1e-9:
+            added = snapshot.time_s >= bench.next_history_s - 1e-9
+            if added:
                 bench.history.add(snapshot.time_s, snapshot.values)
                 bench.next_history_s = max(bench.next_history_s + HISTORY_PERIOD_S, snapshot.time_s)
+        if added and self.on_rows is not None:
+            self.on_rows()
 
     # -- metadata, on the station's own thread (a query blocks) --
 

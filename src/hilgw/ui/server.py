@@ -1,11 +1,14 @@
 """The operator station's web server (aiohttp): pages, a small JSON API and WebSocket push.
 
-The browser never sees the raw streams. Each WebSocket gets, every PUSH_PERIOD_S, one
-message with what changed: the hall (every HALL_PERIOD_S), the watched bench's status and
-values (every VALUES_PERIOD_S), the new rows of the trends it watches (from the 50 Hz
-history: at most 1/PUSH_PERIOD_S = 40 updates a second), new events, and a spectrum when
-a spectrum view is open (every SPECTRUM_PERIOD_S). Longer windows come from
-``/api/benches/{id}/history`` reduced to min/max buckets.
+The browser never sees the raw streams. Each WebSocket gets one message with what
+changed as soon as the history has a new row (at most one per MIN_PUSH_INTERVAL_S: 50
+updates a second, the history's own rate; at least every MIN_PUSH_INTERVAL_S +
+PUSH_PERIOD_S without rows): the hall (every HALL_PERIOD_S), the watched bench's status
+and values (every VALUES_PERIOD_S), the new rows of the trends it watches (from the 50 Hz
+history), new events, and a spectrum when a spectrum view is open (every
+SPECTRUM_PERIOD_S). Pushing on the row's arrival rather than on a fixed 25 ms period
+takes the period's half (12.5 ms on average) off the sample-to-screen latency. Longer
+windows come from ``/api/benches/{id}/history`` reduced to min/max buckets.
 
 Commands (``POST /api/benches/{id}/op``) go to the bench's ``op`` queryable, which checks
 them by the same rule as every fieldbus and answers accepted or refused with the reason;
@@ -17,6 +20,7 @@ Content-Security-Policy of ``'self'`` enforces it in the browser too).
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import logging
 import math
@@ -36,6 +40,7 @@ from hilgw.ui.security import COOKIE, authorised, origin_allowed
 log = logging.getLogger(__name__)
 
 PUSH_PERIOD_S = 0.025
+MIN_PUSH_INTERVAL_S = 0.02
 HALL_PERIOD_S = 0.25
 VALUES_PERIOD_S = 0.1
 SPECTRUM_PERIOD_S = 0.25
@@ -114,6 +119,34 @@ def hall_rows(hall: Hall) -> list[dict[str, Any]]:
     return rows
 
 
+class RowSignal:
+    """A new history row, from Zenoh's threads to the pushes on the event loop.
+
+    ``generation`` counts the rows signalled; a push remembers the generation it sent
+    and waits only if no row came since (a row that came while it slept is not missed)."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
+        self._loop = loop
+        self._future: asyncio.Future[None] = loop.create_future()
+        self.generation = 0
+
+    def notify_threadsafe(self) -> None:
+        """From any thread: wake the pushes (nothing once the loop has closed)."""
+        with contextlib.suppress(RuntimeError):  # the station stopped since the row came
+            self._loop.call_soon_threadsafe(self._fire)
+
+    def _fire(self) -> None:
+        self.generation += 1
+        if not self._future.done():
+            self._future.set_result(None)
+        self._future = self._loop.create_future()
+
+    async def wait(self, seen: int, timeout_s: float) -> None:
+        """Until a row newer than generation ``seen``, or ``timeout_s``."""
+        if self.generation == seen:
+            await asyncio.wait([self._future], timeout=timeout_s)
+
+
 class Station:
     """The request handlers around one hall."""
 
@@ -123,6 +156,8 @@ class Station:
         self.protocols = ProtocolStore(list(settings.results))
         self._mnemonics: dict[str, tuple[str, str]] = {}  # bench -> (profile json, svg)
         self.counters: dict[str, int] = {"ws_messages": 0, "commands": 0, "refused": 0}
+        #: set by serve (it needs the running loop); None: pushes every PUSH_PERIOD_S
+        self.rows: RowSignal | None = None
 
     def app(self) -> web.Application:
         app = web.Application(middlewares=[self._guard], client_max_size=MAX_MESSAGE_BYTES)
@@ -361,6 +396,7 @@ class Station:
     async def _push(self, ws: web.WebSocketResponse, watch: Watch) -> None:
         next_hall = next_values = next_spectrum = 0.0
         while not ws.closed:
+            seen = self.rows.generation if self.rows is not None else 0
             now = time.monotonic()
             message: dict[str, Any] = {"type": "tick", "wall_s": time.time()}
             if now >= next_hall:
@@ -389,7 +425,11 @@ class Station:
                 except (ConnectionError, RuntimeError):
                     return
                 self.counters["ws_messages"] += 1
-            await asyncio.sleep(PUSH_PERIOD_S)
+            if self.rows is None:
+                await asyncio.sleep(PUSH_PERIOD_S)
+                continue
+            await asyncio.sleep(MIN_PUSH_INTERVAL_S)
+            await self.rows.wait(seen, PUSH_PERIOD_S)
 
     def _values_of(self, bench: BenchView) -> dict[str, Any]:
         with self.hall.lock:
@@ -467,6 +507,8 @@ def _mnemonic_of(profile_json: str) -> str:
 async def serve(hall: Hall, settings: UiSettings, stop: asyncio.Event, ssl: Any = None) -> None:
     """Serve until ``stop`` is set."""
     station = Station(hall, settings)
+    station.rows = RowSignal(asyncio.get_running_loop())
+    hall.on_rows = station.rows.notify_threadsafe
     runner = web.AppRunner(station.app(), access_log=None)
     await runner.setup()
     site = web.TCPSite(runner, settings.host, settings.port, ssl_context=ssl)
@@ -474,4 +516,5 @@ async def serve(hall: Hall, settings: UiSettings, stop: asyncio.Event, ssl: Any 
     try:
         await stop.wait()
     finally:
+        hall.on_rows = None
         await runner.cleanup()
