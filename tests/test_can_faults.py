@@ -33,12 +33,25 @@ from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.errors import ConfigError
 from hilgw.launch import build_gateway
 from hilgw.profile.artifacts import build_artifacts
+from hilgw.profile.loader import load_profile
 from hilgw.profile.schema import Profile
 from livegateway import Running, free_port, wait_for
 
 STEP_S = 0.001  # the bench-time grid of the tests: a 1 kHz runtime
-TARGET = "SCP_225"  # 10 ms: f_load_cell_kn, torque_knm, gateway_cycle
-FAST = "SCP_226"  # 1 ms
+
+
+def _default_frames() -> tuple[str, str, str]:
+    """The frames the tests aim at, found by what they carry (a channel added to the
+    profile renumbers the frames after it): the 10 ms frame with gateway_cycle, the first
+    1 ms frame after it, and the first 20 ms frame."""
+    frames = build_artifacts(load_profile()).can.frames
+    target = next(f for f in frames if any(s.channel.name == "gateway_cycle" for s in f.signals))
+    fast = next(f for f in frames if f.frame_id > target.frame_id and f.cycle_ms == 1.0)
+    slow = next(f for f in frames if f.cycle_ms == 20.0 and f.name.startswith("SCP_"))
+    return target.name, fast.name, slow.name
+
+
+TARGET, FAST, SLOW_20MS = _default_frames()  # 10 ms (with gateway_cycle), 1 ms, 20 ms
 COMMAND = "CMD_100"  # heartbeat, governor_mode, a_diz_deg, n_t_setpoint_rpm
 GOOD_COMMAND = (1.0, 1.0, 30.0, 0.0)
 
@@ -437,7 +450,7 @@ def test_the_socketcand_relay_shows_what_went_on_the_bus(layout: CanLayout) -> N
     assert by_id == Counter(m.arbitration_id for _, m in on_bus if not m.is_error_frame)
     assert by_id[_frame_id(layout, TARGET)] == 0  # dropped: not relayed
     assert by_id[_frame_id(layout, FAST)] == 100  # 50 cycles, each frame twice
-    assert by_id[_frame_id(layout, "SCP_21F")] == 3  # 20 ms: untouched
+    assert by_id[_frame_id(layout, SLOW_20MS)] == 3  # 20 ms: untouched
     assert sum(m.is_error_frame for m in relayed) == 50  # as error frames, not data frames
     fast = [bytes(m.data) for m in relayed if m.arbitration_id == _frame_id(layout, FAST)]
     assert fast[0::2] == fast[1::2]
