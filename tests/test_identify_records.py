@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from dataclasses import replace
 from functools import cache
 from pathlib import Path
@@ -215,12 +216,12 @@ def test_a_record_with_only_the_measured_position_holds_t_di(
     out = capsys.readouterr().out
     prior = load_profile().engine.gas_generator.t_di_s
     assert found["t_di_s"] == prior
-    assert f"t_di_s               {prior:.6g}  (held at the prior)" in out
+    assert re.search(rf"t_di_s +{prior:.6g} +- +held \(not identifiable\)", out)
     assert "T_DI is held at the prior" in out
     result = identify(
         read_records([data], (), parse_columns_option(_columns_option(drop=drop))), load_profile()
     )
-    assert result.held == {"t_di_s": prior}
+    assert result.held["t_di_s"] == prior
     assert any("a_di_deg" in note for note in result.notes)
     assert _error(found, "t_gf_s") < 0.10
     assert _error(found, "t_nt_s") < 0.05
@@ -249,13 +250,25 @@ def test_a_segment_that_starts_in_a_transient_starts_from_its_measured_state(
     assert _error(found, "t_gf_s") < 0.05
 
 
-def test_too_few_steady_points_over_the_records_names_every_record(
+def test_records_without_a_step_keep_the_prior_and_say_nothing_was_determined(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    """Two records of one settled level: one steady point, no transient. The prior's
+    curves are scaled through the point and no time constant is claimed as determined."""
     record = _runs()["inc"]
     one_level = {n: v[record["time_s"] < HOLD_S] for n, v in record.items()}
     paths = [str(_write(tmp_path / f"{n}.csv", one_level, foreign=False)) for n in "ab"]
-    assert main(["identify", *paths, "--out", str(tmp_path / "out.yaml")]) == 2
-    error = capsys.readouterr().err
-    assert "found 2 steady points, need at least 3" in error
-    assert all(path in error for path in paths)
+    report = tmp_path / "report.yaml"
+    out = tmp_path / "out.yaml"
+    assert main(["identify", *paths, "--out", str(out), "--report", str(report)]) == 0
+    printed = capsys.readouterr().out
+    assert "1 settled point(s) in the records: the prior's f1, f2, f3 corrected locally" in printed
+    data = yaml.safe_load(report.read_text(encoding="utf-8"))
+    for name in ("t_gf_s", "t_nt_s", "inertia_kg_m2"):
+        assert data["parameters"][name]["verdict"] != "determined", name
+    assert data["parameters"]["k_n"]["verdict"] == "held (not identifiable)"
+    # the steady point's fuel flow is met: the prior's f1 scaled through it
+    f1 = yaml.safe_load(out.read_text(encoding="utf-8"))["engine"]["gas_generator"]["f1_fuel_flow"]
+    angle = float(np.mean(one_level["a_diz_deg"]))
+    fuel = float(np.mean(one_level["g_f_kg_s"][one_level["time_s"] > HOLD_S - 10.0]))
+    assert np.interp(angle, f1["x"], f1["y"]) == pytest.approx(fuel, rel=2e-3)

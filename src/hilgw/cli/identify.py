@@ -38,6 +38,20 @@ def add_parser(subparsers: Any) -> None:
         metavar="MAP.yaml",
         help="canonical name -> the record's column, or {column: NAME, unit: UNIT}",
     )
+    parser.add_argument(
+        "--rate-term",
+        choices=("auto", "fit", "hold"),
+        default="auto",
+        help="fit K_N and T_N: when the records have load pulses (auto), always, never",
+    )
+    parser.add_argument(
+        "--report",
+        type=Path,
+        default=None,
+        metavar="FILE.yaml",
+        help="the identifiability report: each parameter's estimate, 95 %% interval and "
+        "verdict, Theil's C_T and its decomposition per output beside Table 3",
+    )
     parser.set_defaults(run=run)
 
 
@@ -53,12 +67,14 @@ def run(args: argparse.Namespace) -> int:
         read_column_map,
         read_records,
     )
+    from hilgw.identification.report import report_data, report_lines
     from hilgw.profile.loader import load_profile
     from hilgw.profile.model_files import model_xml
 
     check_output_file(args.out, "--out")
-    if args.xml is not None:
-        check_output_file(args.xml, "--xml")
+    for option, path in (("--xml", args.xml), ("--report", args.report)):
+        if path is not None:
+            check_output_file(path, option)
     mapping = ColumnMap()
     if args.columns_file is not None:
         mapping = read_column_map(args.columns_file)
@@ -67,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     prior = load_profile(args.profile)
     required = ("time_s", LOAD, "g_f_kg_s", "n_t_rpm", "n_fr_rpm")
     segments = read_records(list(args.data), required, mapping)
-    result = identify(segments, prior)
+    result = identify(segments, prior, rate_term=args.rate_term)
     data = result.profile.model_dump(mode="json")
     args.out.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
     if args.xml is not None:
@@ -76,13 +92,13 @@ def run(args: argparse.Namespace) -> int:
         f"{len(args.data)} record(s), {result.segments} segment(s), {result.gaps} gap(s); "
         f"{len(result.steady_points)} steady points; identified in {result.wall_s:.2f} s"
     )
-    for name, value in result.constants.as_dict().items():
-        print(
-            f"  {name:20s} {value:.6g}" + ("  (held at the prior)" if name in result.held else "")
-        )
-    for name, value in result.theil.items():
-        print(f"  C_T({name}) = {100.0 * value:.4f} %")
+    for line in report_lines(result.estimates, result.adequacy):
+        print(line)
     for note in result.notes:
         print(f"note: {note}")
-    print(f"wrote {args.out}" + (f" and {args.xml}" if args.xml else ""))
+    if args.report is not None:
+        report = report_data(result.estimates, result.adequacy, result.notes)
+        args.report.write_text(yaml.safe_dump(report, sort_keys=False), encoding="utf-8")
+    written = [str(p) for p in (args.out, args.xml, args.report) if p is not None]
+    print("wrote " + ", ".join(written))
     return 0

@@ -36,9 +36,11 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
+from hilgw.analysis.adequacy import ChannelAdequacy
 from hilgw.errors import ConfigError
 from hilgw.identification.dynamics import (
     EngineConstants,
@@ -60,6 +62,8 @@ from hilgw.identification.records import (
     initial_state,
 )
 from hilgw.identification.replay import _device_inertia, replay
+from hilgw.identification.report import Estimate, estimates_from_fit
+from hilgw.identification.report import held as report_held
 from hilgw.identification.steady_points import (
     SteadyPoint,
     characteristic_table,
@@ -72,7 +76,8 @@ from hilgw.profile.schema import Profile
 
 MIN_TIME_CONSTANT_S = 0.02  # twice the default solver step: the plant's own limit
 MAX_TIME_CONSTANT_S = 100.0
-MIN_STEADY_POINTS = 3
+#: fit the imbalance-rate term's K_N and T_N: when the records excite it, always, never
+RateTerm = Literal["auto", "fit", "hold"]
 
 
 @dataclass
@@ -92,6 +97,10 @@ class Identification:
     #: what the user should know about how the records were used (gaps, held values)
     notes: list[str] = field(default_factory=list)
     theil: dict[str, float] = field(default_factory=dict)
+    #: every parameter's estimate, interval and verdict (:mod:`hilgw.identification.report`)
+    estimates: list[Estimate] = field(default_factory=list)
+    #: Theil's C_T with its decomposition, per output, over all segments
+    adequacy: dict[str, ChannelAdequacy] = field(default_factory=dict)
     wall_s: float = 0.0
 
 
@@ -112,17 +121,30 @@ def prior_constants(profile: Profile) -> EngineConstants:
     )
 
 
+@dataclass(frozen=True)
+class StageFit:
+    """One stage's optimum: the parameters, and the Jacobian and residuals there."""
+
+    x: FloatArray
+    jacobian: FloatArray
+    residuals: FloatArray
+
+
 def _fit(
     residuals: Callable[[FloatArray], FloatArray],
     start: list[float],
     lower: list[float],
     upper: list[float],
-) -> FloatArray:
+) -> StageFit:
     from scipy.optimize import least_squares
 
     x0 = np.clip(np.asarray(start, dtype=np.float64), lower, upper)
     result = least_squares(residuals, x0, bounds=(lower, upper), x_scale="jac", xtol=1e-10)
-    return np.asarray(result.x, dtype=np.float64)
+    return StageFit(
+        np.asarray(result.x, dtype=np.float64),
+        np.asarray(result.jac, dtype=np.float64),
+        np.asarray(result.fun, dtype=np.float64),
+    )
 
 
 def _log_bounds(n: int) -> tuple[list[float], list[float]]:
@@ -134,19 +156,17 @@ def static_engine(
 ) -> tuple[GasTurbineParams, StaticMaps]:
     """The prior engine with f1, f2, f3 through the steady points (corrected tables).
 
-    ``source`` names the records the points came from in errors (``record``'s otherwise).
+    From three points up the tables go through them; with one or two the prior's curve
+    is corrected locally (a gain through one point, a gain and an offset through two);
+    with none the prior's tables are kept as they are. ``source`` names the records the
+    points came from in errors (``record``'s otherwise).
     """
     source = record.source if source is None else source
-    if len(points) < MIN_STEADY_POINTS:
-        raise ConfigError(
-            f"found {len(points)} steady points, need at least {MIN_STEADY_POINTS} "
-            "(segments of constant A_DIZ that settle)",
-            source=source,
-            field=ANGLE,
-        )
     ambient = Ambient(prior.ambient.temperature_c, prior.ambient.pressure_kpa)
     sf, ff = ambient.speed_factor, ambient.flow_factor
     gg = prior.engine.gas_generator
+    if not points:
+        return prior.engine, StaticMaps(gg, sf, ff)
     a = np.array([p.a_di_deg for p in points])
     g = np.array([p.g_f_kg_s for p in points])
     n_t = np.array([p.n_t_rpm for p in points])
@@ -167,10 +187,13 @@ def static_engine(
 
 
 def _steady_nodes(table: RisingTableParams, points_x: FloatArray) -> IntArray:
-    """Indices of ``table``'s nodes that came from steady points (not the scaled prior)."""
+    """Indices of ``table``'s nodes at the steady points (their ordinates are refined)."""
+    if points_x.size == 0:
+        return np.zeros(0, dtype=np.intp)
     x = np.asarray(table.x)
-    lo, hi = float(np.min(points_x)), float(np.max(points_x))
-    return np.flatnonzero((x >= lo - 1e-9 * abs(lo)) & (x <= hi + 1e-9 * abs(hi)))
+    distance = np.min(np.abs(x[:, None] - points_x[None, :]), axis=1)
+    span = max(float(np.ptp(points_x)), 1e-6 * max(abs(float(points_x[0])), 1.0))
+    return np.flatnonzero(distance <= 0.02 * span)
 
 
 def _with_ordinates(table: RisingTableParams, nodes: IntArray, y: FloatArray) -> RisingTableParams:
@@ -193,7 +216,7 @@ def _grid(record: Record, substeps: int) -> FineGrid:
     return FineGrid.from_record(
         record.time_s,
         angle,
-        record.column(LOAD),
+        record.column(LOAD) if record.has(LOAD) else np.zeros_like(record.time_s),
         substeps,
         position=position,
         start=initial_state(record),
@@ -207,32 +230,54 @@ def _stacked(
     return lambda p: np.concatenate([one(p, k, grid) for k, grid in enumerate(grids)])
 
 
-def fit_constants(
-    records: Record | list[Record],
-    maps: StaticMaps,
-    start: EngineConstants,
-    *,
-    substeps: int = 10,
-    points: list[SteadyPoint] | None = None,
-) -> tuple[EngineConstants, list[float], StaticMaps, list[str]]:
-    """The time constants, stage by stage, jointly over ``records`` (segments).
+def _lag_estimates(names: list[str], fit: StageFit) -> list[Estimate]:
+    """The estimates of a stage's leading time constants (log scale, in s)."""
+    return estimates_from_fit(
+        [(name, "s") for name in names],
+        fit.x,
+        fit.jacobian,
+        fit.residuals,
+        log_scale=[True] * len(names),
+    )
 
-    Returns them, each segment's fitted n_FR(0), the maps and the held parameters. Each
-    segment is simulated from its own start on its own time axis; the residuals of all
-    of them make one cost. T_DI is fitted from the segments with both A_DIZ and A_DI;
-    without any A_DIZ (only the measured position A_DI) it is held at ``start``'s.
-    With ``points`` (the steady points ``maps`` was built from), the ordinates of f2 and
-    f3 at those points are fitted along with T_NT and with the free turbine's constants.
+
+@dataclass
+class GasGeneratorFit:
+    """The gas generator's identified lags, the maps with f2 refined, and n_T on the grid."""
+
+    t_di_s: float
+    t_gf_s: float
+    t_nt_s: float
+    maps: StaticMaps
+    #: the model's n_T on each segment's fine grid (drives the free turbine's fit)
+    n_t_fine: list[FloatArray]
+    estimates: list[Estimate] = field(default_factory=list)
+    held: list[str] = field(default_factory=list)
+
+
+def fit_gas_generator(
+    segments: list[Record],
+    grids: list[FineGrid],
+    maps: StaticMaps,
+    start_s: tuple[float, float, float],
+    points: list[SteadyPoint],
+) -> GasGeneratorFit:
+    """T_DI, T_GF, T_NT (from ``start_s``) and f2's ordinates at the steady points.
+
+    Stage by stage, jointly over ``segments`` (one fine grid each): T_DI from the segments
+    with both A_DIZ and A_DI; without an A_DI column T_DI and T_GF together on G_F;
+    without any A_DIZ (only the measured position) T_DI is held at ``start_s``'s. Each
+    stage is driven by the model output of the stages before it. Shared by eq. 7 and
+    eq. 8 (the same gas generator).
     """
-    segments = records if isinstance(records, list) else [records]
-    grids = [_grid(r, substeps) for r in segments]
     g_meas = [r.column("g_f_kg_s") for r in segments]
     lo1, hi1 = _log_bounds(1)
     held: list[str] = []
+    estimates: list[Estimate] = []
     both = [k for k, r in enumerate(segments) if r.has(ANGLE) and r.has(POSITION)]
-    t_di, t_gf = start.t_di_s, start.t_gf_s
+    t_di, t_gf, t_nt = start_s
     if both:
-        x = _fit(
+        fit = _fit(
             lambda p: np.concatenate(
                 [
                     grids[k].sample(regulator(grids[k], maps, math.exp(p[0])))
@@ -240,11 +285,12 @@ def fit_constants(
                     for k in both
                 ]
             ),
-            [math.log(start.t_di_s)],
+            [math.log(t_di)],
             lo1,
             hi1,
         )
-        t_di = math.exp(x[0])
+        t_di = math.exp(fit.x[0])
+        estimates += _lag_estimates(["t_di_s"], fit)
     elif all(r.has(ANGLE) for r in segments):
 
         def fuel_residual(p: FloatArray, k: int, grid: FineGrid) -> FloatArray:
@@ -252,38 +298,36 @@ def fit_constants(
             return grid.sample(fuel_flow(grid, maps, a, math.exp(p[1]))) - g_meas[k]
 
         lo2, hi2 = _log_bounds(2)
-        x = _fit(
-            _stacked(grids, fuel_residual),
-            [math.log(start.t_di_s), math.log(start.t_gf_s)],
-            lo2,
-            hi2,
-        )
-        t_di, t_gf = math.exp(x[0]), math.exp(x[1])
+        fit = _fit(_stacked(grids, fuel_residual), [math.log(t_di), math.log(t_gf)], lo2, hi2)
+        t_di, t_gf = math.exp(fit.x[0]), math.exp(fit.x[1])
+        estimates += _lag_estimates(["t_di_s", "t_gf_s"], fit)
     else:
         held.append("t_di_s")
+        estimates.append(
+            report_held(
+                "t_di_s", t_di, "s", f"no commanded angle {ANGLE}: the lag behind it is unseen"
+            )
+        )
     if both or held:
         a_di = [regulator(grid, maps, t_di) for grid in grids]
-        x = _fit(
+        fit = _fit(
             _stacked(
                 grids,
                 lambda p, k, grid: (
                     grid.sample(fuel_flow(grid, maps, a_di[k], math.exp(p[0]))) - g_meas[k]
                 ),
             ),
-            [math.log(start.t_gf_s)],
+            [math.log(t_gf)],
             lo1,
             hi1,
         )
-        t_gf = math.exp(x[0])
+        t_gf = math.exp(fit.x[0])
+        estimates += _lag_estimates(["t_gf_s"], fit)
     g_f = [fuel_flow(grid, maps, regulator(grid, maps, t_di), t_gf) for grid in grids]
     nt_meas = [r.column("n_t_rpm") for r in segments]
-    f2, f3 = maps.tables.f2_gas_generator_speed, maps.tables.f3_available_power
-    if points:
-        g_corrected = np.array([p.g_f_kg_s for p in points]) / maps.flow_factor
-        f2_nodes = _steady_nodes(f2, g_corrected)
-        f3_nodes = _steady_nodes(f3, np.array([p.n_t_rpm for p in points]) / maps.speed_factor)
-    else:
-        f2_nodes = f3_nodes = np.zeros(0, dtype=np.intp)
+    f2 = maps.tables.f2_gas_generator_speed
+    g_corrected = np.array([p.g_f_kg_s for p in points]) / maps.flow_factor
+    f2_nodes = _steady_nodes(f2, g_corrected)
 
     def speed_residual(p: FloatArray) -> FloatArray:
         trial = maps.replaced(f2=_with_ordinates(f2, f2_nodes, p[1:]))
@@ -295,50 +339,149 @@ def fit_constants(
         )
 
     f2_y = np.asarray(f2.y)[f2_nodes]
-    x = _fit(
+    fit = _fit(
         speed_residual,
-        [math.log(start.t_nt_s), *f2_y],
+        [math.log(t_nt), *f2_y],
         [*lo1, *(f2_y - np.inf)],
         [*hi1, *(f2_y + np.inf)],
     )
-    t_nt = math.exp(x[0])
-    maps = maps.replaced(f2=_rising(_with_ordinates(f2, f2_nodes, x[1:])))
+    t_nt = math.exp(fit.x[0])
+    estimates += _lag_estimates(["t_nt_s"], fit)
+    maps = maps.replaced(f2=_rising(_with_ordinates(f2, f2_nodes, fit.x[1:])))
     n_t = [gas_generator_speed(grid, maps, g_f[k], t_nt) for k, grid in enumerate(grids)]
+    return GasGeneratorFit(t_di, t_gf, t_nt, maps, n_t, estimates, held)
+
+
+def load_pulses(segments: list[Record]) -> int:
+    """How many steps of the load power the records hold (what excites K_N and T_N).
+
+    A step is a change between two samples of more than ten times the noise of such a
+    change and 2 % of the record's mean load: a pulse of the brake's fill or of the power
+    setpoint, never the slow change of a speed-dependent load after an A_DIZ step.
+    """
+    count = 0
+    for record in segments:
+        load = record.column(LOAD)
+        step = np.abs(np.diff(load))
+        sigma = 1.4826 * float(np.median(np.abs(step - np.median(step))))
+        threshold = max(10.0 * sigma, 0.02 * abs(float(np.mean(load))))
+        count += int(np.count_nonzero(step > threshold))
+    return count
+
+
+@dataclass
+class ConstantsFit:
+    """Every time constant of eq. 7, each segment's n_FR(0), the refined maps, the report."""
+
+    constants: EngineConstants
+    n_fr0_rpm: list[float]
+    maps: StaticMaps
+    held: list[str]
+    estimates: list[Estimate]
+    notes: list[str] = field(default_factory=list)
+
+
+def fit_constants(
+    records: Record | list[Record],
+    maps: StaticMaps,
+    start: EngineConstants,
+    *,
+    substeps: int = 10,
+    points: list[SteadyPoint] | None = None,
+    rate_term: RateTerm = "auto",
+) -> ConstantsFit:
+    """The time constants, stage by stage, jointly over ``records`` (segments).
+
+    Each segment is simulated from its own start on its own time axis; the residuals of
+    all of them make one cost. The gas generator as :func:`fit_gas_generator`; then
+    T_NFR, each segment's n_FR(0) and f3's ordinates at the steady points from n_FR, given
+    N_E = f3(n_T) and the recorded load power. K_N and T_N (the imbalance-rate term) are
+    fitted only when the records excite them (``rate_term`` "auto": load pulses, see
+    :func:`load_pulses`; "fit" always, "hold" never); otherwise they are held at
+    ``start``'s and reported as not identifiable: after A_DIZ steps alone they would
+    absorb any bias of N_E (a slow drift of n_FR) instead of shaping transients.
+    """
+    segments = records if isinstance(records, list) else [records]
+    points = points or []
+    grids = [_grid(r, substeps) for r in segments]
+    gas = fit_gas_generator(
+        segments, grids, maps, (start.t_di_s, start.t_gf_s, start.t_nt_s), points
+    )
+    maps = gas.maps
+    estimates = list(gas.estimates)
+    held = list(gas.held)
+    notes: list[str] = []
+    pulses = load_pulses(segments)
+    free = rate_term == "fit" or (rate_term == "auto" and pulses > 0)
     nfr_meas = [r.column("n_fr_rpm") for r in segments]
     n0 = [grid.start.get("n_fr_rpm", float(n[0])) for grid, n in zip(grids, nfr_meas, strict=True)]
-    count = len(grids)  # p: T_NFR, K_N, T_N, n_FR(0) of every segment, f3's ordinates
-    first_y = 3 + count
+    f3 = maps.tables.f3_available_power
+    f3_nodes = _steady_nodes(f3, np.array([p.n_t_rpm for p in points]) / maps.speed_factor)
+    count = len(grids)
+    rate = 2 if free else 0  # p: T_NFR, [K_N, T_N], n_FR(0) of every segment, f3's ordinates
+    first_y = 1 + rate + count
 
     def turbine_residual(p: FloatArray) -> FloatArray:
         trial = maps.replaced(f3=_with_ordinates(f3, f3_nodes, p[first_y:]))
+        k_n, t_n = (p[1], math.exp(p[2])) if free else (start.k_n, start.t_n_s)
         out = []
         for k, grid in enumerate(grids):
-            imbalance_w = trial.n_e_w(n_t[k]) - grid.load_power_w
-            n = free_turbine_speed(
-                grid, imbalance_w, math.exp(p[0]), p[1], math.exp(p[2]), p[3 + k]
-            )
+            imbalance_w = trial.n_e_w(gas.n_t_fine[k]) - grid.load_power_w
+            n = free_turbine_speed(grid, imbalance_w, math.exp(p[0]), k_n, t_n, p[1 + rate + k])
             out.append(grid.sample(n) - nfr_meas[k])
         return np.concatenate(out)
 
     f3_y = np.asarray(f3.y)[f3_nodes]
-    n0_lo = [0.5 * v for v in n0]
-    n0_hi = [1.5 * v for v in n0]
-    x = _fit(
+    rate_start = [start.k_n, math.log(start.t_n_s)] if free else []
+    rate_lo = [0.0, math.log(MIN_TIME_CONSTANT_S)] if free else []
+    rate_hi = [100.0, math.log(MAX_TIME_CONSTANT_S)] if free else []
+    fit = _fit(
         turbine_residual,
-        [math.log(start.t_nfr_w_s_per_rpm2), start.k_n, math.log(start.t_n_s), *n0, *f3_y],
-        [math.log(1e-4), 0.0, math.log(MIN_TIME_CONSTANT_S), *n0_lo, *(f3_y - np.inf)],
-        [math.log(1e4), 100.0, math.log(MAX_TIME_CONSTANT_S), *n0_hi, *(f3_y + np.inf)],
+        [math.log(start.t_nfr_w_s_per_rpm2), *rate_start, *n0, *f3_y],
+        [math.log(1e-4), *rate_lo, *(0.5 * v for v in n0), *(f3_y - np.inf)],
+        [math.log(1e4), *rate_hi, *(1.5 * v for v in n0), *(f3_y + np.inf)],
     )
+    x = fit.x
     maps = maps.replaced(f3=_rising(_with_ordinates(f3, f3_nodes, x[first_y:])))
+    if free:
+        k_n, t_n = float(x[1]), math.exp(x[2])
+        estimates += estimates_from_fit(
+            [("t_nfr_w_s_per_rpm2", "W*s/rpm^2"), ("k_n", "rpm^2/W"), ("t_n_s", "s")],
+            x,
+            fit.jacobian,
+            fit.residuals,
+            log_scale=[True, False, True],
+        )
+    else:
+        k_n, t_n = start.k_n, start.t_n_s
+        estimates += estimates_from_fit(
+            [("t_nfr_w_s_per_rpm2", "W*s/rpm^2")],
+            x,
+            fit.jacobian,
+            fit.residuals,
+            log_scale=[True],
+        )
+        reason = (
+            "no load pulses in the records: the imbalance-rate term is not excited"
+            if rate_term == "auto"
+            else "held on request"
+        )
+        held += ["k_n", "t_n_s"]
+        estimates += [
+            report_held("k_n", k_n, "rpm^2/W", reason),
+            report_held("t_n_s", t_n, "s", reason),
+        ]
+        notes.append(f"K_N and T_N held at the prior's {k_n:.6g} rpm^2/W, {t_n:.6g} s: {reason}")
     constants = EngineConstants(
-        t_di_s=t_di,
-        t_gf_s=t_gf,
-        t_nt_s=t_nt,
+        t_di_s=gas.t_di_s,
+        t_gf_s=gas.t_gf_s,
+        t_nt_s=gas.t_nt_s,
         t_nfr_w_s_per_rpm2=math.exp(x[0]),
-        k_n=float(x[1]),
-        t_n_s=math.exp(x[2]),
+        k_n=k_n,
+        t_n_s=t_n,
     )
-    return constants, [float(v) for v in x[3:first_y]], maps, held
+    n0_fit = [float(v) for v in x[1 + rate : first_y]]
+    return ConstantsFit(constants, n0_fit, maps, held, estimates, notes)
 
 
 def engine_profile(prior: Profile, engine: GasTurbineParams, constants: EngineConstants) -> Profile:
@@ -383,16 +526,17 @@ def _check_columns(record: Record) -> None:
         record.column(name)
 
 
-def theil_over_segments(
+def adequacy_over_segments(
     records: list[Record], profile: Profile, n_fr0_rpm: list[float]
-) -> dict[str, float]:
-    """Theil's C_T of every measured output over all segments (each replayed from its start).
+) -> dict[str, ChannelAdequacy]:
+    """Theil's C_T and its decomposition for every measured output over all segments.
 
-    Each starts from the states measured at its start (:func:`initial_state`). A segment
-    without A_DIZ is replayed with its measured A_DI as the command: the plant
+    Each segment is replayed from the states measured at its start
+    (:func:`initial_state`) and the segments' series are joined for the figures. A
+    segment without A_DIZ is replayed with its measured A_DI as the command: the plant
     then lags it by T_DI once more (held, not fitted), a small extra error in C_T.
     """
-    from hilgw.analysis.adequacy import theil_u
+    from hilgw.analysis.adequacy import assess_channel
 
     measured: dict[str, list[FloatArray]] = {}
     model: dict[str, list[FloatArray]] = {}
@@ -406,9 +550,18 @@ def theil_over_segments(
             measured.setdefault(name, []).append(record.columns[name])
             model.setdefault(name, []).append(result.model[name])
     return {
-        name: theil_u(np.concatenate(measured[name]), np.concatenate(model[name]))
+        name: assess_channel(name, np.concatenate(measured[name]), np.concatenate(model[name]))
         for name in measured
     }
+
+
+def theil_over_segments(
+    records: list[Record], profile: Profile, n_fr0_rpm: list[float]
+) -> dict[str, float]:
+    """Theil's C_T of every measured output over all segments (see
+    :func:`adequacy_over_segments`)."""
+    adequacy = adequacy_over_segments(records, profile, n_fr0_rpm)
+    return {name: figures.theil_u for name, figures in adequacy.items()}
 
 
 def identify(
@@ -420,11 +573,15 @@ def identify(
     drift_tolerance: float = 0.002,
     assess: bool = True,
     passes: int = 2,
+    rate_term: RateTerm = "auto",
 ) -> Identification:
     """Identify eq. 7 of ``prior``'s engine from step-load records, fitted jointly.
 
     ``records``: one record, several, or the segments of :func:`read_records` (records
     split at their gaps); steady points are sought in each, the dynamics fitted over all.
+    Where the records have few settled points the prior's characteristics are corrected
+    locally (:func:`static_engine`); ``rate_term`` says when K_N and T_N are fitted
+    (:func:`fit_constants`).
     """
     started = time.perf_counter()
     segments = _segments(records)
@@ -432,7 +589,6 @@ def identify(
         _check_columns(record)
     sources = ", ".join(dict.fromkeys(record.source for record in segments.records))
     constants = prior_constants(prior)
-    held: list[str] = []
     for _ in range(passes):  # the steady points need the constants, the fit the points
         points = [
             point
@@ -442,30 +598,66 @@ def identify(
             )
         ]
         engine, maps = static_engine(segments.records[0], prior, points, source=sources)
-        constants, n_fr0, maps, held = fit_constants(
-            segments.records, maps, constants, substeps=substeps, points=points
+        fit = fit_constants(
+            segments.records,
+            maps,
+            constants,
+            substeps=substeps,
+            points=points,
+            rate_term=rate_term,
         )
-    engine = engine.model_copy(update={"gas_generator": maps.tables})
+        constants = fit.constants
+    engine = engine.model_copy(update={"gas_generator": fit.maps.tables})
     profile = engine_profile(prior, engine, constants)
     notes = list(segments.notes)
-    if "t_di_s" in held:
+    levels = _steady_nodes(fit.maps.tables.f1_fuel_flow, np.array([p.a_di_deg for p in points]))
+    if levels.size < 3:
+        kind = "kept as they are" if not points else "corrected locally around them"
+        notes.append(
+            f"{levels.size} settled point(s) in the records: the prior's f1, f2, f3 {kind}"
+        )
+    if "t_di_s" in fit.held:
         notes.append(
             f"no commanded angle {ANGLE}: the measured {POSITION} drives the model and "
             f"T_DI is held at the prior's {constants.t_di_s:.6g} s"
         )
+    notes += fit.notes
+    inertia = _inertia_estimate(fit.estimates)
     result = Identification(
         constants=constants,
         engine=profile.engine,
         profile=profile,
         steady_points=points,
-        n_fr0_rpm=n_fr0[0],
-        n_fr0_segments_rpm=n_fr0,
+        n_fr0_rpm=fit.n_fr0_rpm[0],
+        n_fr0_segments_rpm=fit.n_fr0_rpm,
         segments=len(segments.records),
         gaps=segments.gaps,
-        held={name: constants.as_dict()[name] for name in held},
+        held={name: constants.as_dict()[name] for name in fit.held},
         notes=notes,
+        estimates=[*fit.estimates, *inertia],
     )
     if assess:
-        result.theil = theil_over_segments(segments.records, profile, n_fr0)
+        result.adequacy = adequacy_over_segments(segments.records, profile, fit.n_fr0_rpm)
+        result.theil = {name: figures.theil_u for name, figures in result.adequacy.items()}
     result.wall_s = time.perf_counter() - started
     return result
+
+
+def _inertia_estimate(estimates: list[Estimate]) -> list[Estimate]:
+    """T_NFR as the shaft's total inertia J = T_NFR/(pi/30)^2 (the number a user knows)."""
+    scale = RPM_TO_RAD_S**2
+    for e in estimates:
+        if e.name == "t_nfr_w_s_per_rpm2":
+            return [
+                Estimate(
+                    "inertia_kg_m2",
+                    e.value / scale,
+                    "kg*m^2 (shaft total)",
+                    e.low / scale,
+                    e.high / scale,
+                    e.determined,
+                    e.held,
+                    e.note,
+                )
+            ]
+    return []

@@ -1,15 +1,17 @@
 """Steady points of a step-load record and the static characteristics f1, f2, f3.
 
-A record is cut where the commanded angle A_DIZ changes; the last ``window_s`` of every
-segment long enough is a candidate, accepted as steady when no measured signal drifts
-over it (the slope of a straight-line fit times the window is within ``drift_tolerance``
-of the signal's mean). In a steady state the free turbine is in balance, so the load
-power is the available power: N_E = N_G, and the regulator is at its command:
-A_DI = A_DIZ (the command, not the noisy measured angle, is used: the model's chain then
-reproduces the recorded steady power exactly, where the noise of a measured angle,
-multiplied by the steep slope of N_E over A_DI, would leave a steady imbalance that the
-free turbine integrates). Each steady point gives one point of
-f1 (A_DI -> G_F), f2 (G_F -> n_T) and f3 (n_T -> N_E).
+A record is cut where the commanded angle A_DIZ changes; the last third of every segment
+long enough (at least ``window_s``, at most three times it: longer windows average the
+noise down) is a candidate, accepted as steady when no measured signal drifts over it
+(the slope of a straight-line fit times the window is within ``drift_tolerance`` of the
+signal's mean, plus what the signal's own noise explains: see :func:`_settled`).
+
+In a steady state the free turbine is in balance, so the load power is the available
+power: N_E = N_G, and the regulator is at its command: A_DI = A_DIZ (the command, not
+the noisy measured angle, is used: the model's chain then reproduces the recorded steady
+power exactly, where the noise of a measured angle, multiplied by the steep slope of N_E
+over A_DI, would leave a steady imbalance that the free turbine integrates). Each steady
+point gives one point of f1 (A_DI -> G_F), f2 (G_F -> n_T) and f3 (n_T -> N_E).
 
 The tables: the steady points over the range the record covers (points closer than
 ``merge_fraction`` of that range merged, values made non-decreasing), and outside it the
@@ -19,6 +21,7 @@ its shape where the record has no data.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from itertools import pairwise
 
@@ -51,10 +54,19 @@ def _slope(time_s: FloatArray, values: FloatArray) -> float:
     return float(np.dot(t, values - values.mean()) / np.dot(t, t))
 
 
-def _drift(time_s: FloatArray, values: FloatArray) -> float:
-    """|slope| of a least-squares line times the span, relative to the mean."""
-    scale = max(abs(float(values.mean())), 1e-12)
-    return abs(_slope(time_s, values)) * float(time_s[-1] - time_s[0]) / scale
+def _settled(time_s: FloatArray, values: FloatArray, tolerance: float) -> bool:
+    """No drift over the window beyond ``tolerance`` of the mean or what noise explains.
+
+    The drift is the slope of a least-squares line times the span. Measurement noise
+    alone gives it a standard error sigma*span/sqrt(sum (t - t_mean)^2); a window is
+    settled when its drift is within ``tolerance`` of the mean plus three such errors, so
+    a noisy but settled level (40 kW on the load, 2 g/s on the fuel flow) is not refused.
+    """
+    t = time_s - time_s.mean()
+    span = float(time_s[-1] - time_s[0])
+    sigma_slope = _noise(values) / math.sqrt(float(np.dot(t, t)))
+    allowed = tolerance * max(abs(float(values.mean())), 1e-12) + 3.0 * sigma_slope * span
+    return abs(_slope(time_s, values)) * span <= allowed
 
 
 def _noise(values: FloatArray) -> float:
@@ -95,13 +107,15 @@ def find_steady_points(
     bounds = [0, *cuts.tolist(), time_s.size]
     points: list[SteadyPoint] = []
     for start, stop in pairwise(bounds):
-        first = int(np.searchsorted(time_s, time_s[stop - 1] - window_s))
+        length_s = float(time_s[stop - 1] - time_s[start])
+        span_s = min(max(length_s / 3.0, window_s), 3.0 * window_s)
+        first = int(np.searchsorted(time_s, time_s[stop - 1] - span_s))
         if first <= start or stop - first < 5:
             continue  # segment shorter than the window: no settled part to trust
         window = slice(first, stop)
         t = time_s[window]
         signals = [load[window], *(v[window] for v in measured.values())]
-        if any(_drift(t, s) > drift_tolerance for s in signals):
+        if not all(_settled(t, s, drift_tolerance) for s in signals):
             continue
         g_f = measured["g_f_kg_s"][window]
         n_t = measured["n_t_rpm"][window]
@@ -127,27 +141,15 @@ def find_steady_points(
     return points
 
 
-def characteristic_table(
-    xs: FloatArray,
-    ys: FloatArray,
-    prior: RisingTableParams,
-    *,
-    merge_fraction: float = 0.01,
-    name: str = "characteristic",
-) -> RisingTableParams:
-    """A rising table through the steady points, the scaled prior outside their range."""
+def _merged(xs: FloatArray, ys: FloatArray, min_gap: float) -> tuple[FloatArray, FloatArray]:
+    """Points closer than ``min_gap`` in x averaged into one, sorted by x."""
     order = np.argsort(xs)
     xs, ys = np.asarray(xs)[order], np.asarray(ys)[order]
-    span = float(xs[-1] - xs[0])
-    if xs.size < 2 or span <= 0.0:
-        raise ConfigError(
-            "needs steady points at two or more different operating points", field=name
-        )
     merged_x: list[float] = []
     merged_y: list[float] = []
     group_x, group_y = [float(xs[0])], [float(ys[0])]
     for x, y in zip(xs[1:], ys[1:], strict=True):
-        if x - group_x[0] < merge_fraction * span:
+        if x - group_x[0] <= min_gap:
             group_x.append(float(x))
             group_y.append(float(y))
             continue
@@ -156,16 +158,53 @@ def characteristic_table(
         group_x, group_y = [float(x)], [float(y)]
     merged_x.append(float(np.mean(group_x)))
     merged_y.append(float(np.mean(group_y)))
-    mx = np.asarray(merged_x)
-    my = np.maximum.accumulate(np.asarray(merged_y))  # a rising table (noise may not be)
+    return np.asarray(merged_x), np.asarray(merged_y)
+
+
+def characteristic_table(
+    xs: FloatArray,
+    ys: FloatArray,
+    prior: RisingTableParams,
+    *,
+    merge_fraction: float = 0.01,
+    name: str = "characteristic",
+) -> RisingTableParams:
+    """A rising table through the steady points, the prior's curve where they are few.
+
+    From three distinct points: the points over their range, outside it the prior scaled
+    to meet the end points (a characteristic keeps its shape where there is no data).
+    Two points: the prior's curve with a gain and an offset through both (its shape
+    between them kept, not a straight line), scaled outside as above. One point: the
+    prior scaled by a gain through it. The points themselves are nodes of the table, so
+    identification can refine their ordinates with the dynamics.
+    """
+    xs, ys = np.asarray(xs, dtype=np.float64), np.asarray(ys, dtype=np.float64)
+    if xs.size == 0:
+        raise ConfigError("needs at least one steady point", field=name)
     prior_x, prior_y = np.asarray(prior.x), np.asarray(prior.y)
-    margin = merge_fraction * span
-    below = prior_x < mx[0] - margin
-    above = prior_x > mx[-1] + margin
-    prior_at = np.interp([mx[0], mx[-1]], prior_x, prior_y)
-    low_scale = my[0] / prior_at[0] if prior_at[0] > 0.0 else 1.0
-    high_scale = my[-1] / prior_at[1] if prior_at[1] > 0.0 else 1.0
-    x = np.concatenate((prior_x[below], mx, prior_x[above]))
-    y = np.concatenate((prior_y[below] * low_scale, my, prior_y[above] * high_scale))
-    y = np.maximum.accumulate(y)
+    span = float(np.ptp(xs))
+    scale = span if span > 0.0 else float(prior_x[-1] - prior_x[0])
+    mx, my = _merged(xs, ys, merge_fraction * scale)
+    my = np.maximum.accumulate(my)  # a rising table (noise may not be)
+    margin = merge_fraction * scale
+    prior_at = np.interp(mx, prior_x, prior_y)
+    if mx.size == 1:
+        gain = my[0] / prior_at[0] if prior_at[0] > 0.0 else 1.0
+        keep = np.abs(prior_x - mx[0]) > margin
+        x = np.concatenate((prior_x[keep], mx))
+        y = np.concatenate((prior_y[keep] * gain, my))
+    else:
+        below = prior_x < mx[0] - margin
+        above = prior_x > mx[-1] + margin
+        low_scale = my[0] / prior_at[0] if prior_at[0] > 0.0 else 1.0
+        high_scale = my[-1] / prior_at[-1] if prior_at[-1] > 0.0 else 1.0
+        x = np.concatenate((prior_x[below], mx, prior_x[above]))
+        y = np.concatenate((prior_y[below] * low_scale, my, prior_y[above] * high_scale))
+        if mx.size == 2 and prior_at[1] > prior_at[0]:
+            inside = (prior_x > mx[0] + margin) & (prior_x < mx[1] - margin)
+            gain = (my[1] - my[0]) / (prior_at[1] - prior_at[0])
+            x = np.concatenate((x, prior_x[inside]))
+            y = np.concatenate((y, my[0] + gain * (prior_y[inside] - prior_at[0])))
+    order = np.argsort(x)
+    x, y = x[order], np.maximum.accumulate(y[order])
     return RisingTableParams(x=[float(v) for v in x], y=[float(v) for v in y])
