@@ -18,6 +18,7 @@ import pytest
 from hilgw.errors import ConfigError
 from hilgw.identification.field import FieldIdentification, field_turbine_speed, identify_field
 from hilgw.identification.records import Record, Segments, split_gaps
+from hilgw.identification.report import report_lines
 from hilgw.profile.loader import load_profile
 from hilgw.profile.schema import Profile
 from independent.field_sim import FieldParams, noisy, program_record
@@ -85,6 +86,10 @@ def test_t_nfr_and_f4_from_records_with_the_power(seed: int) -> None:
     for name, truth_s in (("t_di_s", TRUTH.t_di_s), ("t_nt_s", TRUTH.t_nt_s)):
         assert abs(result.estimate(name).value / truth_s - 1.0) <= 0.05, name
     assert result.wall_s < 15.0
+    # what hilgw identify prints: every estimate, and C_T with its decomposition
+    lines = report_lines(result.estimates, result.adequacy)
+    assert any(line.split()[:1] == ["t_nfr_s_per_rpm"] for line in lines)
+    assert result.adequacy["n_fr_rpm"].theil_u == result.theil["n_fr_rpm"]
 
 
 @pytest.mark.parametrize("seed", SEEDS[:2])

@@ -47,6 +47,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from hilgw.analysis.adequacy import ChannelAdequacy
 from hilgw.errors import ConfigError
 from hilgw.identification.dynamics import (
     EngineConstants,
@@ -54,9 +55,9 @@ from hilgw.identification.dynamics import (
     StaticMaps,
 )
 from hilgw.identification.identify import (
+    adequacy_over_segments,
     fit_gas_generator,
     static_engine,
-    theil_over_segments,
 )
 from hilgw.identification.records import (
     ANGLE,
@@ -105,7 +106,10 @@ class FieldIdentification:
     gaps: int = 0
     #: what the user should know about how the records were used
     notes: list[str] = field(default_factory=list)
+    #: Theil's C_T per measured output over all segments (``adequacy``'s theil_u)
     theil: dict[str, float] = field(default_factory=dict)
+    #: C_T with its decomposition, per output (what ``hilgw identify`` prints)
+    adequacy: dict[str, ChannelAdequacy] = field(default_factory=dict)
     wall_s: float = 0.0
     #: f4's identified points, corrected: (N_E [kW], n_FRZ [rpm]) at each steady node
     f4_points: list[tuple[float, float]] = field(default_factory=list)
@@ -447,6 +451,7 @@ def identify_field(
         f4_points=[(float(a), float(b)) for a, b in zip(nodes_x, nodes_y, strict=True)],
     )
     if assess:
-        result.theil = theil_over_segments(records, profile, n_fr0)
+        result.adequacy = adequacy_over_segments(records, profile, n_fr0)
+        result.theil = {name: figures.theil_u for name, figures in result.adequacy.items()}
     result.wall_s = time.perf_counter() - started
     return result
