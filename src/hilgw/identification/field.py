@@ -369,6 +369,8 @@ def identify_field(
     See the module docstring for what is fitted and what is held.
     """
     started = time.perf_counter()
+    if passes < 1:
+        raise ValueError("identify_field needs at least one pass")
     unit = prior.engine.field_unit
     if prior.engine.model != "field" or unit is None:
         raise ConfigError(
