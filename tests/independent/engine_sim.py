@@ -3,8 +3,10 @@
 Written from the paper (Petrochenkov et al., Sustainability 2021, §4.2.1, eq. 7) and the
 product brief's readings, not from hilgw's code: it imports nothing from ``hilgw.plant``,
 ``hilgw.control`` or ``hilgw.runtime``. Its parameters are plain numbers read from the
-resolved profile's YAML mapping (:func:`params_from_profile`); the model and the integrator
-(classic fourth-order Runge-Kutta, :meth:`EngineSim.run`) are this file's own.
+resolved profile's YAML mapping (:func:`params_from_profile`), or are a truth of its own
+(:func:`independent.id_records.own_params`: other curves, for the identification tests);
+the model and the integrator (classic fourth-order Runge-Kutta, :meth:`EngineSim.run`)
+are this file's own.
 
 What it models
 --------------
@@ -27,8 +29,11 @@ What it models
   Speeds in the divisions are floored at ``n_floor_rpm`` (never reached in the tests).
 * Brake: Froude's law M = k*n^2*(e + (1 - e)*fill) clipped at the brake's maximum torque
   and power, plus a constant bearing friction. Either its fill is held (a constant input
-  the test may step) or the free-turbine speed is held (``hold="speed"``, an ideal speed
-  loop: dn_FR/dt = 0).
+  the test may step), or the free-turbine speed is held (``hold="speed"``, an ideal speed
+  loop: dn_FR/dt = 0), or the load power is held (``hold="power"``, a dynamometer's power
+  loop: the absorbed power N_G follows its setpoint through a first-order lag
+  ``power_lag_s`` and the torque is N_G/omega, omega floored at ``n_floor_rpm``; the
+  brake's law and envelope are then not used, the loop is taken to stay inside them).
 * Fuel cut (the large-signal behaviour the package's docstrings state, in my own, simpler
   form): the fuel shut-off sets G_FS = 0 without the regulator's lag. The free turbine's
   power is N_E = f3(n_T)*phi with phi = 1 at a fuel ratio rho = G_F/G_ss(n_T) >= 0.75,
@@ -107,17 +112,16 @@ class Table:
         # per interval (a, b, c, d): y = ((a*h + b)*h + c)*h + d, h = x - x_k
         self._coef = [tuple(float(c) for c in col) for col in cubic.c.T]
 
-    def _interval(self, x: float) -> tuple[int, float]:
-        k = min(max(bisect_right(self.xs, x) - 1, 0), len(self.xs) - 2)
-        return k, x - self.xs[k]
-
     def __call__(self, x: float) -> float:
-        if x <= self.xs[0]:
+        # called four times per RK4 step: kept to one bisection and a Horner polynomial
+        xs = self.xs
+        if x <= xs[0]:
             return self.ys[0]
-        if x >= self.xs[-1]:
+        if x >= xs[-1]:
             return self.ys[-1]
-        k, h = self._interval(x)
+        k = bisect_right(xs, x) - 1  # xs[0] < x < xs[-1]: an interval of the table
         a, b, c, d = self._coef[k]
+        h = x - xs[k]
         return ((a * h + b) * h + c) * h + d
 
     def inverse(self, y: float) -> float:
@@ -131,14 +135,25 @@ class Table:
 
 class InverseTable:
     """x = f^-1(y) of a rising :class:`Table`, tabulated densely and linearly interpolated
-    by numpy (cheap enough for every right-hand side; error < 1e-6 of the range)."""
+    (cheap enough for every right-hand side; error < 1e-6 of the range). The lookup is
+    numpy's interp formula in plain Python: numpy's scalar call costs five times more."""
 
     def __init__(self, table: Table, points: int = 4000) -> None:
-        self._xs = np.linspace(table.xs[0], table.xs[-1], points + 1)
-        self._ys = np.array([table(float(x)) for x in self._xs])
+        self._xs = [float(x) for x in np.linspace(table.xs[0], table.xs[-1], points + 1)]
+        self._ys = [table(x) for x in self._xs]
+        self._slopes = [
+            (x1 - x0) / (y1 - y0) if y1 > y0 else 0.0
+            for x0, x1, y0, y1 in zip(self._xs, self._xs[1:], self._ys, self._ys[1:], strict=False)
+        ]
 
     def __call__(self, y: float) -> float:
-        return float(np.interp(y, self._ys, self._xs))  # the end values held outside
+        ys = self._ys
+        if y <= ys[0]:
+            return self._xs[0]  # the end values held outside
+        if y >= ys[-1]:
+            return self._xs[-1]
+        k = bisect_right(ys, y) - 1
+        return self._slopes[k] * (y - ys[k]) + self._xs[k]
 
 
 @dataclass(frozen=True)
@@ -283,22 +298,26 @@ def steady_state(p: Params, speed_rpm: float, power_kw: float) -> Steady:
 
 
 Sample = dict[str, float]
-#: what holds the free turbine: the brake's fill (a constant input) or an ideal speed loop
-Hold = Literal["fill", "speed"]
-# state vector: A_DI, G_F, n_T, n_FR, w (the dN_C realisation), fill
-A, G, NT, NFR, W, FILL = range(6)
+#: what holds the free turbine: the brake's fill (a constant input), an ideal speed loop,
+#: or a power loop (the absorbed power lags its setpoint)
+Hold = Literal["fill", "speed", "power"]
+# state vector: A_DI, G_F, n_T, n_FR, w (the dN_C realisation), fill, N_G [W] (power hold)
+A, G, NT, NFR, W, FILL, PG = range(7)
 
 
 class EngineSim:
-    """The simulator: set :attr:`a_diz_deg`, :attr:`fuel_on` or the fill, then :meth:`run`."""
+    """The simulator: set :attr:`a_diz_deg`, :attr:`fuel_on`, the fill (:meth:`set_fill`)
+    or the power setpoint (:meth:`set_power_kw`, ``hold="power"``), then :meth:`run`.
 
-    def __init__(self, p: Params, start: Steady, hold: Hold = "fill") -> None:
+    With ``hold="power"`` the absorbed power starts at the engine's power at ``start`` (a
+    balanced start) and follows the setpoint with the lag ``power_lag_s``."""
+
+    def __init__(
+        self, p: Params, start: Steady, hold: Hold = "fill", power_lag_s: float = 1.0
+    ) -> None:
         self.p = p
         self.hold = hold
-        self.state = [
-            *(start.a_di_deg, start.g_f_kg_s, start.n_t_rpm),
-            *(start.n_fr_rpm, 0.0, start.fill),
-        ]
+        self.power_lag_s = power_lag_s
         self.a_diz_deg = start.a_di_deg
         self.fuel_on = True
         self.lit = True
@@ -307,6 +326,12 @@ class EngineSim:
         self._c2 = _drag_coefficient(p)
         self._sf = p.speed_factor
         self._ff = p.flow_factor
+        self.state = [
+            *(start.a_di_deg, start.g_f_kg_s, start.n_t_rpm),
+            *(start.n_fr_rpm, 0.0, start.fill, 0.0),
+        ]
+        self.state[PG] = self.power_w(self.state)
+        self.power_setpoint_w = self.state[PG]
 
     # -- the equations --
 
@@ -328,6 +353,12 @@ class EngineSim:
         )
         return 1000.0 * p.f3(x[NT] / self._sf) * self._ff * min(max(phi, 0.0), 1.0)
 
+    def load_torque_nm(self, x: Sequence[float]) -> float:
+        """The torque the loading system absorbs: the brake's at its fill, or N_G/omega."""
+        if self.hold == "power":
+            return x[PG] / (max(x[NFR], self.p.n_floor_rpm) * RPM)
+        return brake_torque_nm(self.p, x[NFR], x[FILL])
+
     def rates(self, x: Sequence[float]) -> list[float]:
         p = self.p
         a_diz = min(max(self.a_diz_deg, 0.0), p.a_di_max_deg)
@@ -343,7 +374,7 @@ class EngineSim:
         n_e = self.power_w(x)
         n_fr = x[NFR]
         n_eff = max(n_fr, p.n_floor_rpm)
-        torque = brake_torque_nm(p, n_fr, x[FILL])
+        torque = self.load_torque_nm(x)
         imbalance = n_e - torque * n_fr * RPM  # P = N_E - N_G
         d_nc = x[W] + p.k_n * imbalance / (p.t_n_s * n_eff)
         if self.hold == "speed":
@@ -361,13 +392,14 @@ class EngineSim:
             dn_fr,
             dw,
             0.0,
+            (self.power_setpoint_w - x[PG]) / self.power_lag_s if self.hold == "power" else 0.0,
         ]
 
     def imbalance_rate_term(self, x: Sequence[float]) -> float:
         """dN_C at ``x`` in rpm/s."""
         p = self.p
         n_eff = max(x[NFR], p.n_floor_rpm)
-        imbalance = self.power_w(x) - brake_torque_nm(p, x[NFR], x[FILL]) * x[NFR] * RPM
+        imbalance = self.power_w(x) - self.load_torque_nm(x) * x[NFR] * RPM
         return x[W] + p.k_n * imbalance / (p.t_n_s * n_eff)
 
     # -- integration --
@@ -393,7 +425,7 @@ class EngineSim:
 
     def sample(self) -> Sample:
         x = self.state
-        torque = brake_torque_nm(self.p, x[NFR], x[FILL])
+        torque = self.load_torque_nm(x)
         return {
             "t_s": self.time_s,
             "a_di_deg": x[A],
@@ -419,4 +451,12 @@ class EngineSim:
 
     def set_fill(self, fill: float) -> None:
         """Step the brake's fill (a torque step at the present speed)."""
-        self.state = [*self.state[:FILL], fill]
+        state = list(self.state)
+        state[FILL] = fill
+        self.state = state
+
+    def set_power_kw(self, power_kw: float) -> None:
+        """Step the power loop's setpoint (``hold="power"``; elsewhere it would do nothing)."""
+        if self.hold != "power":
+            raise ValueError(f"set_power_kw needs hold='power', this simulator holds {self.hold}")
+        self.power_setpoint_w = 1000.0 * power_kw
