@@ -173,3 +173,34 @@ def test_the_vectorised_free_turbine_agrees_with_a_fine_runge_kutta(t_nfr: float
         n.append(x + step_s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
     fast = field_turbine_speed(step_s, target, t_nfr, 5000.0)
     assert np.max(np.abs(fast - np.array(n))) < 0.05  # rpm, against 3 rpm of noise
+
+
+def test_hilgw_identify_dispatches_a_field_prior_to_eq_8(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Through the real command line: a field profile as the prior fits eq. 8 from a CSV
+    without load power and writes the profile, the paper's XML and the report."""
+    import csv
+
+    import yaml
+
+    from hilgw.cli import main
+
+    record = noisy(_clean(), 1)
+    data = tmp_path / "field.csv"
+    with data.open("w", newline="", encoding="utf-8") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(list(record))
+        writer.writerows(zip(*(record[n].tolist() for n in record), strict=True))
+    prior = tmp_path / "prior.yaml"
+    prior.write_text(yaml.safe_dump(_prior().model_dump(mode="json")), encoding="utf-8")
+    out, xml, report = tmp_path / "id.yaml", tmp_path / "id.xml", tmp_path / "report.yaml"
+    args = ["identify", str(data), "--profile", str(prior), "--out", str(out)]
+    assert main([*args, "--xml", str(xml), "--report", str(report)]) == 0
+    printed = capsys.readouterr().out
+    assert "t_nfr_s_per_rpm" in printed
+    found = yaml.safe_load(out.read_text(encoding="utf-8"))["engine"]["field_unit"]
+    assert abs(found["t_nfr_s_per_rpm"] / TRUTH.t_nfr_s_per_rpm - 1.0) < 0.05
+    assert xml.read_text(encoding="utf-8").startswith("<?xml")
+    parameters = yaml.safe_load(report.read_text(encoding="utf-8"))["parameters"]
+    assert parameters["t_nfr_s_per_rpm"]["verdict"] == "determined"

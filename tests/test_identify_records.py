@@ -239,10 +239,10 @@ def test_a_segment_that_starts_in_a_transient_starts_from_its_measured_state(
     found = _identify(tmp_path, str(data))
     out = capsys.readouterr().out
     assert "1 record(s), 2 segment(s), 1 gap(s)" in out
+    # the adequacy table: output, C_T in %, Table 3's, the decomposition
     theil = {
-        line.split("(")[1].split(")")[0]: float(line.split("=")[1].strip(" %\n"))
-        for line in out.splitlines()
-        if "C_T(" in line
+        m.group(1): float(m.group(2))
+        for m in re.finditer(r"^ +(n_t_rpm|n_fr_rpm|g_f_kg_s) +([0-9.]+) ", out, re.MULTILINE)
     }
     assert theil["n_t_rpm"] < 0.05  # percent, as Table 3's 0.05 %
     assert theil["n_fr_rpm"] < 0.3

@@ -437,6 +437,10 @@ class EngineSim:
             "fill": x[FILL],
         }
 
+    def step(self, dt_s: float) -> None:
+        """One RK4 step of ``dt_s`` (the caller keeps :attr:`time_s`)."""
+        self._rk4(dt_s)
+
     def run(self, duration_s: float, dt_s: float = 1e-3, every: int = 10) -> list[Sample]:
         """Integrate ``duration_s``; a sample every ``every`` steps, the first at the start."""
         samples = [self.sample()]

@@ -241,16 +241,28 @@ def _trajectory(
     else:
         sim = EngineSim(p, steady_at(p, first_angle, start_rpm, NOMINAL_FILL), hold="power")
     rows: list[tuple[float, ...]] = []
-    samples = [sim.sample()]
+    factor_before = first_factor
     for duration, angle, factor in segments:
         sim.a_diz_deg = angle  # in effect from this row on (run.csv's convention)
-        if load == "cube":
-            sim.set_fill(NOMINAL_FILL * factor)
-        else:
-            sim.set_power_kw(engine_power_kw(p, angle) * factor)
-        samples = sim.run(duration, dt_s=dt_s, every=every)
-        rows += [_row(s, angle) for s in samples[:-1]]
-    rows.append(_row(samples[-1], segments[-1][1]))
+        # a pulse of the load is not clocked with the recorder: it acts half a sample
+        # after the row (the brake's valve or the power loop runs on its own clock), so
+        # the load taken linear between rows has the pulse's energy right on average;
+        # a level's own setpoint steps with its A_DIZ, at the row
+        delay = every // 2 if factor != factor_before else 0
+        factor_before = factor
+        steps = round(duration / dt_s)
+        start_s = sim.time_s
+        for k in range(steps):
+            if k % every == 0:
+                rows.append(_row(sim.sample(), angle))
+            if k == delay:
+                if load == "cube":
+                    sim.set_fill(NOMINAL_FILL * factor)
+                else:
+                    sim.set_power_kw(engine_power_kw(p, angle) * factor)
+            sim.step(dt_s)
+            sim.time_s = start_s + (k + 1) * dt_s
+    rows.append(_row(sim.sample(), segments[-1][1]))
     table = np.array(rows)
     table[:, 0] = np.arange(len(rows)) * sample_s
     n_fr = table[:, COLUMNS.index("n_fr_rpm")]

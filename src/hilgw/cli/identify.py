@@ -9,7 +9,11 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from hilgw.identification.field import FieldIdentification
+    from hilgw.identification.identify import Identification
 
 
 def add_parser(subparsers: Any) -> None:
@@ -42,7 +46,8 @@ def add_parser(subparsers: Any) -> None:
         "--rate-term",
         choices=("auto", "fit", "hold"),
         default="auto",
-        help="fit K_N and T_N: when the records have load pulses (auto), always, never",
+        help="fit K_N and T_N (eq. 7): when the records have load pulses at a held angle "
+        "(auto), always, never",
     )
     parser.add_argument(
         "--report",
@@ -59,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
     import yaml
 
     from hilgw.files import check_output_file
+    from hilgw.identification.field import FIELD_REQUIRED, identify_field
     from hilgw.identification.identify import identify
     from hilgw.identification.records import (
         LOAD,
@@ -81,9 +87,14 @@ def run(args: argparse.Namespace) -> int:
     if args.columns is not None:
         mapping = mapping.merged(parse_columns_option(args.columns))
     prior = load_profile(args.profile)
-    required = ("time_s", LOAD, "g_f_kg_s", "n_t_rpm", "n_fr_rpm")
-    segments = read_records(list(args.data), required, mapping)
-    result = identify(segments, prior, rate_term=args.rate_term)
+    result: Identification | FieldIdentification
+    if prior.engine.model == "field":  # eq. 8: the compressor load folded into f4
+        segments = read_records(list(args.data), FIELD_REQUIRED, mapping)
+        result = identify_field(segments, prior)
+    else:
+        required = ("time_s", LOAD, "g_f_kg_s", "n_t_rpm", "n_fr_rpm")
+        segments = read_records(list(args.data), required, mapping)
+        result = identify(segments, prior, rate_term=args.rate_term)
     data = result.profile.model_dump(mode="json")
     args.out.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
     if args.xml is not None:

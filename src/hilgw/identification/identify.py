@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -49,6 +49,7 @@ from hilgw.identification.dynamics import (
     free_turbine_speed,
     fuel_flow,
     gas_generator_speed,
+    lag_foh,
     regulator,
 )
 from hilgw.identification.records import (
@@ -68,6 +69,7 @@ from hilgw.identification.steady_points import (
     SteadyPoint,
     characteristic_table,
     find_steady_points,
+    noise_sigma,
 )
 from hilgw.plant.ambient import Ambient
 from hilgw.plant.gas_turbine import RPM_TO_RAD_S, GasTurbineParams
@@ -76,6 +78,9 @@ from hilgw.profile.schema import Profile
 
 MIN_TIME_CONSTANT_S = 0.02  # twice the default solver step: the plant's own limit
 MAX_TIME_CONSTANT_S = 100.0
+#: T_N lags the imbalance-rate term, a transient of seconds; a longer one would turn the
+#: term into a slow drift of n_FR (what a bias of N_E looks like) rather than shape it
+MAX_RATE_LAG_S = 10.0
 #: fit the imbalance-rate term's K_N and T_N: when the records excite it, always, never
 RateTerm = Literal["auto", "fit", "hold"]
 
@@ -352,21 +357,123 @@ def fit_gas_generator(
     return GasGeneratorFit(t_di, t_gf, t_nt, maps, n_t, estimates, held)
 
 
-def load_pulses(segments: list[Record]) -> int:
-    """How many steps of the load power the records hold (what excites K_N and T_N).
+def _pulse_indices(record: Record, quiet_s: float) -> IntArray:
+    """The samples after which the load steps at a held angle (see :func:`load_pulses`)."""
+    load = record.column(LOAD)
+    step = np.abs(np.diff(load))
+    sigma = 1.4826 * float(np.median(np.abs(step - np.median(step))))
+    threshold = max(10.0 * sigma, 0.02 * abs(float(np.mean(load))))
+    angle = record.column(ANGLE if record.has(ANGLE) else POSITION)
+    moving = np.abs(np.diff(angle)) > (1e-3 if record.has(ANGLE) else 8.0 * noise_sigma(angle))
+    t = record.time_s[1:]
+    near = np.zeros(t.size, dtype=bool)
+    for when in t[moving]:
+        near |= np.abs(t - when) <= quiet_s
+    return np.flatnonzero((step > threshold) & ~near)
 
-    A step is a change between two samples of more than ten times the noise of such a
-    change and 2 % of the record's mean load: a pulse of the brake's fill or of the power
-    setpoint, never the slow change of a speed-dependent load after an A_DIZ step.
+
+def load_pulses(segments: list[Record], *, quiet_s: float = 2.0) -> int:
+    """How many steps of the load power at a held gas-regulator angle the records hold.
+
+    That is what excites K_N and T_N (the paper's §5 steps the load at a held A_DIZ): a
+    change between two samples of more than ten times the noise of such a change and 2 %
+    of the record's mean load, not within ``quiet_s`` of a change of A_DIZ. A power loop
+    that steps its setpoint with each A_DIZ step, or the slow change of a speed-dependent
+    load after one, is not a pulse: there the term is confounded with the gas generator's
+    transient and would absorb a bias of N_E instead.
     """
-    count = 0
-    for record in segments:
-        load = record.column(LOAD)
-        step = np.abs(np.diff(load))
-        sigma = 1.4826 * float(np.median(np.abs(step - np.median(step))))
-        threshold = max(10.0 * sigma, 0.02 * abs(float(np.mean(load))))
-        count += int(np.count_nonzero(step > threshold))
-    return count
+    return sum(int(_pulse_indices(record, quiet_s).size) for record in segments)
+
+
+def pulse_windows(
+    segments: list[Record], *, quiet_s: float = 2.0, before_s: float = 1.0, after_s: float = 15.0
+) -> list[tuple[int, int, int]]:
+    """The stretches around the load pulses as (segment, first sample, last sample):
+    ``before_s`` to ``after_s`` around each, overlapping ones joined, cut at the next
+    A_DIZ change. There K_N and T_N show while f3's interpolation between the settled
+    points hardly does (the gas generator is near a settled point)."""
+    windows: list[tuple[int, int, int]] = []
+    for index, record in enumerate(segments):
+        t = record.time_s
+        angle = record.column(ANGLE if record.has(ANGLE) else POSITION)
+        changes = t[1:][np.abs(np.diff(angle)) > 1e-3] if record.has(ANGLE) else t[:0]
+        spans: list[list[float]] = []
+        for i in _pulse_indices(record, quiet_s):
+            lo, hi = float(t[i]) - before_s, float(t[i]) + after_s
+            later = changes[changes > t[i]]
+            if later.size:
+                hi = min(hi, float(later[0]) - record.step_s)
+            if spans and lo <= spans[-1][1]:
+                spans[-1][1] = max(spans[-1][1], hi)
+            else:
+                spans.append([lo, hi])
+        for lo, hi in spans:
+            first = int(np.searchsorted(t, lo))
+            last = int(np.searchsorted(t, hi, side="right")) - 1
+            if last - first >= 10:
+                windows.append((index, first, last))
+    return windows
+
+
+def _fit_rate_term(
+    windows: list[tuple[int, int, int]],
+    grids: list[FineGrid],
+    segments: list[Record],
+    n_e_w: list[FloatArray],
+    t_nfr: float,
+    start: EngineConstants,
+) -> tuple[float, float, list[Estimate]]:
+    """K_N and T_N from the ``windows``, with T_NFR (from ``t_nfr``: the pulses show it
+    too, and held it would pass its error into K_N) and each window's starting n_FR.
+
+    The imbalance lag z runs over the whole segment (its state at a window's start is
+    the history's, not an assumed balance); n_FR is integrated from each window's start
+    only, so what f3's interpolation leaves over a long record does not drift into it.
+    """
+    imbalance = [n_e_w[k] - grid.load_power_w for k, grid in enumerate(grids)]
+    slices = [
+        slice(first * grids[k].substeps, last * grids[k].substeps + 1) for k, first, last in windows
+    ]
+    integrals = []
+    for (k, _, _), part in zip(windows, slices, strict=True):
+        p_w = imbalance[k][part]
+        h = grids[k].step_s
+        integrals.append(np.concatenate(([0.0], np.cumsum(0.5 * h * (p_w[1:] + p_w[:-1])))))
+    measured = [segments[k].column("n_fr_rpm")[first : last + 1] for k, first, last in windows]
+    n0 = [float(np.mean(n[:3])) for n in measured]
+
+    def residual(p: FloatArray) -> FloatArray:
+        t_n = math.exp(p[1])
+        z = [
+            lag_foh(w, grid.step_s, t_n, float(w[0]))
+            for w, grid in zip(imbalance, grids, strict=True)
+        ]
+        out = []
+        for j, ((k, _, _), part) in enumerate(zip(windows, slices, strict=True)):
+            zw = z[k][part]
+            gain = 2.0 / math.exp(p[2])
+            square = p[3 + j] ** 2 + gain * integrals[j] + 2.0 * p[0] * (zw - zw[0])
+            n = np.sqrt(np.maximum(square, 0.0))[:: grids[k].substeps]
+            out.append(n - measured[j])
+        return np.concatenate(out)
+
+    fit = _fit(
+        residual,
+        [start.k_n, math.log(start.t_n_s), math.log(t_nfr), *n0],
+        [0.0, math.log(MIN_TIME_CONSTANT_S), math.log(1e-4), *(0.5 * v for v in n0)],
+        [100.0, math.log(MAX_RATE_LAG_S), math.log(1e4), *(1.5 * v for v in n0)],
+    )
+    estimates = estimates_from_fit(
+        [("k_n", "rpm^2/W"), ("t_n_s", "s")],
+        fit.x,
+        fit.jacobian,
+        fit.residuals,
+        log_scale=[False, True],
+    )
+    k_n = estimates[0]
+    if k_n.low <= 0.0:
+        estimates[0] = replace(k_n, determined=False, note="consistent with 0: no term seen")
+    return float(fit.x[0]), math.exp(fit.x[1]), estimates
 
 
 @dataclass
@@ -411,58 +518,60 @@ def fit_constants(
     estimates = list(gas.estimates)
     held = list(gas.held)
     notes: list[str] = []
-    pulses = load_pulses(segments)
-    free = rate_term == "fit" or (rate_term == "auto" and pulses > 0)
+    windows = pulse_windows(segments)
+    free = rate_term == "fit" or (rate_term == "auto" and bool(windows))
     nfr_meas = [r.column("n_fr_rpm") for r in segments]
     n0 = [grid.start.get("n_fr_rpm", float(n[0])) for grid, n in zip(grids, nfr_meas, strict=True)]
     f3 = maps.tables.f3_available_power
     f3_nodes = _steady_nodes(f3, np.array([p.n_t_rpm for p in points]) / maps.speed_factor)
-    count = len(grids)
-    rate = 2 if free else 0  # p: T_NFR, [K_N, T_N], n_FR(0) of every segment, f3's ordinates
-    first_y = 1 + rate + count
-
-    def turbine_residual(p: FloatArray) -> FloatArray:
-        trial = maps.replaced(f3=_with_ordinates(f3, f3_nodes, p[first_y:]))
-        k_n, t_n = (p[1], math.exp(p[2])) if free else (start.k_n, start.t_n_s)
-        out = []
-        for k, grid in enumerate(grids):
-            imbalance_w = trial.n_e_w(gas.n_t_fine[k]) - grid.load_power_w
-            n = free_turbine_speed(grid, imbalance_w, math.exp(p[0]), k_n, t_n, p[1 + rate + k])
-            out.append(grid.sample(n) - nfr_meas[k])
-        return np.concatenate(out)
+    first_y = 1 + len(grids)  # p: T_NFR, n_FR(0) of every segment, f3's ordinates
 
     f3_y = np.asarray(f3.y)[f3_nodes]
-    rate_start = [start.k_n, math.log(start.t_n_s)] if free else []
-    rate_lo = [0.0, math.log(MIN_TIME_CONSTANT_S)] if free else []
-    rate_hi = [100.0, math.log(MAX_TIME_CONSTANT_S)] if free else []
-    fit = _fit(
-        turbine_residual,
-        [math.log(start.t_nfr_w_s_per_rpm2), *rate_start, *n0, *f3_y],
-        [math.log(1e-4), *rate_lo, *(0.5 * v for v in n0), *(f3_y - np.inf)],
-        [math.log(1e4), *rate_hi, *(1.5 * v for v in n0), *(f3_y + np.inf)],
-    )
+
+    def turbine_fit(k_n: float, t_n_s: float, t_nfr: float) -> StageFit:
+        def residual(p: FloatArray) -> FloatArray:
+            trial = maps.replaced(f3=_with_ordinates(f3, f3_nodes, p[first_y:]))
+            out = []
+            for k, grid in enumerate(grids):
+                imbalance_w = trial.n_e_w(gas.n_t_fine[k]) - grid.load_power_w
+                n = free_turbine_speed(grid, imbalance_w, math.exp(p[0]), k_n, t_n_s, p[1 + k])
+                out.append(grid.sample(n) - nfr_meas[k])
+            return np.concatenate(out)
+
+        return _fit(
+            residual,
+            [math.log(t_nfr), *n0, *f3_y],
+            [math.log(1e-4), *(0.5 * v for v in n0), *(f3_y - np.inf)],
+            [math.log(1e4), *(1.5 * v for v in n0), *(f3_y + np.inf)],
+        )
+
+    fit = turbine_fit(start.k_n, start.t_n_s, start.t_nfr_w_s_per_rpm2)
+    if free:
+        # on the pulses (else on everything): near a settled point, n_FR from each start;
+        # then T_NFR and f3 once more over everything with the term as found
+        whole = [(k, 0, r.time_s.size - 1) for k, r in enumerate(segments)]
+        refined = maps.replaced(f3=_with_ordinates(f3, f3_nodes, fit.x[first_y:]))
+        n_e_w = [refined.n_e_w(n_t) for n_t in gas.n_t_fine]
+        k_n, t_n, rate = _fit_rate_term(
+            windows or whole, grids, segments, n_e_w, math.exp(fit.x[0]), start
+        )
+        fit = turbine_fit(k_n, t_n, math.exp(fit.x[0]))
+        notes.append(
+            f"K_N and T_N from {len(windows)} load-pulse window(s) at a held A_DIZ"
+            if windows
+            else "K_N and T_N fitted on request over the whole records (no load pulses)"
+        )
     x = fit.x
     maps = maps.replaced(f3=_rising(_with_ordinates(f3, f3_nodes, x[first_y:])))
+    estimates += estimates_from_fit(
+        [("t_nfr_w_s_per_rpm2", "W*s/rpm^2")], x, fit.jacobian, fit.residuals, log_scale=[True]
+    )
     if free:
-        k_n, t_n = float(x[1]), math.exp(x[2])
-        estimates += estimates_from_fit(
-            [("t_nfr_w_s_per_rpm2", "W*s/rpm^2"), ("k_n", "rpm^2/W"), ("t_n_s", "s")],
-            x,
-            fit.jacobian,
-            fit.residuals,
-            log_scale=[True, False, True],
-        )
+        estimates += rate
     else:
         k_n, t_n = start.k_n, start.t_n_s
-        estimates += estimates_from_fit(
-            [("t_nfr_w_s_per_rpm2", "W*s/rpm^2")],
-            x,
-            fit.jacobian,
-            fit.residuals,
-            log_scale=[True],
-        )
         reason = (
-            "no load pulses in the records: the imbalance-rate term is not excited"
+            "no load pulses at a held A_DIZ in the records: the imbalance-rate term is not excited"
             if rate_term == "auto"
             else "held on request"
         )
@@ -480,7 +589,7 @@ def fit_constants(
         k_n=k_n,
         t_n_s=t_n,
     )
-    n0_fit = [float(v) for v in x[1 + rate : first_y]]
+    n0_fit = [float(v) for v in x[1:first_y]]
     return ConstantsFit(constants, n0_fit, maps, held, estimates, notes)
 
 

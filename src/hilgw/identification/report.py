@@ -118,6 +118,7 @@ def estimates_from_fit(
             continue
         half = Z95 * math.sqrt(max(float(cov[k, k]), 0.0))
         if log_scale[k]:
+            half = min(half, 50.0)  # e^50: an interval that wide says "undetermined" already
             low, high = math.exp(x[k] - half), math.exp(x[k] + half)
         else:
             low, high = value - half, value + half

@@ -64,12 +64,12 @@ def _settled(time_s: FloatArray, values: FloatArray, tolerance: float) -> bool:
     """
     t = time_s - time_s.mean()
     span = float(time_s[-1] - time_s[0])
-    sigma_slope = _noise(values) / math.sqrt(float(np.dot(t, t)))
+    sigma_slope = noise_sigma(values) / math.sqrt(float(np.dot(t, t)))
     allowed = tolerance * max(abs(float(values.mean())), 1e-12) + 3.0 * sigma_slope * span
     return abs(_slope(time_s, values)) * span <= allowed
 
 
-def _noise(values: FloatArray) -> float:
+def noise_sigma(values: FloatArray) -> float:
     """A robust estimate of a signal's white noise (sigma) from its sample differences."""
     diff = np.diff(values)
     return float(1.4826 * np.median(np.abs(diff - np.median(diff))) / np.sqrt(2.0))
@@ -100,7 +100,7 @@ def find_steady_points(
         a_diz = record.columns[ANGLE]
     else:  # the measured position: cut where it moves by more than its noise
         a_diz = record.column(POSITION)
-        angle_tolerance_deg = max(angle_tolerance_deg, 8.0 * _noise(a_diz))
+        angle_tolerance_deg = max(angle_tolerance_deg, 8.0 * noise_sigma(a_diz))
     load = record.column(LOAD)
     measured = {name: record.column(name) for name in ("g_f_kg_s", "n_t_rpm", "n_fr_rpm")}
     cuts = np.flatnonzero(np.abs(np.diff(a_diz)) > angle_tolerance_deg) + 1
