@@ -80,8 +80,12 @@ def test_an_eight_level_program_identifies_the_engine(load: str, seed: int) -> N
     assert k_n.held and not k_n.determined
     assert "no load pulses" in k_n.note
     _check_table3(result)
-    for name in ("t_di_s", "t_gf_s", "t_nt_s", "inertia_kg_m2"):
-        assert _estimate(result, name).determined, name
+    truth = {**LAGS, "inertia_kg_m2": TRUTH.inertia_kg_m2}
+    for name, value in truth.items():
+        estimate = _estimate(result, name)
+        assert estimate.determined, name
+        if name != "t_di_s":  # the interval holds the truth (T_DI's is 0.15 % wide)
+            assert estimate.low <= value <= estimate.high, (name, estimate)
 
 
 @pytest.mark.parametrize("seed", SEEDS)

@@ -32,6 +32,7 @@ them (never one concatenated time series).
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Callable
@@ -39,6 +40,7 @@ from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from hilgw.analysis.adequacy import ChannelAdequacy
 from hilgw.errors import ConfigError
@@ -128,11 +130,106 @@ def prior_constants(profile: Profile) -> EngineConstants:
 
 @dataclass(frozen=True)
 class StageFit:
-    """One stage's optimum: the parameters, and the Jacobian and residuals there."""
+    """One stage's optimum: the parameters, the Jacobian and residuals there, and the
+    delete-one-block jackknife's standard deviation of the leading parameters."""
 
     x: FloatArray
     jacobian: FloatArray
     residuals: FloatArray
+    jackknife_sd: FloatArray | None = None
+
+
+BoolArray = NDArray[np.bool_]
+
+
+#: a window of a segment: (segment index, first sample, last sample), both included
+Window = tuple[int, int, int]
+
+
+def transient_windows(segments: list[Record], *, min_samples: int = 20) -> list[Window]:
+    """Each segment cut at the changes of A_DIZ (of the measured A_DI without one): one
+    window per transient and its settling, in order, together covering every sample; a
+    stretch shorter than ``min_samples`` is joined to the one before it."""
+    windows: list[Window] = []
+    for index, record in enumerate(segments):
+        size = record.time_s.size
+        angle = record.column(ANGLE if record.has(ANGLE) else POSITION)
+        tolerance = 1e-3 if record.has(ANGLE) else 8.0 * noise_sigma(angle)
+        bounds = [0]
+        for cut in (np.flatnonzero(np.abs(np.diff(angle)) > tolerance) + 1).tolist():
+            if cut - bounds[-1] >= min_samples and size - cut >= min_samples:
+                bounds.append(cut)
+        bounds.append(size)
+        windows += [(index, first, last - 1) for first, last in itertools.pairwise(bounds)]
+    return windows
+
+
+def _window_masks(windows: list[Window]) -> list[BoolArray]:
+    """The windows as masks over residuals laid out window after window (which is also
+    segment after segment: the windows partition each segment in order)."""
+    sizes = [last - first + 1 for _, first, last in windows]
+    total = sum(sizes)
+    masks = []
+    offset = 0
+    for size in sizes:
+        mask = np.zeros(total, dtype=bool)
+        mask[offset : offset + size] = True
+        masks.append(mask)
+        offset += size
+    return masks
+
+
+def windowed_speed(
+    grid: FineGrid,
+    imbalance_w: FloatArray,
+    z_w: FloatArray,
+    window: Window,
+    t_nfr: float,
+    k_n: float,
+    n0_rpm: float,
+) -> FloatArray:
+    """n_FR at the samples of ``window``, integrated from ``n0_rpm`` at its first sample
+    (eq. 7 in n^2, as :func:`free_turbine_speed`), the imbalance lag ``z_w`` taken from
+    the whole segment's history."""
+    _, first, last = window
+    part = slice(first * grid.substeps, last * grid.substeps + 1)
+    p_w, z = imbalance_w[part], z_w[part]
+    h = grid.step_s
+    integral = np.concatenate(([0.0], np.cumsum(0.5 * h * (p_w[1:] + p_w[:-1]))))
+    square = n0_rpm**2 + (2.0 / t_nfr) * integral + 2.0 * k_n * (z - z[0])
+    return np.asarray(np.sqrt(np.maximum(square, 0.0))[:: grid.substeps], dtype=np.float64)
+
+
+def _jackknife(
+    residuals: Callable[[FloatArray], FloatArray],
+    x: FloatArray,
+    leading: int,
+    lower: list[float],
+    upper: list[float],
+    blocks: list[BoolArray],
+) -> FloatArray | None:
+    """The delete-one-block jackknife SD of the ``leading`` parameters (the rest held at
+    the optimum): a model error that differs from transient to transient (f3 between its
+    settled points, a record's own bias) shows as a spread the Jacobian does not see."""
+    from scipy.optimize import least_squares
+
+    if len(blocks) < 3:
+        return None
+    estimates = []
+    for mask in blocks:
+        keep = ~mask
+
+        def partial(head: FloatArray, keep: BoolArray = keep) -> FloatArray:
+            return residuals(np.concatenate((head, x[leading:])))[keep]
+
+        result = least_squares(
+            partial, x[:leading], bounds=(lower[:leading], upper[:leading]), xtol=1e-8
+        )
+        estimates.append(np.asarray(result.x, dtype=np.float64))
+    values = np.array(estimates)
+    b = len(blocks)
+    spread = np.sqrt((b - 1) / b * np.sum((values - values.mean(axis=0)) ** 2, axis=0))
+    return np.asarray(spread, dtype=np.float64)
 
 
 def _fit(
@@ -140,15 +237,23 @@ def _fit(
     start: list[float],
     lower: list[float],
     upper: list[float],
+    *,
+    blocks: list[BoolArray] | None = None,
+    leading: int = 1,
 ) -> StageFit:
+    """Bounded least squares from ``start``; with ``blocks`` also the jackknife of the
+    ``leading`` parameters."""
     from scipy.optimize import least_squares
 
     x0 = np.clip(np.asarray(start, dtype=np.float64), lower, upper)
     result = least_squares(residuals, x0, bounds=(lower, upper), x_scale="jac", xtol=1e-10)
+    x = np.asarray(result.x, dtype=np.float64)
+    spread = _jackknife(residuals, x, leading, lower, upper, blocks) if blocks else None
     return StageFit(
-        np.asarray(result.x, dtype=np.float64),
+        x,
         np.asarray(result.jac, dtype=np.float64),
         np.asarray(result.fun, dtype=np.float64),
+        spread,
     )
 
 
@@ -243,6 +348,7 @@ def _lag_estimates(names: list[str], fit: StageFit) -> list[Estimate]:
         fit.jacobian,
         fit.residuals,
         log_scale=[True] * len(names),
+        spread=fit.jackknife_sd,
     )
 
 
@@ -280,6 +386,7 @@ def fit_gas_generator(
     held: list[str] = []
     estimates: list[Estimate] = []
     both = [k for k, r in enumerate(segments) if r.has(ANGLE) and r.has(POSITION)]
+    blocks = _window_masks(transient_windows(segments))
     t_di, t_gf, t_nt = start_s
     if both:
         fit = _fit(
@@ -293,6 +400,7 @@ def fit_gas_generator(
             [math.log(t_di)],
             lo1,
             hi1,
+            blocks=_window_masks(transient_windows([segments[k] for k in both])),
         )
         t_di = math.exp(fit.x[0])
         estimates += _lag_estimates(["t_di_s"], fit)
@@ -303,7 +411,14 @@ def fit_gas_generator(
             return grid.sample(fuel_flow(grid, maps, a, math.exp(p[1]))) - g_meas[k]
 
         lo2, hi2 = _log_bounds(2)
-        fit = _fit(_stacked(grids, fuel_residual), [math.log(t_di), math.log(t_gf)], lo2, hi2)
+        fit = _fit(
+            _stacked(grids, fuel_residual),
+            [math.log(t_di), math.log(t_gf)],
+            lo2,
+            hi2,
+            blocks=blocks,
+            leading=2,
+        )
         t_di, t_gf = math.exp(fit.x[0]), math.exp(fit.x[1])
         estimates += _lag_estimates(["t_di_s", "t_gf_s"], fit)
     else:
@@ -325,6 +440,7 @@ def fit_gas_generator(
             [math.log(t_gf)],
             lo1,
             hi1,
+            blocks=blocks,
         )
         t_gf = math.exp(fit.x[0])
         estimates += _lag_estimates(["t_gf_s"], fit)
@@ -349,6 +465,7 @@ def fit_gas_generator(
         [math.log(t_nt), *f2_y],
         [*lo1, *(f2_y - np.inf)],
         [*hi1, *(f2_y + np.inf)],
+        blocks=blocks,
     )
     t_nt = math.exp(fit.x[0])
     estimates += _lag_estimates(["t_nt_s"], fit)
@@ -416,7 +533,7 @@ def pulse_windows(
 
 
 def _fit_rate_term(
-    windows: list[tuple[int, int, int]],
+    windows: list[Window],
     grids: list[FineGrid],
     segments: list[Record],
     n_e_w: list[FloatArray],
@@ -431,31 +548,21 @@ def _fit_rate_term(
     only, so what f3's interpolation leaves over a long record does not drift into it.
     """
     imbalance = [n_e_w[k] - grid.load_power_w for k, grid in enumerate(grids)]
-    slices = [
-        slice(first * grids[k].substeps, last * grids[k].substeps + 1) for k, first, last in windows
-    ]
-    integrals = []
-    for (k, _, _), part in zip(windows, slices, strict=True):
-        p_w = imbalance[k][part]
-        h = grids[k].step_s
-        integrals.append(np.concatenate(([0.0], np.cumsum(0.5 * h * (p_w[1:] + p_w[:-1])))))
     measured = [segments[k].column("n_fr_rpm")[first : last + 1] for k, first, last in windows]
     n0 = [float(np.mean(n[:3])) for n in measured]
 
     def residual(p: FloatArray) -> FloatArray:
         t_n = math.exp(p[1])
-        z = [
-            lag_foh(w, grid.step_s, t_n, float(w[0]))
-            for w, grid in zip(imbalance, grids, strict=True)
-        ]
-        out = []
-        for j, ((k, _, _), part) in enumerate(zip(windows, slices, strict=True)):
-            zw = z[k][part]
-            gain = 2.0 / math.exp(p[2])
-            square = p[3 + j] ** 2 + gain * integrals[j] + 2.0 * p[0] * (zw - zw[0])
-            n = np.sqrt(np.maximum(square, 0.0))[:: grids[k].substeps]
-            out.append(n - measured[j])
-        return np.concatenate(out)
+        z = [lag_foh(w, g.step_s, t_n, float(w[0])) for w, g in zip(imbalance, grids, strict=True)]
+        return np.concatenate(
+            [
+                windowed_speed(
+                    grids[w[0]], imbalance[w[0]], z[w[0]], w, math.exp(p[2]), p[0], p[3 + j]
+                )
+                - measured[j]
+                for j, w in enumerate(windows)
+            ]
+        )
 
     fit = _fit(
         residual,
@@ -474,6 +581,59 @@ def _fit_rate_term(
     if k_n.low <= 0.0:
         estimates[0] = replace(k_n, determined=False, note="consistent with 0: no term seen")
     return float(fit.x[0]), math.exp(fit.x[1]), estimates
+
+
+def _load_noise_bootstrap(
+    grids: list[FineGrid],
+    segments: list[Record],
+    n_e_w: list[FloatArray],
+    x: FloatArray,
+    k_n: float,
+    t_n_s: float,
+    *,
+    draws: int = 8,
+) -> float:
+    """The SD of log T_NFR under fresh measurement noise on the load and on n_FR.
+
+    The recorded load is integrated open loop, so its white noise becomes a random walk
+    of n_FR that the residuals do not show as white (the Jacobian's interval misses it).
+    Noise of each column's own robust sigma is added ``draws`` times (a fixed seed: the
+    report is reproducible) and T_NFR and the starting speeds refitted, the rest held.
+    """
+    from scipy.optimize import least_squares
+
+    rng = np.random.default_rng(19)
+    count = len(grids)
+    logs = []
+    for _ in range(draws):
+        loads, speeds = [], []
+        for grid, record in zip(grids, segments, strict=True):
+            load = record.column(LOAD)
+            extra = rng.normal(0.0, noise_sigma(load), load.size)
+            samples = np.arange(load.size)
+            fine = np.arange(grid.load_power_w.size) / grid.substeps
+            loads.append(grid.load_power_w + 1000.0 * np.interp(fine, samples, extra))
+            n_fr = record.column("n_fr_rpm")
+            speeds.append(n_fr + rng.normal(0.0, noise_sigma(n_fr), n_fr.size))
+
+        def residual(
+            p: FloatArray, loads: list[FloatArray] = loads, speeds: list[FloatArray] = speeds
+        ) -> FloatArray:
+            return np.concatenate(
+                [
+                    grid.sample(
+                        free_turbine_speed(
+                            grid, n_e_w[k] - loads[k], math.exp(p[0]), k_n, t_n_s, p[1 + k]
+                        )
+                    )
+                    - speeds[k]
+                    for k, grid in enumerate(grids)
+                ]
+            )
+
+        result = least_squares(residual, x[: 1 + count], x_scale="jac", xtol=1e-8)
+        logs.append(float(result.x[0]))
+    return float(np.std(logs, ddof=1))
 
 
 @dataclass
@@ -525,8 +685,9 @@ def fit_constants(
     f3 = maps.tables.f3_available_power
     f3_nodes = _steady_nodes(f3, np.array([p.n_t_rpm for p in points]) / maps.speed_factor)
     first_y = 1 + len(grids)  # p: T_NFR, n_FR(0) of every segment, f3's ordinates
-
     f3_y = np.asarray(f3.y)[f3_nodes]
+    shots = transient_windows(segments)
+    blocks = _window_masks(shots)
 
     def turbine_fit(k_n: float, t_n_s: float, t_nfr: float) -> StageFit:
         def residual(p: FloatArray) -> FloatArray:
@@ -543,17 +704,18 @@ def fit_constants(
             [math.log(t_nfr), *n0, *f3_y],
             [math.log(1e-4), *(0.5 * v for v in n0), *(f3_y - np.inf)],
             [math.log(1e4), *(1.5 * v for v in n0), *(f3_y + np.inf)],
+            blocks=blocks,
         )
 
     fit = turbine_fit(start.k_n, start.t_n_s, start.t_nfr_w_s_per_rpm2)
+    k_n, t_n = start.k_n, start.t_n_s
     if free:
         # on the pulses (else on everything): near a settled point, n_FR from each start;
         # then T_NFR and f3 once more over everything with the term as found
-        whole = [(k, 0, r.time_s.size - 1) for k, r in enumerate(segments)]
         refined = maps.replaced(f3=_with_ordinates(f3, f3_nodes, fit.x[first_y:]))
         n_e_w = [refined.n_e_w(n_t) for n_t in gas.n_t_fine]
         k_n, t_n, rate = _fit_rate_term(
-            windows or whole, grids, segments, n_e_w, math.exp(fit.x[0]), start
+            windows or shots, grids, segments, n_e_w, math.exp(fit.x[0]), start
         )
         fit = turbine_fit(k_n, t_n, math.exp(fit.x[0]))
         notes.append(
@@ -562,14 +724,25 @@ def fit_constants(
             else "K_N and T_N fitted on request over the whole records (no load pulses)"
         )
     x = fit.x
+    refined = maps.replaced(f3=_with_ordinates(f3, f3_nodes, x[first_y:]))
+    noise_sd = _load_noise_bootstrap(
+        grids, segments, [refined.n_e_w(n_t) for n_t in gas.n_t_fine], x, k_n, t_n
+    )
+    spread = np.array(
+        [max(noise_sd, float(fit.jackknife_sd[0]) if fit.jackknife_sd is not None else 0.0)]
+    )
     maps = maps.replaced(f3=_rising(_with_ordinates(f3, f3_nodes, x[first_y:])))
     estimates += estimates_from_fit(
-        [("t_nfr_w_s_per_rpm2", "W*s/rpm^2")], x, fit.jacobian, fit.residuals, log_scale=[True]
+        [("t_nfr_w_s_per_rpm2", "W*s/rpm^2")],
+        x,
+        fit.jacobian,
+        fit.residuals,
+        log_scale=[True],
+        spread=spread,
     )
     if free:
         estimates += rate
     else:
-        k_n, t_n = start.k_n, start.t_n_s
         reason = (
             "no load pulses at a held A_DIZ in the records: the imbalance-rate term is not excited"
             if rate_term == "auto"

@@ -8,11 +8,14 @@ the interval is narrow against the value, *held* when the records could not exci
 parameter and it kept the prior's value (with the reason).
 
 The interval allows for correlated residuals (a model error or a drift makes them so:
-the variance is inflated by the AR(1) factor of :func:`correlation_inflation`) but takes
-each fitting stage's inputs as exact (the stages before it are not propagated), so it is
-still rather a lower bound on the uncertainty. It still tells a determined parameter (an interval
-of a few percent) from one the data leave free (an interval as wide as the value, or a
-singular Jacobian).
+the variance is inflated by the AR(1) factor of :func:`correlation_inflation`), and
+where the records hold three or more transients the standard deviation is at least that
+of a delete-one-transient jackknife (a model error that differs from step to step, such
+as a characteristic interpolated between its settled points, shows there and not in the
+Jacobian). Each fitting stage's inputs are still taken as exact (the stages before it
+are not propagated), so the interval is rather a lower bound on the uncertainty. It
+still tells a determined parameter (an interval of a few percent) from one the data
+leave free (an interval as wide as the value, or a singular Jacobian).
 
 For each output the report adds Theil's C_T (eq. 9) with its decomposition
 (:mod:`hilgw.analysis.adequacy`) beside the paper's Table 3.
@@ -103,10 +106,12 @@ def estimates_from_fit(
     residuals: FloatArray,
     *,
     log_scale: Sequence[bool],
+    spread: FloatArray | None = None,
 ) -> list[Estimate]:
     """An :class:`Estimate` for each of ``names`` (name, unit), the first ``len(names)``
     parameters of a fit at ``x``; a log-scale parameter's interval is taken in the log and
-    mapped back (positive, asymmetric)."""
+    mapped back (positive, asymmetric). ``spread``: another standard deviation of those
+    parameters (a jackknife over the records' transients); the larger one is used."""
     cov = covariance(jacobian, residuals)
     out: list[Estimate] = []
     for k, (name, unit) in enumerate(names):
@@ -116,7 +121,10 @@ def estimates_from_fit(
                 Estimate(name, value, unit, note="the records do not determine it (singular)")
             )
             continue
-        half = Z95 * math.sqrt(max(float(cov[k, k]), 0.0))
+        sd = math.sqrt(max(float(cov[k, k]), 0.0))
+        if spread is not None and k < spread.size and math.isfinite(float(spread[k])):
+            sd = max(sd, float(spread[k]))
+        half = Z95 * sd
         if log_scale[k]:
             half = min(half, 50.0)  # e^50: an interval that wide says "undetermined" already
             low, high = math.exp(x[k] - half), math.exp(x[k] + half)
