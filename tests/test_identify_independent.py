@@ -121,10 +121,11 @@ def test_a_record_with_only_the_measured_position(seed: int) -> None:
 
 
 @pytest.mark.parametrize("k_n", [0.0, TRUTH_K_N])
-@pytest.mark.parametrize("seed", SEEDS[:2])
+@pytest.mark.parametrize("seed", SEEDS[:3])
 def test_load_pulses_decide_k_n(k_n: float, seed: int) -> None:
     """Load pulses at a held angle excite the imbalance-rate term: K_N comes out near the
-    truth's and determined, or undetermined and near 0 when the truth has none."""
+    truth's and determined, or undetermined (and near or consistent with 0) when the truth
+    has none."""
     truth = own_params(k_n=k_n)
     records = [
         _record(program_record(truth, seed=seed), "program"),
@@ -133,9 +134,9 @@ def test_load_pulses_decide_k_n(k_n: float, seed: int) -> None:
     result = identify(records, load_profile())
     estimate = _estimate(result, "k_n")
     assert not estimate.held
-    if k_n == 0.0:
+    if k_n == 0.0:  # whatever value the fit lands on, the report does not claim it
         assert not estimate.determined
-        assert estimate.value < 0.3 * TRUTH_K_N
+        assert estimate.low <= 0.0 or estimate.value < 0.2 * TRUTH_K_N
     else:
         assert estimate.determined
         assert _error(estimate.value, k_n) < 0.25

@@ -564,18 +564,17 @@ def _fit_rate_term(
             ]
         )
 
-    fit = _fit(
-        residual,
-        [start.k_n, math.log(start.t_n_s), math.log(t_nfr), *n0],
-        [0.0, math.log(MIN_TIME_CONSTANT_S), math.log(1e-4), *(0.5 * v for v in n0)],
-        [100.0, math.log(MAX_RATE_LAG_S), math.log(1e4), *(1.5 * v for v in n0)],
-    )
+    lower = [0.0, math.log(MIN_TIME_CONSTANT_S), math.log(1e-4), *(0.5 * v for v in n0)]
+    upper = [100.0, math.log(MAX_RATE_LAG_S), math.log(1e4), *(1.5 * v for v in n0)]
+    fit = _fit(residual, [start.k_n, math.log(start.t_n_s), math.log(t_nfr), *n0], lower, upper)
     estimates = estimates_from_fit(
         [("k_n", "rpm^2/W"), ("t_n_s", "s")],
         fit.x,
         fit.jacobian,
         fit.residuals,
         log_scale=[False, True],
+        # K_N at 0 is an answer (no term), T_N at a bound is not
+        bounds=([-math.inf, lower[1]], [math.inf, upper[1]]),
     )
     k_n = estimates[0]
     if k_n.low <= 0.0:

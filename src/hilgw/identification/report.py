@@ -107,11 +107,14 @@ def estimates_from_fit(
     *,
     log_scale: Sequence[bool],
     spread: FloatArray | None = None,
+    bounds: tuple[Sequence[float], Sequence[float]] | None = None,
 ) -> list[Estimate]:
     """An :class:`Estimate` for each of ``names`` (name, unit), the first ``len(names)``
     parameters of a fit at ``x``; a log-scale parameter's interval is taken in the log and
     mapped back (positive, asymmetric). ``spread``: another standard deviation of those
-    parameters (a jackknife over the records' transients); the larger one is used."""
+    parameters (a jackknife over the records' transients); the larger one is used. A
+    parameter the fit left at one of its ``bounds`` is not determined, whatever its
+    interval (the optimum is the bound, not the data's)."""
     cov = covariance(jacobian, residuals)
     out: list[Estimate] = []
     for k, (name, unit) in enumerate(names):
@@ -133,8 +136,15 @@ def estimates_from_fit(
         estimate = Estimate(name, value, unit, low, high)
         determined = estimate.half_width_share <= DETERMINED_SHARE
         note = "" if determined else "the records leave it loose (wide interval)"
+        if bounds is not None and _at_bound(float(x[k]), bounds[0][k], bounds[1][k]):
+            determined, note = False, "at the bound of its range: the data do not place it"
         out.append(Estimate(name, value, unit, low, high, determined, note=note))
     return out
+
+
+def _at_bound(x: float, low: float, high: float) -> bool:
+    scale = max(abs(x), 1.0)
+    return abs(x - low) <= 1e-6 * scale or abs(x - high) <= 1e-6 * scale
 
 
 def held(name: str, value: float, unit: str, reason: str) -> Estimate:
