@@ -93,6 +93,8 @@ class RecorderEndpoint(Endpoint):
         # the cycle runs (an import holds the GIL for a long time)
         if self.params.tdms:
             import nptdms  # type: ignore[import-untyped]  # noqa: F401
+        if self.params.mdf4:
+            import asammdf.blocks.v4_blocks  # noqa: F401
         if self.params.can_log and self.can_endpoint is not None:
             import can  # noqa: F401
 
@@ -285,6 +287,15 @@ def recorder_for(gateway: Gateway, params: RecordParams) -> RecorderEndpoint:
         can_endpoint=can_endpoint,
         realtime=gateway.clock.mode == "realtime",
     )
+
+
+def set_record_format(gateway: Gateway, record_format: str) -> None:
+    """Make the gateway's recorder (not started yet) write TDMS, MDF4 or both."""
+    for endpoint in gateway.endpoints:
+        if isinstance(endpoint, RecorderEndpoint):
+            if endpoint.writer is not None:
+                raise RuntimeError("the recorder has started: its format is fixed")
+            endpoint.params = endpoint.params.with_format(record_format)
 
 
 def _version() -> str:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from hilgw.errors import ConfigError
@@ -14,6 +14,10 @@ DEFAULT_FLUSH_PERIOD_S = 1.0
 DEFAULT_BATCH_ROWS = 2048
 #: scp.csv's row period: the save step of run.csv (the TDMS file has every row)
 DEFAULT_CSV_PERIOD_S = 0.1
+
+
+#: ``--record-format``: which measurement files a part writes
+RECORD_FORMATS = ("tdms", "mdf4", "both")
 
 
 @dataclass(frozen=True, slots=True)
@@ -29,6 +33,8 @@ class RecordParams:
     csv_period_s: float = DEFAULT_CSV_PERIOD_S
     batch_rows: int = DEFAULT_BATCH_ROWS
     tdms: bool = True
+    #: an ASAM MDF4 file (run.mf4) per part beside or instead of the TDMS file
+    mdf4: bool = False
     csv: bool = True
     can_log: bool = True
     fsync: bool = True
@@ -46,6 +52,16 @@ class RecordParams:
             raise ConfigError(f"{self.csv_period_s} s is not >= 0", field="record.csv_period_s")
         if self.batch_rows < 1:
             raise ConfigError(f"{self.batch_rows} is not >= 1", field="record.batch_rows")
+
+    def with_format(self, record_format: str) -> RecordParams:
+        """These parameters writing TDMS, MDF4 or both (``--record-format``)."""
+        if record_format not in RECORD_FORMATS:
+            raise ConfigError(
+                f"{record_format!r} is not one of {RECORD_FORMATS}", field="record.format"
+            )
+        return replace(
+            self, tdms=record_format in ("tdms", "both"), mdf4=record_format in ("mdf4", "both")
+        )
 
     @property
     def rotates(self) -> bool:

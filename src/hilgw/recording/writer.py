@@ -38,6 +38,7 @@ from hilgw.recording.batch import Batch
 from hilgw.recording.candump import CandumpPart
 from hilgw.recording.csv_files import CsvPart
 from hilgw.recording.layout import Properties, RecordingLayout
+from hilgw.recording.mdf4 import Mdf4Part
 from hilgw.recording.params import RecordParams
 from hilgw.recording.tdms import TdmsPart
 
@@ -59,6 +60,8 @@ def part_paths(params: RecordParams, number: int, can_log: bool) -> list[Path]:
     paths: list[Path] = []
     if params.tdms:
         paths.append(name("run", ".tdms", number))
+    if params.mdf4:
+        paths.append(name("run", ".mf4", number))
     if params.csv:
         paths += [name(kind, ".csv", number) for kind in CSV_KINDS]
     if params.can_log and can_log:
@@ -80,11 +83,20 @@ class _Part:
     ) -> None:
         self.number = number
         self.tdms = self.csv = None
+        self.mdf4: Mdf4Part | None = None
         self.can: CandumpPart | None = None
         self.paths = part_paths(params, number, can_channel is not None)
         name = params.part_name
         if params.tdms:
             self.tdms = TdmsPart(name("run", ".tdms", number), layout, {**root, "part": number})
+        if params.mdf4:
+            self.mdf4 = Mdf4Part(
+                name("run", ".mf4", number),
+                layout,
+                {**root, "part": number},
+                can_log=can_channel is not None,
+                start_epoch_s=start_epoch_s,
+            )
         if params.csv:
             paths = {kind: name(kind, ".csv", number) for kind in CSV_KINDS}
             self.csv = CsvPart(paths, layout, params.csv_period_s)
@@ -94,6 +106,8 @@ class _Part:
     def write(self, batch: Batch) -> None:
         if self.tdms is not None:
             self.tdms.write(batch)
+        if self.mdf4 is not None:
+            self.mdf4.write(batch)
         if self.csv is not None:
             self.csv.write(batch)
         if self.can is not None and batch.frames:
@@ -104,16 +118,18 @@ class _Part:
             if f is not None:
                 f.flush()
         if fsync:
-            for s in (self.tdms, self.csv, self.can):
+            for s in (self.tdms, self.mdf4, self.csv, self.can):
                 if s is not None:
                     s.sync()
 
     @property
     def bytes_written(self) -> int:
-        return sum(f.bytes_written for f in (self.tdms, self.csv, self.can) if f is not None)
+        return sum(
+            f.bytes_written for f in (self.tdms, self.mdf4, self.csv, self.can) if f is not None
+        )
 
     def close(self) -> None:
-        for f in (self.tdms, self.csv, self.can):
+        for f in (self.tdms, self.mdf4, self.csv, self.can):
             if f is not None:
                 f.close()
 
