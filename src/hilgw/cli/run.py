@@ -101,6 +101,13 @@ def add_parser(subparsers: Any) -> None:
     )
     parser.add_argument("--start-power-kw", type=positive(MAX_POWER_KW), default=None)
     add_record_arguments(parser)
+    parser.add_argument(
+        "--record-format",
+        choices=("tdms", "mdf4", "both"),
+        default="tdms",
+        help="the measurement file of --record: run.tdms (NI), run.mf4 (ASAM MDF4 with the "
+        "CAN frames as bus logging, for asammdf, CANape, CANoe) or both",
+    )
     add_ambient_argument(parser)
     parser.add_argument(
         "--ui",
@@ -162,6 +169,10 @@ def run(args: argparse.Namespace) -> int:
         },
     )
     gateway = launch(args.profile, options)
+    if args.record is not None and args.record_format != "tdms":
+        from hilgw.recording.endpoint import set_record_format
+
+        set_record_format(gateway, args.record_format)
     interactive = sys.stderr.isatty()
     if not args.quiet:
 
