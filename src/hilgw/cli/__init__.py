@@ -14,6 +14,7 @@ from hilgw.cli import (
     controller,
     identify,
     profile,
+    protocol,
     replay,
     router,
     run,
@@ -36,6 +37,7 @@ SUBCOMMANDS = (
     compare,
     replay,
     identify,
+    protocol,
 )
 
 
