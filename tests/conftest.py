@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import pytest
 
@@ -11,6 +11,16 @@ from hilgw.profile.schema import Profile
 from hilgw.runtime.bench import Bench
 
 pytest_plugins = ["pytester"]  # the hilgw plugin is tested on a user's test file
+
+
+@pytest.fixture(scope="session", autouse=True)
+def run_catalog(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """Every ``hilgw run``/``simulate`` of the session (subprocesses inherit it) registers
+    in one throwaway catalog, never in the home directory's."""
+    path = str(tmp_path_factory.mktemp("catalog") / "runs.sqlite")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("HILGW_CATALOG", path)
+        yield path
 
 
 @pytest.fixture(scope="session")

@@ -18,6 +18,7 @@ from hilgw.cli import (
     replay,
     router,
     run,
+    runs,
     simulate,
     steady,
     ui,
@@ -37,6 +38,7 @@ SUBCOMMANDS = (
     compare,
     replay,
     identify,
+    runs,
     protocol,
 )
 

@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from hilgw.catalog.register import add_catalog_argument
 from hilgw.cli.common import number
 
 if TYPE_CHECKING:
@@ -69,6 +70,7 @@ def add_parser(subparsers: Any) -> None:
     )
     parser.add_argument("--plot", type=Path, default=None, metavar="FILE.png")
     parser.add_argument("--json", type=Path, default=None, metavar="FILE")
+    add_catalog_argument(parser)
     parser.set_defaults(run=run)
 
 
@@ -92,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
         operating_point_s=args.operating_point_s,
     )
     print_table(comparison)
+    _register(comparison, args.catalog)
     if args.json is not None:
         args.json.write_text(json.dumps(comparison_json(comparison), indent=2) + "\n")
         print(f"wrote {args.json}")
@@ -107,6 +110,15 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"wrote {args.plot}")
     return 0
+
+
+def _register(comparison: Comparison, catalog: str | None) -> None:
+    """Attach the Theil results to the catalogued runs whose folder holds either CSV."""
+    from hilgw.catalog.register import register_comparison
+
+    data = comparison_json(comparison)
+    for run_id in register_comparison(catalog, comparison.measured, comparison.simulated, data):
+        print(f"registered the comparison with run {run_id[:12]}")
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from hilgw.argtypes import integer
+from hilgw.catalog.register import add_catalog_argument
 from hilgw.cli.common import (
     add_ambient_argument,
     add_profile_argument,
@@ -109,6 +110,7 @@ def add_parser(subparsers: Any) -> None:
         "CAN frames as bus logging, for asammdf, CANape, CANoe) or both",
     )
     add_ambient_argument(parser)
+    add_catalog_argument(parser)
     parser.add_argument(
         "--ui",
         action="store_true",
@@ -183,8 +185,12 @@ def run(args: argparse.Namespace) -> int:
 
         gateway.on_status = show
     station = _start_station(gateway, args.ui_listen) if args.ui else None
+    registration = _register(gateway, args, scenario, parameters)
     try:
         final = gateway.run(args.duration, handle_signals=True)
+    except BaseException as exc:
+        registration.failed(exc, gateway.clock.bench_time_s)
+        raise
     finally:
         if station is not None:
             station.terminate()
@@ -208,7 +214,7 @@ def run(args: argparse.Namespace) -> int:
             f"events: {counts['total']} logged, {counts['suppressed']} suppressed by the rate "
             f"limit, {counts['evicted']} fell out of the log"
         )
-    code = _scenario_results(gateway, args)
+    code = _scenario_results(gateway, args, registration, final, stats)
     if args.status_json is not None:
         record = {
             "status": asdict(final),
@@ -268,12 +274,41 @@ def _check_files(
         load_scenario(scenario, ambient_c=args.ambient_c, parameters=parameters)
 
 
-def _scenario_results(gateway: Any, args: argparse.Namespace) -> int:
-    """Judge the scenario (if one ran), write its results; 1 when an assertion failed."""
+def _register(
+    gateway: Any, args: argparse.Namespace, scenario: str | None, parameters: dict[str, Any]
+) -> Any:
+    """Register the run in the catalog (state running, with its pid and host)."""
+    from hilgw.catalog.register import Registration, catalog_url, run_start
+
+    registration = Registration(catalog_url(args.catalog), "run")
+    registration.start(
+        run_start(
+            command="run",
+            profile=gateway.profile,
+            bench_id=args.bench_id,
+            scenario=None if args.start_speed_rpm is not None else scenario,
+            parameters=parameters,
+            ambient_c=gateway.bench.ambient.temperature_c,
+            controller=args.controller,
+            transports=tuple(e.kind for e in gateway.endpoints),
+            folders=(args.out, args.record, None if args.junit is None else args.junit.parent),
+        )
+    )
+    return registration
+
+
+def _scenario_results(
+    gateway: Any, args: argparse.Namespace, registration: Any, final: Any, timing: Any
+) -> int:
+    """Judge the scenario (if one ran), write its results and complete the catalog's
+    entry; 1 when an assertion failed."""
+    from hilgw.catalog.register import run_end
     from hilgw.scenarios.driver import ScenarioDriver
 
     driver = gateway.program
     if not isinstance(driver, ScenarioDriver):
+        stopped = gateway.stop_event.is_set()  # a signal, not the end of --duration
+        registration.finish(run_end(final, None, ended_early=stopped, timing=timing))
         return 0
     from hilgw.cli.simulate import print_failures, write_results
     from hilgw.scenarios.runner import result_of
@@ -299,6 +334,7 @@ def _scenario_results(gateway: Any, args: argparse.Namespace) -> int:
                 f"{result.record.rows_dropped} older ones fell out (a live run keeps "
                 f"{LIVE_ROWS} at most)"
             )
+    registration.finish(run_end(final, result, ended_early=ended_early, timing=timing))
     return 1 if result.failures else 0
 
 

@@ -14,6 +14,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from hilgw.catalog.register import add_catalog_argument
 from hilgw.cli.common import (
     add_ambient_argument,
     add_profile_argument,
@@ -57,6 +58,7 @@ def add_parser(subparsers: Any) -> None:
         "reads only plant quantities (slower; automatic when it injects faults or reads channels)",
     )
     add_record_arguments(parser)
+    add_catalog_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
 
@@ -74,19 +76,25 @@ def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(
         args.scenario, ambient_c=args.ambient_c, parameters=parse_parameters(args.param)
     )
+    registration = _register(args, profile, scenario)
     progress = None if args.quiet else ProgressBar(f"simulate {scenario.name}")
-    result = run_offline(
-        profile,
-        scenario,
-        solver_step_s=args.solver_step,
-        save_step_s=args.save_step,
-        progress=progress,
-        lower_level=True if args.lower_level or args.record else None,
-        record_dir=args.record,
-        record_rotate_s=args.record_rotate_s,
-        record_rotate_mb=args.record_rotate_mb,
-    )
-    summary = write_results(result, args.out, junit=args.junit, plot=not args.no_plot)
+    try:
+        result = run_offline(
+            profile,
+            scenario,
+            solver_step_s=args.solver_step,
+            save_step_s=args.save_step,
+            progress=progress,
+            lower_level=True if args.lower_level or args.record else None,
+            record_dir=args.record,
+            record_rotate_s=args.record_rotate_s,
+            record_rotate_mb=args.record_rotate_mb,
+        )
+        summary = write_results(result, args.out, junit=args.junit, plot=not args.no_plot)
+    except BaseException as exc:
+        registration.failed(exc, 0.0)
+        raise
+    _registered(registration, result)
     _print_table(summary)
     print_failures(result)
     print(
@@ -94,6 +102,42 @@ def run(args: argparse.Namespace) -> int:
         f"{'' if args.no_plot else ', run.png'}"
     )
     return 0 if result.passed else 1
+
+
+def _register(args: argparse.Namespace, profile: Any, scenario: Any) -> Any:
+    """Register the run in the catalog (state running) before it starts."""
+    from hilgw.catalog.register import Registration, catalog_url, run_start, start_ambient_c
+
+    registration = Registration(catalog_url(args.catalog), "simulate")
+    registration.start(
+        run_start(
+            command="simulate",
+            profile=profile,
+            bench_id=None,
+            scenario=args.scenario,  # as given: what one types to run or filter it
+            parameters=parse_parameters(args.param),
+            ambient_c=start_ambient_c(args.ambient_c, scenario, profile),
+            controller="internal",
+            transports=(),
+            folders=(args.out, args.record, None if args.junit is None else args.junit.parent),
+        )
+    )
+    return registration
+
+
+def _registered(registration: Any, result: Any) -> None:
+    """Complete the catalog's entry: verdicts, per-mode summary, files."""
+    from hilgw.catalog.register import scenario_end
+
+    record = result.record
+    timing = {
+        "wall_s": record.wall_s,
+        "realtime_factor": record.realtime_factor,
+        "solver_steps": record.solver_steps,
+    }
+    registration.finish(
+        scenario_end(result, "completed" if result.passed else "failed", record.end_s, timing)
+    )
 
 
 def check_result_paths(out: Path | None, junit: Path | None, record: Path | None) -> None:
