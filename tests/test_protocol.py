@@ -147,3 +147,35 @@ def test_an_output_that_is_neither_pdf_nor_html_is_refused(
 ) -> None:
     assert main(["protocol", str(run_folder), "-o", str(tmp_path / "p.docx")]) == 2
     assert ".pdf or .html" in capsys.readouterr().err
+
+
+def test_a_trip_appears_with_the_verdict(tmp_path: Path) -> None:
+    """The brake-off load rejection (a command, not an injected fault): the overspeed trip."""
+    run = tmp_path / "run"
+    assert main(["simulate", "--scenario", "load-rejection-brake-off", "--out", str(run)]) in (0, 1)
+    report = json.loads((run / "report.json").read_text())
+    trips = [e["text"] for e in report["timeline"] if e["kind"] == "protection"]
+    assert trips and not report["faults"]
+    out = tmp_path / "protocol.pdf"
+    assert main(["protocol", str(run), "-o", str(out)]) == 0
+    text = subprocess.run(
+        ["pdftotext", str(out), "-"], capture_output=True, text=True, check=True
+    ).stdout
+    flat = " ".join(text.split())  # table cells wrap inside their column
+    assert "Trips and protection actions" in flat
+    assert "Injected faults" not in flat  # the table is there only when faults were
+    assert " ".join(trips[0].split()[:3]) in flat  # "TRIP ft_overspeed: 1"
+    assert f"Result: {'PASSED' if report['passed'] else 'FAILED'}" in flat
+
+
+def test_injected_faults_appear_with_their_windows(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    assert main(["simulate", "--scenario", "sensor-faults", "--out", str(run), "--quiet"]) in (0, 1)
+    faults = json.loads((run / "report.json").read_text())["faults"]
+    assert faults
+    out = tmp_path / "protocol.html"
+    assert main(["protocol", str(run), "-o", str(out)]) == 0
+    html = out.read_text(encoding="utf-8")
+    table = html[html.index("<h2>Injected faults</h2>") :].split("</table>")[0]
+    for fault in faults:
+        assert f"<td>{fault['id']}</td>" in table and f"{fault['start_s']:.2f} s" in table

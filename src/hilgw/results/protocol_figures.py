@@ -54,7 +54,7 @@ def _new_figure(rows: int, cols: int = 1) -> tuple[Figure, list[Axes]]:
 
     fig = Figure(figsize=A4_IN)
     axes = fig.subplots(rows, cols, squeeze=False)
-    fig.subplots_adjust(left=0.11, right=0.95, top=0.9, bottom=0.07, hspace=0.45, wspace=0.3)
+    fig.subplots_adjust(left=0.11, right=0.95, top=0.9, bottom=0.1, hspace=0.45, wspace=0.3)
     return fig, [ax for row in axes for ax in row]
 
 

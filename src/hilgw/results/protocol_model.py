@@ -156,7 +156,7 @@ def program_table(run: RunFolder) -> Table:
             what, unit = QUANTITY_TEXT[label]
             spread = _window_std(run, column, start, end)
             mean = (
-                f"{_fmt(stats['mean'])} ± {_fmt(spread)}"
+                f"{_fmt(stats['mean'])} ± {_spread(spread)}"
                 if spread is not None
                 else _fmt(stats["mean"])
             )
@@ -319,22 +319,36 @@ def _window_std(run: RunFolder, column: str, start_s: float, end_s: float) -> fl
     return statistics.stdev(values) if len(values) > 1 else None
 
 
+def _decimals(value: float) -> int:
+    """Digits after the point a form shows: about 4 significant, none above 1000."""
+    magnitude = abs(value)
+    if magnitude >= 1000:
+        return 0
+    if magnitude >= 100:
+        return 1
+    if magnitude >= 1:
+        return 2
+    return 3
+
+
 def _fmt(value: Any, spec: str = "") -> str:
-    """A number in as many digits as a form needs: 4 significant, thousands apart."""
+    """A number in as many digits as a form needs, thousands apart."""
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "—"
     if not isinstance(value, int | float):
         return str(value)
     if spec:
         return format(value, spec)
-    magnitude = abs(value)
-    if magnitude >= 1000:
-        return f"{value:,.0f}"
-    if magnitude >= 100:
-        return f"{value:.1f}"
-    if magnitude >= 1:
-        return f"{value:.2f}"
-    return f"{value:.3g}"
+    return f"{value:,.{_decimals(value)}f}"
+
+
+def _spread(sigma: float) -> str:
+    """A standard deviation in two significant digits, at most three decimals (a settled
+    static mode's σ of 1e-10 is 0.000, not noise in exponent notation)."""
+    if sigma <= 0.0 or not math.isfinite(sigma):
+        return "0"
+    decimals = min(3, max(0, 1 - math.floor(math.log10(sigma))))
+    return f"{sigma:,.{decimals}f}"
 
 
 def _short(path: Any) -> str:
