@@ -11,16 +11,13 @@ import subprocess
 import sys
 import textwrap
 import time
-import uuid
-from collections.abc import Iterator
 from dataclasses import replace
-from pathlib import Path
 
 import pytest
 import sqlalchemy as sa
 
+from catalog_fixtures import postgres, url
 from hilgw.catalog import schema
-from hilgw.catalog.pgserver import PostgresServer
 from hilgw.catalog.records import (
     ENDED_WITHOUT_STOP,
     STALE_S,
@@ -36,27 +33,10 @@ from hilgw.catalog.records import (
 from hilgw.catalog.store import Catalog, engine_url
 from hilgw.errors import ConfigError
 
-BACKENDS = ("sqlite", "postgresql")
+__all__ = ["postgres", "url"]  # the fixtures, used by name
+
 DAY_S = 86_400.0
 T0 = 1_790_000_000.0  # 2026-09-21: the generated runs start from here
-
-
-@pytest.fixture(scope="session")
-def postgres() -> Iterator[PostgresServer]:
-    server = PostgresServer()
-    try:
-        yield server
-    finally:
-        server.stop()
-
-
-@pytest.fixture(params=BACKENDS)
-def url(request: pytest.FixtureRequest, tmp_path: Path) -> str:
-    """A fresh, empty catalog on each backend."""
-    if request.param == "sqlite":
-        return str(tmp_path / "runs.sqlite")
-    server: PostgresServer = request.getfixturevalue("postgres")
-    return server.create_database(f"t{uuid.uuid4().hex[:12]}")
 
 
 def start_record(**changes: object) -> RunStart:
