@@ -179,3 +179,48 @@ def test_injected_faults_appear_with_their_windows(tmp_path: Path) -> None:
     table = html[html.index("<h2>Injected faults</h2>") :].split("</table>")[0]
     for fault in faults:
         assert f"<td>{fault['id']}</td>" in table and f"{fault['start_s']:.2f} s" in table
+
+
+def _edited_copy(run_folder: Path, tmp_path: Path) -> Path:
+    copy = tmp_path / "run"
+    shutil.copytree(run_folder, copy)
+    return copy
+
+
+def test_a_corrupt_comparison_is_refused_naming_the_file(
+    run_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    copy = _edited_copy(run_folder, tmp_path)
+    (copy / "compare.json").write_text('{"channels": 3}')
+    assert main(["protocol", str(copy), "-o", str(tmp_path / "p.pdf")]) == 2
+    assert f"{copy / 'compare.json'}: no 'channels' list" in capsys.readouterr().err
+
+
+def test_a_mode_without_its_statistics_is_refused_not_a_traceback(
+    run_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    copy = _edited_copy(run_folder, tmp_path)
+    summary = json.loads((copy / "summary.json").read_text())
+    del summary["modes"][0]["speed_rpm"]["mean"]
+    (copy / "summary.json").write_text(json.dumps(summary))
+    assert main(["protocol", str(copy), "-o", str(tmp_path / "p.html")]) == 2
+    err = capsys.readouterr().err
+    assert "summary.json" in err and "not as hilgw writes it" in err and "mean" in err
+
+
+def test_names_from_the_run_are_text_in_both_formats(run_folder: Path, tmp_path: Path) -> None:
+    """Markup in HTML is escaped; two dollar signs in the PDF are not a formula."""
+    copy = _edited_copy(run_folder, tmp_path)
+    report = json.loads((copy / "report.json").read_text())
+    report["scenario"] = "<b>tour</b> & co"
+    report["timeline"].append({"t_s": 44.0, "kind": "mark", "text": "costs $5 or $6 a go"})
+    (copy / "report.json").write_text(json.dumps(report))
+    html_out, pdf_out = tmp_path / "p.html", tmp_path / "p.pdf"
+    assert main(["protocol", str(copy), "-o", str(html_out)]) == 0
+    assert main(["protocol", str(copy), "-o", str(pdf_out)]) == 0
+    html = html_out.read_text(encoding="utf-8")
+    assert "&lt;b&gt;tour&lt;/b&gt; &amp; co" in html and "<b>tour" not in html
+    text = subprocess.run(
+        ["pdftotext", str(pdf_out), "-"], capture_output=True, text=True, check=True
+    ).stdout
+    assert "costs $5 or $6 a go" in text and "<b>tour</b> & co" in text

@@ -51,14 +51,24 @@ def run(args: argparse.Namespace) -> int:
     check_output_file(args.output, "--output")
     run_data = read_run(resolve_run(args.run_folder))
     profile_path = resolve(args.profile, "device_profiles", DEFAULT_PROFILE)
-    protocol = build_protocol(
-        run_data,
-        load_profile(profile_path),
-        profile_source=profile_path.name,
-        operator=args.operator,
-        serial=args.serial,
-        version=__version__,
-    )
+    profile = load_profile(profile_path)
+    try:
+        protocol = build_protocol(
+            run_data,
+            profile,
+            profile_source=profile_path.name,
+            operator=args.operator,
+            serial=args.serial,
+            version=__version__,
+        )
+    except ConfigError:
+        raise
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        # JSON of the right shape at the top but edited inside (a mode without its mean)
+        raise ConfigError(
+            f"a value is not as hilgw writes it ({type(exc).__name__}: {exc})",
+            source=f"{run_data.folder / 'report.json'} or {run_data.folder / 'summary.json'}",
+        ) from exc
     if kind == "pdf":
         from hilgw.results.protocol_pdf import write_pdf
 

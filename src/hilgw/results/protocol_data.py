@@ -78,6 +78,14 @@ def read_run(folder: Path) -> RunFolder:
             raise ConfigError(
                 f"missing {', '.join(missing)}: not written by hilgw", source=str(path)
             )
+    for path, data, key in (
+        (folder / REPORT, report, "assertions"),
+        (folder / REPORT, report, "timeline"),
+        (folder / SUMMARY, summary, "modes"),
+    ):
+        items = data[key]
+        if not isinstance(items, list) or not all(isinstance(item, dict) for item in items):
+            raise ConfigError("expected a list of objects", source=str(path), field=key)
     compare = _read_json(folder / COMPARE, required=False)
     if compare is not None and not isinstance(compare.get("channels"), list):
         raise ConfigError(

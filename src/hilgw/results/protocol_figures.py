@@ -11,6 +11,7 @@ own DejaVu fonts, which pdftotext reads back.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from contextlib import AbstractContextManager
 from typing import TYPE_CHECKING
 
 from hilgw.results.protocol_model import Protocol
@@ -25,6 +26,18 @@ TRANSIENTS_PER_PAGE = 4
 MAX_TRANSIENTS = 12
 #: a transient shorter than this is no plot worth a row
 MIN_TRANSIENT_S = 0.5
+
+
+def render_style() -> AbstractContextManager[None]:
+    """matplotlib settings of every protocol page: TrueType fonts (42, not Type 3), so a
+    PDF reader's search and pdftotext find the words; DejaVu Sans; and no mathtext, since
+    a step name or an event with two ``$`` in it is text, not a formula."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    return matplotlib.rc_context(
+        {"pdf.fonttype": 42, "font.family": "DejaVu Sans", "text.parse_math": False}
+    )
 
 
 def transients(protocol: Protocol) -> list[tuple[str, float, float]]:

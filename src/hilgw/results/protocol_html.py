@@ -9,9 +9,13 @@ import base64
 import io
 from html import escape
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from hilgw.results.protocol_figures import figures
+from hilgw.results.protocol_figures import figures, render_style
 from hilgw.results.protocol_model import Protocol, Table
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: resolution of the embedded plots: sharp on paper, ~150 kB a page
 PLOT_DPI = 110
@@ -86,10 +90,9 @@ def protocol_html(protocol: Protocol) -> str:
         *(table_html(table) for table in protocol.tables),
         signatures_html(protocol),
     ]
-    for caption, fig in figures(protocol):
-        buffer = io.BytesIO()
-        fig.savefig(buffer, format="png", dpi=PLOT_DPI)
-        data = base64.b64encode(buffer.getvalue()).decode("ascii")
+    with render_style():
+        plots = [(caption, _png(fig)) for caption, fig in figures(protocol)]
+    for caption, data in plots:
         parts.append(
             f'<figure><img alt="{escape(caption)}" src="data:image/png;base64,{data}">'
             f"<figcaption>{escape(caption)}</figcaption></figure>"
@@ -100,6 +103,12 @@ def protocol_html(protocol: Protocol) -> str:
         + "\n".join(parts)
         + "</body></html>\n"
     )
+
+
+def _png(fig: Figure) -> str:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=PLOT_DPI)
+    return base64.b64encode(buffer.getvalue()).decode("ascii")
 
 
 def write_html(protocol: Protocol, path: Path) -> None:

@@ -13,7 +13,7 @@ import textwrap
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hilgw.results.protocol_figures import A4_IN, figures
+from hilgw.results.protocol_figures import A4_IN, figures, render_style
 from hilgw.results.protocol_model import Protocol, Table
 
 if TYPE_CHECKING:
@@ -226,15 +226,10 @@ def write_signatures(page: PageWriter, protocol: Protocol) -> None:
 
 def write_pdf(protocol: Protocol, path: Path) -> None:
     """Render ``protocol`` to ``path`` as an A4 PDF."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     from matplotlib.backends.backend_pdf import PdfPages
 
     footer = f"hilgw test protocol · {protocol.title.removeprefix('Test protocol: ')}"
-    # TrueType fonts (42), not Type 3: text a PDF reader can search and pdftotext reads
-    fonts = matplotlib.rc_context({"pdf.fonttype": 42, "font.family": "DejaVu Sans"})
-    with fonts, PdfPages(path, metadata={"Title": protocol.title}) as pdf:
+    with render_style(), PdfPages(path, metadata={"Title": protocol.title}) as pdf:
         page = PageWriter(pdf, footer)
         write_header(page, protocol)
         for table in protocol.tables:
