@@ -69,13 +69,20 @@ def run(args: argparse.Namespace) -> int:
             f"a value is not as hilgw writes it ({type(exc).__name__}: {exc})",
             source=f"{run_data.folder / 'report.json'} or {run_data.folder / 'summary.json'}",
         ) from exc
-    if kind == "pdf":
-        from hilgw.results.protocol_pdf import write_pdf
+    # rendered beside the target and renamed into place: a form that failed halfway
+    # is never left where the finished one is looked for
+    partial = args.output.with_name(f".{args.output.name}.partial")
+    try:
+        if kind == "pdf":
+            from hilgw.results.protocol_pdf import write_pdf
 
-        write_pdf(protocol, args.output)
-    else:
-        from hilgw.results.protocol_html import write_html
+            write_pdf(protocol, partial)
+        else:
+            from hilgw.results.protocol_html import write_html
 
-        write_html(protocol, args.output)
+            write_html(protocol, partial)
+        partial.replace(args.output)
+    finally:
+        partial.unlink(missing_ok=True)
     print(f"wrote {args.output} ({protocol.verdict})")
     return 0
