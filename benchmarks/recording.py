@@ -42,6 +42,21 @@ second; ``publish`` the recorder's per-cycle cost p50/p99/max (wrapping its ``pu
 ``writer CPU`` the writer thread's CPU seconds per wall second (``time.thread_time``
 around each batch it writes).
 
+MDF4 (issue 20, ``--record-format mdf4``; ``--mdf4-only`` runs just these): the same
+SCP (float64, no status group: the MDF4 file has none) and RCP data at 102.4k
+
+* raw asammdf: :class:`asammdf.MDF` ``append`` of the first second, ``extend`` of every
+  further second (its own in-memory/temporary-file path, no fsync), ``save`` at the end
+  (included in the wall time): MB/s of the saved file;
+* MDF4 writer: :class:`hilgw.recording.mdf4.Mdf4Part` fed prepared one-second batches
+  (``write`` + ``sync``, an fsync each, as the recorder's writer thread does) for
+  ``--raw-seconds``: the writer's sustained rate, goal >= 0.7x raw asammdf;
+* recorder direct, flat out, MDF4 only: the recorder endpoint with its cycle thread and
+  writer thread, as the TDMS flat-out row, the file read back with asammdf;
+* recorder direct, paced 1 ms, MDF4 only, at 102.4k .. 409.6k: keeps up in real time?
+* gateway fast, default profile, MDF4 (with CAN): the default bench's MDF4 data rate
+  (bytes per bench second, CAN frames included), the goal being a writer >= 10x it.
+
 Run: ``python benchmarks/recording.py [--bench-seconds 20] [--paced-seconds 6]``; files go to
 a temporary directory, removed afterwards.
 """
@@ -56,7 +71,7 @@ import tempfile
 import time
 from array import array
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -209,12 +224,41 @@ def read_back(path: Path, block_samples: int) -> dict[str, int | bool]:
     }
 
 
+def read_back_mdf4(path: Path, block_samples: int) -> dict[str, int | bool]:
+    """SCP rows and RCP samples per channel in the MDF4 file at ``path`` (the RCP time
+    axis on one grid stands for the TDMS file's contiguous block rows)."""
+    import asammdf
+
+    mdf = asammdf.MDF(path)
+    cycles = {g.channel_group.acq_name: g.channel_group.cycles_nr for g in mdf.groups}
+    rcp_group = next(g for g in mdf.groups if g.channel_group.acq_name == "RCP")
+    first = next(ch.name for ch in rcp_group.channels if ch.name != "time")
+    t = mdf.get(first).timestamps
+    steps = np.diff(t)
+    contiguous = bool(len(t) < 2 or np.allclose(steps, steps[0]))
+    mdf.close()
+    samples = int(cycles.get("RCP", 0))
+    return {
+        "rows": int(cycles.get("SCP", 0)),
+        "rows_equal": True,
+        "blocks": samples // block_samples,
+        "contiguous": contiguous,
+        "rcp_samples": samples,
+        "rcp_equal": samples % block_samples == 0,
+    }
+
+
 def verdict(
-    probe: Probe, blocks: int, block_samples: int, path: Path, extra_ok: bool = True
+    probe: Probe,
+    blocks: int,
+    block_samples: int,
+    path: Path,
+    extra_ok: bool = True,
+    reader: Callable[[Path, int], dict[str, int | bool]] = read_back,
 ) -> dict[str, Any]:
     """The recorder's counters and the file read back against what was produced."""
     stats = probe.recorder.stats()
-    back = read_back(path, block_samples)
+    back = reader(path, block_samples)
     lost_rows = probe.rows_produced - int(back["rows"])
     lost_samples = blocks * block_samples - int(back["rcp_samples"])
     intact = bool(back["rows_equal"] and back["contiguous"] and back["rcp_equal"])
@@ -248,8 +292,14 @@ def verdict(
 # -- the gateway in fast mode --
 
 
-def gateway_run(folder: Path, rate_hz: float, bench_s: float) -> dict[str, Any]:
-    """The gateway (fast, recorder only) for ``bench_s``, and without the recorder."""
+def gateway_run(
+    folder: Path, rate_hz: float, bench_s: float, record_format: str = "tdms"
+) -> dict[str, Any]:
+    """The gateway (fast, recorder only) for ``bench_s``, and without the recorder; with
+    ``record_format`` mdf4 the default profile as it is (its CAN endpoint too, so the
+    file has the CAN frames) and the MDF4 file measured."""
+    if record_format == "mdf4":
+        return gateway_mdf4_run(folder, bench_s)
     bare = Gateway(profile_at(rate_hz), time_mode="fast")
     started = time.perf_counter()
     bare.run(bench_s)
@@ -280,6 +330,148 @@ def gateway_run(folder: Path, rate_hz: float, bench_s: float) -> dict[str, Any]:
         "writer_cpu": probe.writer_cpu_s / wall,
         "wall_s": wall,
         **result,
+    }
+
+
+def gateway_mdf4_run(folder: Path, bench_s: float) -> dict[str, Any]:
+    """The default bench (its profile as is, with its CAN endpoint on a virtual bus) in
+    fast mode recording MDF4 only: the default bench's MDF4 data rate."""
+    from hilgw.launch import build_gateway
+
+    directory = folder / "gateway-mdf4"
+    gateway = build_gateway(
+        None,
+        time_mode="fast",
+        can_interface="virtual",
+        can_channel=f"bench-recording-{os.getpid()}",
+        socketcand_port=0,
+        modbus_port=-1,
+        zenoh_listen="off",
+        opcua_port=-1,
+    )
+    params = replace(RecordParams(directory).with_format("mdf4"), csv=False, can_log=False)
+    recorder = recorder_for(gateway, params)
+    gateway.endpoints.append(recorder)
+    probe = Probe(recorder)
+    started = time.perf_counter()
+    gateway.run(bench_s)
+    wall = time.perf_counter() - started
+    acquisition = gateway.acquisition
+    blocks = acquisition.blocks_completed - probe.blocks_at_start
+    path = directory / "run.mf4"
+    size = path.stat().st_size
+    result = verdict(probe, blocks, acquisition.block_samples, path, reader=read_back_mdf4)
+    bench = gateway.clock.bench_time_s
+    frames = recorder.stats().get("can_frames", 0)
+    shutil.rmtree(directory)
+    return {
+        "run": f"gateway fast, default bench, MDF4 ({frames / bench:.0f} CAN frames/s)",
+        "rate_hz": float(acquisition.params.rcp_sample_rate_hz),
+        "data_mb_s": size / bench / MB,
+        "mb_s": size / wall / MB,
+        "x_rt": bench / wall,
+        "writer_cpu": probe.writer_cpu_s / wall,
+        "wall_s": wall,
+        **result,
+    }
+
+
+# -- MDF4: raw asammdf and the part writer alone --
+
+
+def stream_data(rate_hz: float) -> tuple[Acquisition, Any, Any]:
+    """The bench's acquisition at ``rate_hz`` and a second of SCP values (channels x
+    rows) and RCP samples (channels x samples), random."""
+    acquisition = Gateway(profile_at(rate_hz), time_mode="fast").acquisition
+    rng = np.random.default_rng(1)
+    values = rng.normal(size=(len(acquisition.scp.specs), round(1.0 / CYCLE_S)))
+    waves = rng.normal(size=(len(acquisition.rcp.specs), round(rate_hz))).astype(np.float32)
+    return acquisition, values, waves
+
+
+def raw_asammdf(folder: Path, rate_hz: float, seconds: float) -> dict[str, Any]:
+    """asammdf appending a second at a time (``append`` then ``extend``), then ``save``."""
+    from asammdf import MDF, Signal
+
+    acquisition, values, waves = stream_data(rate_hz)
+    scp = acquisition.scp.specs
+    rcp = acquisition.rcp.specs
+    rows, samples = values.shape[1], waves.shape[1]
+    path = folder / "raw-asammdf.mf4"
+    mdf = MDF(version="4.10")
+    segments = 0
+    started = time.perf_counter()
+    while time.perf_counter() - started < seconds:
+        t = segments + np.arange(1, rows + 1) / rows
+        tr = segments + np.arange(samples) / rate_hz
+        if segments == 0:
+            mdf.append(
+                [Signal(values[k], t, name=s.name, unit=s.unit) for k, s in enumerate(scp)],
+                common_timebase=True,
+            )
+            mdf.append(
+                [Signal(waves[k], tr, name=s.name, unit=s.unit) for k, s in enumerate(rcp)],
+                common_timebase=True,
+            )
+        else:
+            mdf.extend(0, [(t, None), *((values[k], None) for k in range(len(scp)))])
+            mdf.extend(1, [(tr, None), *((waves[k], None) for k in range(len(rcp)))])
+        segments += 1
+    saved = mdf.save(path, overwrite=True)
+    mdf.close()
+    wall = time.perf_counter() - started
+    size = Path(saved).stat().st_size
+    Path(saved).unlink()
+    return {
+        "run": "raw asammdf, append/extend 1 s, save",
+        "rate_hz": rate_hz,
+        "data_mb_s": size / segments / MB,
+        "mb_s": size / wall / MB,
+        "x_rt": segments / wall,
+        "wall_s": wall,
+    }
+
+
+def mdf4_part_writer(folder: Path, rate_hz: float, seconds: float) -> dict[str, Any]:
+    """:class:`Mdf4Part` alone, a prepared one-second batch written and fsynced at a time."""
+    from hilgw.recording.batch import Batch, RcpBlock
+    from hilgw.recording.layout import RecordingLayout
+    from hilgw.recording.mdf4 import Mdf4Part
+
+    acquisition, values, waves = stream_data(rate_hz)
+    layout = RecordingLayout.of(acquisition, [])
+    rows, samples = values.shape[1], waves.shape[1]
+    block = acquisition.block_samples
+    path = folder / "writer.mf4"
+    segments = 0
+    started = time.perf_counter()
+    part = Mdf4Part(path, layout, {"name": "benchmark"}, can_log=False, start_epoch_s=0.0)
+    status = np.zeros(len(layout.scp), dtype=np.uint16)
+    while time.perf_counter() - started < seconds:
+        batch = Batch.empty(rows, len(layout.scp))
+        batch.scp_time_s[:] = segments + np.arange(1, rows + 1) / rows
+        batch.scp_values[:] = values.T
+        batch.scp_status[:] = status
+        batch.rows = rows
+        first = segments * samples
+        batch.rcp = [
+            RcpBlock(k, (first + j) / rate_hz, waves[:, j : j + block], first + j)
+            for k, j in enumerate(range(0, samples, block))
+        ]
+        part.write(batch)
+        part.sync()
+        segments += 1
+    part.close()
+    wall = time.perf_counter() - started
+    size = path.stat().st_size
+    path.unlink()
+    return {
+        "run": "MDF4 writer (Mdf4Part), 1 s batches, fsync each",
+        "rate_hz": rate_hz,
+        "data_mb_s": size / segments / MB,
+        "mb_s": size / wall / MB,
+        "x_rt": segments / wall,
+        "wall_s": wall,
     }
 
 
@@ -330,15 +522,19 @@ class Readings:
 
 def direct_run(
     folder: Path, real: Acquisition, commands: dict[str, float], rate_hz: float, seconds: float,
-    paced: bool,
+    paced: bool, record_format: str = "tdms",
 ) -> dict[str, Any]:  # fmt: skip
     """The recorder alone, its ``publish`` called every cycle: paced to a 1 ms wall cycle
-    for ``seconds``, or flat out for ``seconds`` of wall time."""
+    for ``seconds``, or flat out for ``seconds`` of wall time; ``record_format`` mdf4:
+    the MDF4 file only (no CSV)."""
     readings = Readings(real, rate_hz, real.params.rcp_block_s)
     directory = folder / f"direct-{'paced' if paced else 'flat'}-{rate_hz:.0f}"
     bench_time = [0.0]
+    params = RecordParams(directory)
+    if record_format == "mdf4":
+        params = replace(params.with_format("mdf4"), csv=False)
     recorder = RecorderEndpoint(
-        RecordParams(directory),
+        params,
         readings,  # type: ignore[arg-type]
         dict(commands),
         bench_time_s=lambda: bench_time[0],
@@ -385,13 +581,18 @@ def direct_run(
     wall = time.perf_counter() - started
     drain = wall - produced_s
     bench = (cycle - 1) * CYCLE_S
-    path = directory / "run.tdms"
+    mdf4 = record_format == "mdf4"
+    path = directory / ("run.mf4" if mdf4 else "run.tdms")
     size = path.stat().st_size
     on_time = not paced or (late_s < 0.05 and drain < recorder.params.flush_period_s)
-    result = verdict(probe, readings.blocks_completed, readings.block_samples, path, on_time)
+    reader = read_back_mdf4 if mdf4 else read_back
+    result = verdict(
+        probe, readings.blocks_completed, readings.block_samples, path, on_time, reader
+    )
     shutil.rmtree(directory)
     return {
-        "run": f"recorder direct, {'paced 1 ms' if paced else 'flat out'}",
+        "run": f"recorder direct{', MDF4' if mdf4 else ''}, "
+        f"{'paced 1 ms' if paced else 'flat out'}",
         "rate_hz": rate_hz,
         "data_mb_s": size / bench / MB,
         "mb_s": size / wall / MB,
@@ -409,7 +610,9 @@ def direct_run(
 
 
 def keeps_up(r: dict[str, Any]) -> str:
-    if r["run"].endswith("flat out"):  # nothing to keep up with: the writer sets the pace
+    if r["run"].endswith("flat out") or r["run"].startswith(
+        "gateway fast"
+    ):  # nothing to keep up with: the writer sets the pace
         return ("lossless" if r["lossless"] else "LOST") + (
             ", writer-bound" if r["submit_waits"] else ", cycle-bound"
         )
@@ -461,10 +664,20 @@ def main() -> None:
     parser.add_argument("--flat-seconds", type=float, default=8.0)
     parser.add_argument("--paced-seconds", type=float, default=6.0)
     parser.add_argument("--dir", default=None, help="parent of the temporary directory")
+    parser.add_argument("--mdf4-only", action="store_true", help="only the MDF4 rows")
     args = parser.parse_args()
     began = time.perf_counter()
     folder = Path(tempfile.mkdtemp(prefix="hilgw-bench-recording-", dir=args.dir))
     rows: list[dict[str, Any]] = []
+    if args.mdf4_only:
+        try:
+            rows = mdf4_rows(folder, args)
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+        print_table(rows)
+        print_mdf4_summary(rows)
+        print(f"benchmark wall time {time.perf_counter() - began:.0f} s")
+        return
     try:
         for fsync in (False, True):
             rows.append(raw_nptdms(folder, FLAT_RATE, args.raw_seconds, fsync))
@@ -475,6 +688,7 @@ def main() -> None:
         rows.append(direct_run(folder, real, commands, FLAT_RATE, args.flat_seconds, False))
         for rate in PACED_RATES:
             rows.append(direct_run(folder, real, commands, rate, args.paced_seconds, True))
+        rows += mdf4_rows(folder, args)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     n_scp = len(real.scp.specs)
@@ -501,7 +715,49 @@ def main() -> None:
         )
     else:
         print("highest sustained in real time without loss: none of the paced loads")
+    print_mdf4_summary(rows)
     print(f"benchmark wall time {time.perf_counter() - began:.0f} s")
+
+
+def mdf4_rows(folder: Path, args: argparse.Namespace) -> list[dict[str, Any]]:
+    """The MDF4 rows: raw asammdf and the part writer back to back (the same machine
+    state), the recorder flat out, the default bench."""
+    rows = [
+        raw_asammdf(folder, FLAT_RATE, args.raw_seconds),
+        mdf4_part_writer(folder, FLAT_RATE, args.raw_seconds),
+    ]
+    template = Gateway(profile_at(FLAT_RATE), time_mode="fast")
+    real, commands = template.acquisition, template.commands.values
+    rows.append(direct_run(folder, real, commands, FLAT_RATE, args.flat_seconds, False, "mdf4"))
+    for rate in PACED_RATES[:3]:  # in real time: shed when behind, and late cycles
+        rows.append(direct_run(folder, real, commands, rate, args.paced_seconds, True, "mdf4"))
+    rows.append(gateway_run(folder, 0.0, args.bench_seconds, "mdf4"))
+    return rows
+
+
+def print_mdf4_summary(rows: list[dict[str, Any]]) -> None:
+    raw = next(r for r in rows if r["run"].startswith("raw asammdf"))
+    writer = next(r for r in rows if r["run"].startswith("MDF4 writer"))
+    flat = next(r for r in rows if r["run"] == "recorder direct, MDF4, flat out")
+    bench = next(r for r in rows if "default bench, MDF4" in r["run"])
+    print(
+        f"MDF4 writer / raw asammdf: {writer['mb_s'] / raw['mb_s']:.2f}x "
+        f"({writer['mb_s']:.1f} vs {raw['mb_s']:.1f} MB/s; goal >= 0.7x); recorder flat "
+        f"out MDF4 / raw asammdf {flat['mb_s'] / raw['mb_s']:.2f}x ({flat['mb_s']:.1f} MB/s)"
+    )
+    paced = [r for r in rows if r["run"] == "recorder direct, MDF4, paced 1 ms" and r["keeps_up"]]
+    if paced:
+        best = max(paced, key=lambda r: r["data_mb_s"])
+        print(
+            f"MDF4 highest sustained in real time without loss: {best['data_mb_s']:.1f} MB/s "
+            f"(RCP {best['rate_hz'] / 1000:g}k S/s x 24 + SCP), "
+            f"{best['data_mb_s'] / bench['data_mb_s']:.1f}x the default bench's"
+        )
+    print(
+        f"MDF4 writer / the default bench's MDF4 data rate: "
+        f"{writer['mb_s'] / bench['data_mb_s']:.1f}x ({bench['data_mb_s']:.2f} MB per bench "
+        f"second; goal >= 10x); recorder flat out {flat['mb_s'] / bench['data_mb_s']:.1f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -2,21 +2,27 @@
 every second, finalized when the part closes.
 
 Why this way: asammdf builds a file in memory (or a temporary file) and writes it with
-``save``; saving a growing file every second costs what the file holds, so an hour's
-recording would spend minutes a second. Instead the whole block structure (ID, HD, FH,
-one DG with the channel groups, their CN, TX and SI blocks) is written once when the part
-opens, with the identification ``UnFinMF`` and the standard unfinalized flags "cycle
-counters of the CG blocks" and "length of the last DT block" to update. The one DT block
-comes last; every batch appends its records to it with one ``os.write`` and the writer
-fsyncs, so a SIGKILL leaves a file that holds everything up to the last second. asammdf
-(4.10+, see ``MDF4._finalize``) finalizes such a file when it opens it: the DT's length
-from the file's end, the cycle counters by sorting the records. ``close`` finalizes in
-place: the cycle counters, the DT's length and the identification ``MDF`` are rewritten
-(a few hundred bytes), so a closed part is an ordinary MDF4 file. A batch costs
-encoding its records (numpy structured arrays, no per-sample Python) and one write: the
-cost does not grow with the file. (The finalizer finds the DT's end by the next block id
-``##XX`` it finds at an 8-byte boundary after it; raw sample bytes that spell a block id
-there would cut the DT short, a chance of about 2^-64 per 8 bytes.)
+``save``; saving a growing file every second costs what the file holds (the default
+bench writes 4.4 MB of MDF4 per second, 16 GB an hour), so the cost grows with uptime.
+Rotating one-second part files would scatter a run over thousands of files. Instead the
+whole block structure (ID, HD, FH, one DG with the channel groups, their CN, TX and SI
+blocks) is written once when the part opens, with the identification ``UnFinMF`` and
+the standard unfinalized flags "cycle counters of the CG blocks" and "length of the
+last DT block" to update. The one DT block comes last; every batch appends its records
+to it (a few ``os.write`` calls of whole records, the GIL yielded between them) and the
+writer fsyncs, so a SIGKILL leaves a file that holds everything up to the last second.
+asammdf (4.10+, ``MDF4._finalize``) finalizes such a file when it opens it (a copy):
+the DT's length from the file's end, the cycle counters by sorting the records; a
+write cut by the kill leaves a torn last record, which its sorter drops. ``close``
+finalizes in place: the cycle counters, the DT's length and the identification ``MDF``
+are rewritten (a few hundred bytes), so a closed part is an ordinary MDF4 file. A batch
+costs encoding its records (numpy structured arrays, no per-sample Python) and writing
+them: nothing grows with the file. Measured (``benchmarks/recording.py --mdf4-only``, a
+shared 2-core machine): the writer sustains 160 MB/s with an fsync per second, 1.4-2.2x
+asammdf's own append/extend + save of the same data, 36x the default bench's rate.
+(The finalizer finds the DT's end at the next block id ``##XX`` on an 8-byte boundary
+after it; sample bytes that spell one there would cut the DT short, a chance under
+2^-64 per 8 bytes.)
 
 The data group is unsorted (asammdf sorts it when it opens the file): every record starts
 with a one-byte record id naming its channel group, as a bus logger writes them:
@@ -62,6 +68,9 @@ SCP_ID, RCP_ID, CAN_ID, COMMANDS_ID = 1, 2, 3, 4
 #: the bench's CAN channel number in ``CAN_DataFrame.BusChannel``
 BUS_CHANNEL = 1
 DT_HEADER_BYTES = 24
+#: records encoded and written at a time (each well under a millisecond to encode)
+PIECE_ROWS = 256
+PIECE_SAMPLES = 8192
 #: unfinalized flags: update the CG cycle counters and the last DT block's length
 UNFINALIZED_FLAGS = 0x1 | 0x4
 
@@ -316,25 +325,36 @@ class Mdf4Part:
     # -- the records, per batch --
 
     def write(self, batch: Batch) -> None:
-        """Append the batch's records with one write (the writer fsyncs after it)."""
-        pieces: list[bytes] = []
+        """Append the batch's records (the writer fsyncs after it), a piece of at most
+        PIECE_SAMPLES RCP samples or PIECE_ROWS SCP rows at a time with the GIL yielded
+        in between, so the cycle thread never waits long for it."""
         if batch.rows:
             t, values, _status = batch.scp_rows
-            pieces.append(self._records(SCP_ID, self._scp_dtype, t, values))
+            for first in range(0, batch.rows, PIECE_ROWS):
+                rows = slice(first, first + PIECE_ROWS)
+                self._append(self._records(SCP_ID, self._scp_dtype, t[rows], values[rows]))
+                yield_gil()
         if batch.rcp and self.layout.rcp:
-            yield_gil()
-            pieces.append(self._rcp(batch.rcp))
-            yield_gil()
+            piece: list[RcpBlock] = []
+            samples = 0
+            for block in batch.rcp:
+                piece.append(block)
+                samples += block.samples.shape[1]
+                if samples >= PIECE_SAMPLES:
+                    self._append(self._rcp(piece))
+                    yield_gil()
+                    piece, samples = [], 0
+            if piece:
+                self._append(self._rcp(piece))
+                yield_gil()
         if batch.frames and self.can_log:
-            pieces.append(self._frames(batch.frames))
+            self._append(self._frames(batch.frames))
         if batch.commands:
             times = np.array([row[0] for row in batch.commands], dtype=np.float64)
             table = np.array([row[1] for row in batch.commands], dtype=np.float64).reshape(
                 len(batch.commands), len(self.layout.commands)
             )
-            pieces.append(self._records(COMMANDS_ID, self._cmd_dtype, times, table))
-        if pieces:
-            self._append(b"".join(pieces))
+            self._append(self._records(COMMANDS_ID, self._cmd_dtype, times, table))
 
     def _records(
         self,
