@@ -389,6 +389,18 @@ def stream_data(rate_hz: float) -> tuple[Acquisition, Any, Any]:
     return acquisition, values, waves
 
 
+def segments_row(run: str, rate_hz: float, size: int, segments: int, wall: float) -> dict[str, Any]:
+    """A row of a writer fed one-second segments: ``size`` bytes in ``wall`` seconds."""
+    return {
+        "run": run,
+        "rate_hz": rate_hz,
+        "data_mb_s": size / segments / MB,
+        "mb_s": size / wall / MB,
+        "x_rt": segments / wall,
+        "wall_s": wall,
+    }
+
+
 def raw_asammdf(folder: Path, rate_hz: float, seconds: float) -> dict[str, Any]:
     """asammdf appending a second at a time (``append`` then ``extend``), then ``save``."""
     from asammdf import MDF, Signal
@@ -422,14 +434,7 @@ def raw_asammdf(folder: Path, rate_hz: float, seconds: float) -> dict[str, Any]:
     wall = time.perf_counter() - started
     size = Path(saved).stat().st_size
     Path(saved).unlink()
-    return {
-        "run": "raw asammdf, append/extend 1 s, save",
-        "rate_hz": rate_hz,
-        "data_mb_s": size / segments / MB,
-        "mb_s": size / wall / MB,
-        "x_rt": segments / wall,
-        "wall_s": wall,
-    }
+    return segments_row("raw asammdf, append/extend 1 s, save", rate_hz, size, segments, wall)
 
 
 def mdf4_part_writer(folder: Path, rate_hz: float, seconds: float) -> dict[str, Any]:
@@ -465,14 +470,9 @@ def mdf4_part_writer(folder: Path, rate_hz: float, seconds: float) -> dict[str, 
     wall = time.perf_counter() - started
     size = path.stat().st_size
     path.unlink()
-    return {
-        "run": "MDF4 writer (Mdf4Part), 1 s batches, fsync each",
-        "rate_hz": rate_hz,
-        "data_mb_s": size / segments / MB,
-        "mb_s": size / wall / MB,
-        "x_rt": segments / wall,
-        "wall_s": wall,
-    }
+    return segments_row(
+        "MDF4 writer (Mdf4Part), 1 s batches, fsync each", rate_hz, size, segments, wall
+    )
 
 
 # -- the recorder driven directly --
