@@ -62,14 +62,15 @@ def _data_frames(log: Path) -> list[can.Message]:
     return [m for m in can.LogReader(log) if not m.is_error_frame]
 
 
-def _decoded_frames(mdf: asammdf.MDF, dbc: Path) -> Counter[int]:
-    """Frames per CAN id that extract_bus_logging decoded with the DBC."""
+def _decoded_frames(mdf: asammdf.MDF, dbc: Path, until_s: float = np.inf) -> Counter[int]:
+    """Frames per CAN id that extract_bus_logging decoded with the DBC (up to bench time
+    ``until_s``)."""
     decoded = mdf.extract_bus_logging({"CAN": [(str(dbc), 0)]})
     counts: Counter[int] = Counter()
-    for group in decoded.groups:
+    for index, group in enumerate(decoded.groups):
         name = group.channel_group.acq_name  # "CAN1 message ID=0x200 EXT=False"
         frame_id = int(name.split("ID=")[1].split()[0], 16)
-        counts[frame_id] += group.channel_group.cycles_nr
+        counts[frame_id] += int(np.count_nonzero(decoded.get_master(index) <= until_s))
     return counts
 
 
@@ -142,8 +143,9 @@ def test_sigkill_leaves_an_mdf4_that_opens_and_misses_at_most_the_last_second(
     path = record / "run.mf4"
     try:
         deadline = time.monotonic() + 60
-        while not path.exists() and time.monotonic() < deadline:
+        while not path.exists() and process.poll() is None and time.monotonic() < deadline:
             time.sleep(0.1)
+        assert process.poll() is None, process.communicate()[1]  # it must not have ended
         time.sleep(3.2)
         killed_at = time.time()
         process.send_signal(signal.SIGKILL)
@@ -173,12 +175,17 @@ def test_sigkill_leaves_an_mdf4_that_opens_and_misses_at_most_the_last_second(
     assert np.allclose(step, step[0])  # no record torn: every sample on the grid
     frames = _data_frames(record / "can.log")
     dbc = _export_dbc(tmp_path / "hilgw.dbc")
-    decoded = _decoded_frames(mdf, dbc)
-    # both files were written up to the same batch (at most one batch apart)
-    logged = Counter(m.arbitration_id for m in frames)
-    assert set(decoded) <= set(logged) and sum(decoded.values()) >= 0.6 * sum(logged.values())
     last_frame_s = mdf.get("CAN_DataFrame.ID").timestamps.max()
     assert last_frame_s >= ran_s - 1.6
+    # the kill may fall between the two files' writes of a batch: up to the earlier end,
+    # every frame of the candump log is decoded from the MDF4 file
+    logged_s = np.array([m.timestamp for m in frames]) - manifest["start_epoch_s"]
+    until_s = min(last_frame_s, logged_s.max()) + 1e-6
+    logged = Counter(
+        m.arbitration_id for m, t in zip(frames, logged_s, strict=True) if t <= until_s
+    )
+    assert sum(logged.values()) > 1000
+    assert _decoded_frames(mdf, dbc, until_s) == logged
 
 
 def test_rotated_mdf4_parts_hold_the_run_without_gaps(tmp_path: Path) -> None:
