@@ -94,6 +94,7 @@ class RecorderEndpoint(Endpoint):
         if self.params.tdms:
             import nptdms  # type: ignore[import-untyped]  # noqa: F401
         if self.params.mdf4:
+            import asammdf.blocks.conversion_utils
             import asammdf.blocks.v4_blocks  # noqa: F401
         if self.params.can_log and self.can_endpoint is not None:
             import can  # noqa: F401

@@ -233,6 +233,7 @@ class Mdf4Part:
             cg.first_ch_addr = master.address
             groups.append(cg)
             self._groups[record_id] = cg
+            yield_gil()  # a few ms of block building per group: let the cycle run
         if self.can_log:
             address = self._can_group(b, c, address, blocks, texts, si_map, groups)
         for cg, following in pairwise(groups):
