@@ -18,8 +18,9 @@ finalizes in place: the cycle counters, the DT's length and the identification `
 are rewritten (a few hundred bytes), so a closed part is an ordinary MDF4 file. A batch
 costs encoding its records (numpy structured arrays, no per-sample Python) and writing
 them: nothing grows with the file. Measured (``benchmarks/recording.py --mdf4-only``, a
-shared 2-core machine): the writer sustains 160 MB/s with an fsync per second, 1.4-2.2x
-asammdf's own append/extend + save of the same data, 36x the default bench's rate.
+shared 2-core machine, four runs): the writer sustains 160-290 MB/s with an fsync per
+second, 1.4-2.2x asammdf's own append/extend + save of the same data and 36-66x the
+default bench's 4.4 MB/s; the recorder keeps up in real time at 409.6k S/s x 24 RCP.
 (The finalizer finds the DT's end at the next block id ``##XX`` on an 8-byte boundary
 after it; sample bytes that spell one there would cut the DT short, a chance under
 2^-64 per 8 bytes.)
