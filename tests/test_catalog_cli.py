@@ -86,6 +86,29 @@ def test_a_killed_run_shows_as_ended_without_stop_with_its_files(url: str, tmp_p
     assert "run.tdms" in names and all(f.bytes >= 0 for f in shown.files)
 
 
+def test_a_run_registers_how_it_ended(url: str, tmp_path: Path) -> None:
+    command = [*HILGW, "run", "--socketcand-port", "0", "--modbus-port", "-1", "--opcua-port"]
+    command += ["-1", "--zenoh-listen", "off", "--quiet", "--time-mode", "fast"]
+    command += ["--duration", "2", "--out", str(tmp_path / "out"), "--catalog", url]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr
+    with Catalog(url) as catalog:
+        (run,) = catalog.runs()
+        record = catalog.get(run.id)
+    # --duration ended the quick tour in its first step: stopped, not passed
+    assert (run.command, run.status, run.scenario, run.passed) == (
+        "run",
+        "stopped",
+        "quick-tour",
+        False,
+    )
+    assert run.assertions == 3 and run.failed_assertions == 0
+    assert record.bench_end_s == pytest.approx(2.0)
+    assert record.timing is not None and {"cycles", "lateness_max_ms"} <= set(record.timing)
+    assert record.transports == ("can",)
+    assert {Path(f.path).name for f in record.files} >= {"run.csv", "report.json"}
+
+
 def test_simulate_then_the_runs_commands(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -135,13 +158,15 @@ def test_a_catalog_that_cannot_be_opened_does_not_stop_the_run(
     with socket.socket() as probe:  # a port nothing listens on
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
-    down = f"postgresql://nobody@127.0.0.1:{port}/runs"
-    for catalog in (down, "ftp://example/runs"):
+    down = f"postgresql://nobody:secret@127.0.0.1:{port}/runs"
+    masked = f"postgresql://nobody:***@127.0.0.1:{port}/runs"  # no password in a log
+    for catalog, shown in ((down, masked), ("ftp://example/runs", "ftp://example/runs")):
         assert main([*SIMULATE, "--out", str(tmp_path / "out"), "--catalog", catalog]) == 0
         err = capsys.readouterr().err
-        assert err.count(f"warning: run catalog {catalog}: cannot open") == 1, err
+        assert err.count(f"warning: run catalog {shown}: cannot open") == 1, err
     assert main(["runs", "list", "--catalog", down]) == 2
-    assert down in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert masked in err and "secret" not in err
 
 
 def test_catalog_none_registers_nothing(

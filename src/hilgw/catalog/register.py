@@ -54,6 +54,13 @@ def catalog_url(value: str | None) -> str | None:
     return None if url.strip().lower() == NONE else url
 
 
+def shown_url(url: str) -> str:
+    """The URL with its password masked: warnings and errors go to logs and terminals."""
+    import re
+
+    return re.sub(r"(://[^:/@]+):[^@]*@", r"\1:***@", url)
+
+
 def add_catalog_argument(parser: argparse.ArgumentParser) -> None:
     """``--catalog URL``, shared by every command that writes or reads the catalog."""
     parser.add_argument(
@@ -199,7 +206,8 @@ class Registration:
             if self.failures == 1:
                 reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
                 print(
-                    f"hilgw {self.command}: warning: run catalog {self.url}: cannot {what} "
+                    f"hilgw {self.command}: warning: run catalog {shown_url(self.url or '')}: "
+                    f"cannot {what} "
                     f"({reason}); the run goes on without it",
                     file=sys.stderr,
                 )

@@ -83,7 +83,7 @@ def _date(text: str) -> float:
 
 
 def _open(args: argparse.Namespace) -> Catalog:
-    from hilgw.catalog.register import catalog_url
+    from hilgw.catalog.register import catalog_url, shown_url
     from hilgw.catalog.store import Catalog
     from hilgw.errors import ConfigError
 
@@ -95,7 +95,7 @@ def _open(args: argparse.Namespace) -> Catalog:
     except ConfigError:
         raise
     except Exception as exc:  # the driver's own errors: one line naming the catalog
-        raise ConfigError(str(exc).splitlines()[0], source=url) from None
+        raise ConfigError(str(exc).splitlines()[0], source=shown_url(url)) from None
 
 
 def run_list(args: argparse.Namespace) -> int:
