@@ -224,3 +224,32 @@ def test_names_from_the_run_are_text_in_both_formats(run_folder: Path, tmp_path:
         ["pdftotext", str(pdf_out), "-"], capture_output=True, text=True, check=True
     ).stdout
     assert "costs $5 or $6 a go" in text and "<b>tour</b> & co" in text
+
+
+def test_a_catalog_id_brings_the_profile_hash_and_start_of_the_run(
+    run_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """RUN given as the id ``hilgw runs list`` shows: the folder, the profile the run ran
+    with (its hash as the catalog stored it) and its start come from the catalog."""
+    capsys.readouterr()
+    assert main(["runs", "list", "--json"]) == 0
+    runs = json.loads(capsys.readouterr().out)
+    mine = [r for r in runs if str(run_folder) in json.dumps(r)]
+    if not mine:  # the list shows summaries: find the run by its folder in the records
+        for r in runs:
+            assert main(["runs", "show", r["id"], "--json"]) == 0
+            if str(run_folder) in capsys.readouterr().out:
+                mine = [r]
+                break
+    assert mine, "the simulate run is in the session's catalog"
+    run_id = mine[0]["id"]
+    assert main(["runs", "show", run_id, "--json"]) == 0
+    record = json.loads(capsys.readouterr().out)
+    out = tmp_path / "from-catalog.pdf"
+    assert main(["protocol", run_id[:8], "-o", str(out)]) == 0
+    text = subprocess.run(
+        ["pdftotext", "-layout", str(out), "-"], capture_output=True, text=True, check=True
+    ).stdout
+    assert f"run {run_id} (catalog), sha256 {record['profile_hash'][:16]}" in text
+    assert "(started, from the run catalog)" in text
+    assert main(["protocol", "0123456789abcdef", "-o", str(tmp_path / "x.pdf")]) == 2

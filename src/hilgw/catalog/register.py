@@ -11,8 +11,6 @@ imported only when a catalog is used.
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
 import os
 import socket
 import sys
@@ -31,6 +29,7 @@ from hilgw.catalog.records import (
     RunStart,
     Verdict,
 )
+from hilgw.profile.fingerprint import profile_hash
 
 if TYPE_CHECKING:
     from hilgw.catalog.store import Catalog
@@ -70,12 +69,6 @@ def add_catalog_argument(parser: argparse.ArgumentParser) -> None:
         help="the run catalog: a SQLite path or sqlite:///FILE, or postgresql://... "
         f"(default: ${ENVIRONMENT}, else $XDG_DATA_HOME/hilgw/runs.sqlite; none: no catalog)",
     )
-
-
-def profile_hash(profile: dict[str, Any]) -> str:
-    """SHA-256 of the resolved profile's canonical JSON: two runs, one bench setup."""
-    text = json.dumps(profile, sort_keys=True, separators=(",", ":"), default=str)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def run_start(

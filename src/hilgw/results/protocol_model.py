@@ -12,14 +12,13 @@ hash identifies exactly which settings that is; the serial is what ``--serial`` 
 from __future__ import annotations
 
 import datetime as dt
-import hashlib
-import json
 import math
 import statistics
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from hilgw.profile.fingerprint import profile_hash
 from hilgw.results.protocol_data import RunFolder
 from hilgw.results.summary import QUANTITIES
 
@@ -78,13 +77,6 @@ class Protocol:
         return dict(self.header).get(key, "")
 
 
-def profile_hash(profile: Profile) -> str:
-    """SHA-256 of the validated profile as canonical JSON: the same settings give the same
-    hash whatever the YAML's layout, comments or ``extends`` chain."""
-    text = json.dumps(profile.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
 def build_protocol(
     run: RunFolder,
     profile: Profile,
@@ -93,8 +85,16 @@ def build_protocol(
     operator: str,
     serial: str | None,
     version: str,
+    started: dt.datetime | None = None,
 ) -> Protocol:
-    """The protocol of ``run`` on the bench ``profile`` describes."""
+    """The protocol of ``run`` on the bench ``profile`` describes; ``started``: when the
+    run began, where a catalog knows it (else report.json's time is shown)."""
+    sha256 = profile_hash(profile.model_dump(mode="json"))
+    when = (
+        f"{started:%Y-%m-%d %H:%M} UTC (started, from the run catalog)"
+        if started is not None
+        else f"{run.finished:%Y-%m-%d %H:%M} UTC (report.json written)"
+    )
     report = run.report
     verdict = "PASSED" if report.get("passed") else "FAILED"
     if report.get("aborted"):
@@ -109,12 +109,12 @@ def build_protocol(
         ),
         ("Engine serial", serial or "not in the profile (the schema has no serial field)"),
         ("Test program", f"{report['scenario']}: {report.get('description') or ''}".rstrip(": ")),
-        ("Date of the run", f"{run.finished:%Y-%m-%d %H:%M} UTC (report.json written)"),
+        ("Date of the run", when),
         ("Ambient", _num(report.get("ambient_c"), "°C", ".1f")),
         ("Bench time", _num(report.get("simulated_s"), "s", ".1f")),
         ("Operator", operator or "not given"),
         ("Software", f"hilgw {version}"),
-        ("Profile", f"{profile_source}, sha256 {profile_hash(profile)[:16]}"),
+        ("Profile", f"{profile_source}, sha256 {sha256[:16]}"),
         ("Run folder", str(run.folder)),
         ("Result", verdict),
     )
