@@ -45,6 +45,10 @@ HISTORY_PERIOD_S = 0.02
 HISTORY_ROWS = 30_000  # 10 minutes
 EVENTS_KEPT = 2_000
 META_TIMEOUT_S = 3.0
+#: the health record's event backlog is asked once more this long after joining: a bench
+#: refreshes the record on its own period, so an event logged just before the station
+#: joined may be in neither the first answer nor the live stream it subscribed to after
+BACKLOG_RECHECK_S = 3.0
 CONNECT_RETRY_S = 1.0
 #: a spectrum subscription no view asked about for this long is dropped
 SPECTRUM_IDLE_S = 10.0
@@ -238,6 +242,8 @@ class BenchView:
     events: deque[Event] = field(default_factory=lambda: deque(maxlen=EVENTS_KEPT))
     snapshots: int = 0
     meta_pending: bool = False
+    #: when (monotonic) to merge the health record's backlog once more (inf: never)
+    backlog_recheck_s: float = float("inf")
     spectra: dict[str, Spectrum] = field(default_factory=dict)
 
     def state(self, now_s: float) -> str:
@@ -438,6 +444,7 @@ class Hall:
         while not self._closed.is_set():
             self._meta_wake.wait(1.0)
             self._meta_wake.clear()
+            self._recheck_backlogs()
             while self._meta_queue and not self._closed.is_set():
                 bench_id = self._meta_queue.popleft()
                 try:
@@ -463,6 +470,26 @@ class Hall:
             bench.profile_json = profile or ""
             bench.history = None  # the channel set may differ after a restart
             self._merge_backlog(bench, backlog if isinstance(backlog, list) else [])
+            bench.backlog_recheck_s = time.monotonic() + BACKLOG_RECHECK_S
+
+    def _recheck_backlogs(self) -> None:
+        """The backlog of each bench that joined a while ago, merged once more (each event
+        once: the merge skips what it has)."""
+        now = time.monotonic()
+        with self.lock:
+            due = [b.bench_id for b in self.benches.values() if b.backlog_recheck_s <= now]
+            for bench_id in due:
+                self.benches[bench_id].backlog_recheck_s = float("inf")
+        for bench_id in due:
+            try:
+                health = self._query_json(f"{self.prefix}/{bench_id}/meta/health")
+            except Exception as exc:  # a bench that went away: its next join asks again
+                log.warning("bench %s: event backlog not loaded: %s", bench_id, exc)
+                continue
+            backlog = health.get("events") if isinstance(health, dict) else None
+            with self.lock:
+                if bench_id in self.benches and isinstance(backlog, list):
+                    self._merge_backlog(self.benches[bench_id], backlog)
 
     def _merge_backlog(self, bench: BenchView, backlog: list[Any]) -> None:
         """The events the bench logged before this station joined (its health record's

@@ -10,6 +10,7 @@ const state = {
   config: { read_only: true, modes: {} },
   hall: [],
   bench: null,      // {id, name, channels, ...} of the page's bench
+  benchRetry: 0,    // the timer that asks again for a bench not discovered yet
   live: null,       // newest values of that bench
   events: [],
   route: { page: "hall", bench: null, params: {} },
@@ -65,7 +66,8 @@ async function route() {
   if (r.bench) {
     document.querySelectorAll("#bench-nav a").forEach((a) => { a.href = `#/bench/${r.bench}/${a.dataset.page}`; });
     $("#nav-commands").classList.toggle("hidden", state.config.read_only);
-    if (!state.bench || state.bench.id !== r.bench) await loadBench(r.bench);
+    const known = state.bench && state.bench.id === r.bench && (state.bench.channels || []).length;
+    if (!known) await loadBench(r.bench);
   }
   const main = $("#main");
   main.replaceChildren();
@@ -73,6 +75,14 @@ async function route() {
   const page = PAGES[r.page] || PAGES.hall;
   await page(main, r);
   sendWatch();
+  // a bench the station has not finished discovering (no channels yet): asked again
+  // each second and the page drawn anew once they are there, never left without controls
+  if (r.bench && !(state.bench.channels || []).length) {
+    clearTimeout(state.benchRetry);
+    state.benchRetry = setTimeout(() => {
+      if (state.route && state.route.bench === r.bench && state.route.page === r.page) route();
+    }, 1000);
+  }
 }
 
 async function loadBench(id) {
