@@ -211,3 +211,18 @@ def test_a_tdms_only_run_does_not_import_asammdf() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_mdf4_without_asammdf_is_refused_before_the_bench_starts(tmp_path: Path) -> None:
+    """asammdf is an optional extra: without it ``--record-format mdf4`` exits 2 naming
+    the extra, before anything is recorded."""
+    code = (
+        "import sys; sys.modules['asammdf'] = None\n"  # as if not installed
+        "from hilgw.cli import main\n"
+        f"sys.exit(main(['run', '--duration', '1', '--record', {str(tmp_path / 'rec')!r}, "
+        "'--record-format', 'mdf4', '--catalog', 'none']))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert "pip install 'hilgw[mdf4]'" in done.stderr
+    assert not (tmp_path / "rec").exists()

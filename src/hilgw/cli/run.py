@@ -170,6 +170,8 @@ def run(args: argparse.Namespace) -> int:
             if getattr(args, name, None) is not None
         },
     )
+    if args.record is not None and args.record_format != "tdms":
+        _check_mdf4()
     gateway = launch(args.profile, options)
     if args.record is not None and args.record_format != "tdms":
         from hilgw.recording.endpoint import set_record_format
@@ -361,3 +363,19 @@ def _how_far(driver: Any, scenario: str) -> str:
         f"assertions) not reached; to run all of it: without --duration (the run ends with "
         f"the scenario), or offline in seconds: hilgw simulate --scenario {scenario} --out DIR"
     )
+
+
+def _check_mdf4() -> None:
+    """MDF4 needs asammdf, an optional extra: said before the bench starts, not after.
+
+    (Optional because python-can imports asammdf whenever it is installed, which adds
+    about a second to the start of every process that uses CAN.)
+    """
+    from hilgw.errors import ConfigError
+
+    try:
+        import asammdf  # noqa: F401
+    except ImportError:
+        raise ConfigError(
+            "MDF4 recording needs asammdf: pip install 'hilgw[mdf4]'", field="--record-format"
+        ) from None
