@@ -475,7 +475,15 @@ def fit_gas_generator(
 
 
 def _pulse_indices(record: Record, quiet_s: float) -> IntArray:
-    """The samples after which the load steps at a held angle (see :func:`load_pulses`)."""
+    """The samples after which the load steps at a held gas-regulator angle.
+
+    That is what excites K_N and T_N (the paper's §5 steps the load at a held A_DIZ): a
+    change between two samples of more than ten times the noise of such a change and 2 %
+    of the record's mean load, not within ``quiet_s`` of a change of A_DIZ. A power loop
+    that steps its setpoint with each A_DIZ step, or the slow change of a speed-dependent
+    load after one, is not a pulse: there the term is confounded with the gas generator's
+    transient and would absorb a bias of N_E instead.
+    """
     load = record.column(LOAD)
     step = np.abs(np.diff(load))
     sigma = 1.4826 * float(np.median(np.abs(step - np.median(step))))
@@ -487,19 +495,6 @@ def _pulse_indices(record: Record, quiet_s: float) -> IntArray:
     for when in t[moving]:
         near |= np.abs(t - when) <= quiet_s
     return np.flatnonzero((step > threshold) & ~near)
-
-
-def load_pulses(segments: list[Record], *, quiet_s: float = 2.0) -> int:
-    """How many steps of the load power at a held gas-regulator angle the records hold.
-
-    That is what excites K_N and T_N (the paper's §5 steps the load at a held A_DIZ): a
-    change between two samples of more than ten times the noise of such a change and 2 %
-    of the record's mean load, not within ``quiet_s`` of a change of A_DIZ. A power loop
-    that steps its setpoint with each A_DIZ step, or the slow change of a speed-dependent
-    load after one, is not a pulse: there the term is confounded with the gas generator's
-    transient and would absorb a bias of N_E instead.
-    """
-    return sum(int(_pulse_indices(record, quiet_s).size) for record in segments)
 
 
 def pulse_windows(
@@ -663,7 +658,7 @@ def fit_constants(
     T_NFR, each segment's n_FR(0) and f3's ordinates at the steady points from n_FR, given
     N_E = f3(n_T) and the recorded load power. K_N and T_N (the imbalance-rate term) are
     fitted only when the records excite them (``rate_term`` "auto": load pulses, see
-    :func:`load_pulses`; "fit" always, "hold" never); otherwise they are held at
+    :func:`pulse_windows`; "fit" always, "hold" never); otherwise they are held at
     ``start``'s and reported as not identifiable: after A_DIZ steps alone they would
     absorb any bias of N_E (a slow drift of n_FR) instead of shaping transients.
     """
@@ -834,15 +829,6 @@ def adequacy_over_segments(
         name: assess_channel(name, np.concatenate(measured[name]), np.concatenate(model[name]))
         for name in measured
     }
-
-
-def theil_over_segments(
-    records: list[Record], profile: Profile, n_fr0_rpm: list[float]
-) -> dict[str, float]:
-    """Theil's C_T of every measured output over all segments (see
-    :func:`adequacy_over_segments`)."""
-    adequacy = adequacy_over_segments(records, profile, n_fr0_rpm)
-    return {name: figures.theil_u for name, figures in adequacy.items()}
 
 
 def identify(

@@ -463,13 +463,13 @@ class Hall:
         if not isinstance(rows, list):
             return
         channels = [ChannelInfo.from_meta(row) for row in rows if isinstance(row, dict)]
-        backlog = health.get("events") if isinstance(health, dict) else None
+        backlog = _backlog(health)
         with self.lock:
             bench = self.benches[bench_id]
             bench.channels = channels
             bench.profile_json = profile or ""
             bench.history = None  # the channel set may differ after a restart
-            self._merge_backlog(bench, backlog if isinstance(backlog, list) else [])
+            self._merge_backlog(bench, backlog)
             bench.backlog_recheck_s = time.monotonic() + BACKLOG_RECHECK_S
 
     def _recheck_backlogs(self) -> None:
@@ -486,10 +486,9 @@ class Hall:
             except Exception as exc:  # a bench that went away: its next join asks again
                 log.warning("bench %s: event backlog not loaded: %s", bench_id, exc)
                 continue
-            backlog = health.get("events") if isinstance(health, dict) else None
             with self.lock:
-                if bench_id in self.benches and isinstance(backlog, list):
-                    self._merge_backlog(self.benches[bench_id], backlog)
+                if bench_id in self.benches:
+                    self._merge_backlog(self.benches[bench_id], _backlog(health))
 
     def _merge_backlog(self, bench: BenchView, backlog: list[Any]) -> None:
         """The events the bench logged before this station joined (its health record's
@@ -587,3 +586,9 @@ class Hall:
                     event.acknowledged_by = operator
                     return True
         return False
+
+
+def _backlog(health: Any) -> list[Any]:
+    """The event rows of a bench's health record (none when it is not one)."""
+    events = health.get("events") if isinstance(health, dict) else None
+    return events if isinstance(events, list) else []
