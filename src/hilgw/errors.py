@@ -67,9 +67,11 @@ class CommandRejectedError(HilgwError, ValueError):
     counter (CAN, Zenoh) or a Modbus exception response.
     """
 
-    def __init__(self, reason: str, detail: str) -> None:
+    def __init__(self, reason: str, detail: str, peer: str = "") -> None:
         self.reason = reason
         self.detail = detail
+        #: where the refused command came from, for the audit log ("" unknown)
+        self.peer = peer
         super().__init__(f"{reason}: {detail}")
 
 

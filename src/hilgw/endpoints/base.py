@@ -34,10 +34,16 @@ from hilgw.errors import CommandRejectedError, ConfigError
 
 @dataclass(frozen=True, slots=True)
 class CommandUpdate:
-    """Command values that passed every check, to be applied at the next cycle boundary."""
+    """Command values that passed every check, to be applied at the next cycle boundary.
+
+    ``peer`` and ``identity`` are for the audit log: where the command came from (a TCP
+    peer's address, the bus it was heard on) and who sent it where the transport proves
+    it (a client certificate's name); "" where the endpoint cannot know."""
 
     source: str
     values: dict[str, float]
+    peer: str = ""
+    identity: str = ""
 
 
 OperatorAction = Literal["command", "trip_reset", "scenario_stop", "scenario_start"]
