@@ -19,6 +19,7 @@ from hilgw.cli import (
     router,
     run,
     runs,
+    security,
     simulate,
     steady,
     ui,
@@ -40,6 +41,7 @@ SUBCOMMANDS = (
     identify,
     runs,
     protocol,
+    security,
 )
 
 

@@ -129,3 +129,25 @@ def add_record_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="MB",
         help="start a new numbered part when a part's files reach MB megabytes",
     )
+
+
+def add_security_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--security DIR``: the hall's certificates (``hilgw security init``), used for
+    ``what``."""
+    parser.add_argument(
+        "--security",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help=f"a secured hall (hilgw security init DIR): mutual TLS, {what}",
+    )
+
+
+def add_identity_argument(parser: argparse.ArgumentParser, default: str) -> None:
+    """``--identity NAME``: which of the hall's certificates a tool presents."""
+    parser.add_argument(
+        "--identity",
+        default=None,
+        metavar="NAME",
+        help=f"with --security: the certificate to present (default {default})",
+    )

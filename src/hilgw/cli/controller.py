@@ -15,10 +15,15 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from hilgw.argtypes import integer, port
-from hilgw.cli.common import add_profile_argument, positive
+from hilgw.cli.common import (
+    add_identity_argument,
+    add_profile_argument,
+    add_security_argument,
+    positive,
+)
 from hilgw.limits import MAX_RUN_S
 
 TRANSPORTS = ("can", "modbus", "zenoh", "opcua")
@@ -79,6 +84,8 @@ def add_parser(subparsers: Any) -> None:
         metavar="S",
         help="lockstep: how long to wait for the bench per SYNC",
     )
+    add_security_argument(parser, "commanding the bench over Zenoh as its controller")
+    add_identity_argument(parser, "controller-<bench id>")
     parser.set_defaults(run=run)
 
 
@@ -148,10 +155,10 @@ def _modbus_link(args: argparse.Namespace) -> Any:
 
 
 def _zenoh_link(args: argparse.Namespace) -> Any:
-    from hilgw.endpoints.zenoh.params import ZenohParams
     from hilgw.endpoints.zenoh.session import open_session
     from hilgw.refcontroller.controller import MEASURED
     from hilgw.refcontroller.zenoh_link import ZenohLink
+    from hilgw.security.zenoh_access import tool_params
 
     root = args.zenoh_root
     if root is None:
@@ -160,7 +167,12 @@ def _zenoh_link(args: argparse.Namespace) -> Any:
 
         profile = load_profile(args.profile)
         root = bench_root(profile.endpoints.zenoh, profile.bench.id)
-    session = open_session(ZenohParams(mode="peer", listen=[], connect=[args.zenoh_connect]))
+    bench = root.rsplit("/", 1)[-1]
+    identity = args.identity or f"controller-{bench}"
+    # secured: a client, as every tool of a hall (Zenoh's access control passed a peer's
+    # queries on to no queryable: meta/channels went unanswered)
+    mode: Literal["client", "peer"] = "client" if args.security else "peer"
+    session = open_session(tool_params([args.zenoh_connect], args.security, identity, mode))
     return ZenohLink(session, root, MEASURED)
 
 

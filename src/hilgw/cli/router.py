@@ -13,6 +13,8 @@ import sys
 import threading
 from typing import Any
 
+from hilgw.cli.common import add_security_argument
+
 
 def add_parser(subparsers: Any) -> None:
     parser: argparse.ArgumentParser = subparsers.add_parser(
@@ -28,6 +30,8 @@ def add_parser(subparsers: Any) -> None:
     parser.add_argument(
         "--connect", action="append", default=[], metavar="ENDPOINT", help="other routers"
     )
+    add_security_argument(parser, "the router's certificate, access control by name")
+    parser.add_argument("--prefix", default="hilgw", help="the benches' Zenoh key prefix")
     parser.set_defaults(run=run)
 
 
@@ -36,8 +40,18 @@ def run(args: argparse.Namespace) -> int:
     from hilgw.endpoints.zenoh.session import open_session
 
     params = ZenohParams(
-        mode="router", listen=args.listen or ["tcp/127.0.0.1:7447"], connect=args.connect
+        mode="router",
+        prefix=args.prefix,
+        listen=args.listen or ["tcp/127.0.0.1:7447"],
+        connect=args.connect,
     )
+    if args.security is not None:
+        from hilgw.security.zenoh_access import Hall, secure_router
+
+        hall = Hall.open(args.security)
+        params = secure_router(params, hall)
+        benches = ", ".join(hall.benches()) or "none yet"
+        print(f"hilgw router: mutual TLS, access control for benches {benches}", flush=True)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

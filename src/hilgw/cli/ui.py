@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from hilgw.argtypes import integer, port
+from hilgw.cli.common import add_identity_argument, add_security_argument
 
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
 DEFAULT_LISTEN = "127.0.0.1:8050"
@@ -73,6 +74,11 @@ def add_parser(subparsers: Any) -> None:
     )
     parser.add_argument("--tls-cert", type=Path, default=None, metavar="PEM")
     parser.add_argument("--tls-key", type=Path, default=None, metavar="PEM")
+    add_security_argument(
+        parser,
+        "joining the hall as --identity (observer: read-only, its commands would be refused)",
+    )
+    add_identity_argument(parser, "observer")
     parser.set_defaults(run=run)
 
 
@@ -81,8 +87,9 @@ def run(args: argparse.Namespace) -> int:
     import logging
     import ssl
 
-    from hilgw.endpoints.zenoh.session import client_session
+    from hilgw.endpoints.zenoh.session import open_session
     from hilgw.errors import ConfigError
+    from hilgw.security.zenoh_access import tool_params
     from hilgw.ui.hall import Hall
     from hilgw.ui.security import check_listen
     from hilgw.ui.server import UiSettings, serve
@@ -106,16 +113,20 @@ def run(args: argparse.Namespace) -> int:
     if args.nice:
         os.nice(args.nice)
     logging.basicConfig(level=logging.INFO, format="hilgw ui: %(message)s")
+    connect = args.connect or [DEFAULT_CONNECT]
+    identity = args.identity or "observer"
+    zenoh_params = tool_params(connect, args.security, identity)
+    # the hall lets an observer watch only: offering commands it would refuse misleads
+    read_only = args.read_only or (args.security is not None and identity == "observer")
     settings = UiSettings(
         host=host,
         port=listen_port,
-        read_only=args.read_only,
+        read_only=read_only,
         token=args.token,
         results=tuple(args.results),
         scheme="https" if context else "http",
     )
-    connect = args.connect or [DEFAULT_CONNECT]
-    hall = Hall(lambda: client_session(connect), prefix=args.prefix)
+    hall = Hall(lambda: open_session(zenoh_params), prefix=args.prefix)
     hall.start()
 
     async def main() -> None:

@@ -20,6 +20,8 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from hilgw.cli.common import add_identity_argument, add_security_argument
+
 if TYPE_CHECKING:
     from hilgw.cli.watch_output import Recorder
 
@@ -92,6 +94,8 @@ def add_parser(subparsers: Any) -> None:
         help="stop once every matching channel the gateway describes has been seen "
         f"(at most --duration, default {ONCE_TIMEOUT_S:g} s); exit 1 if nothing arrived",
     )
+    add_security_argument(parser, "watching as an observer of the hall")
+    add_identity_argument(parser, "observer")
     parser.set_defaults(run=run)
 
 
@@ -236,9 +240,9 @@ def _open_recorder(path: Path | None) -> Recorder | None:
 
 def run(args: argparse.Namespace) -> int:
     """Watch until stopped; exit code 0 (1: ``--once`` and nothing arrived)."""
-    from hilgw.endpoints.zenoh.params import ZenohParams
     from hilgw.endpoints.zenoh.session import open_session
     from hilgw.errors import ConfigError, EndpointError
+    from hilgw.security.zenoh_access import tool_params
 
     zenoh = _zenoh()
     connect = args.connect or [DEFAULT_CONNECT]
@@ -248,7 +252,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"'{args.keyexpr}' is not a key expression: {exc}") from None
     recorder = _open_recorder(args.output)
     try:
-        session = open_session(ZenohParams(mode=args.mode, listen=[], connect=connect))
+        params = tool_params(connect, args.security, args.identity or "observer", args.mode)
+        session = open_session(params)
     except zenoh.ZError as exc:
         if recorder is not None:
             recorder.close()
@@ -258,7 +263,7 @@ def run(args: argparse.Namespace) -> int:
         sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)
     }
     interactive = sys.stdout.isatty() and not args.once
-    print(f"hilgw watch: {args.mode} session to {', '.join(connect)}", file=sys.stderr)
+    print(f"hilgw watch: {args.mode} session to {', '.join(params.connect)}", file=sys.stderr)
     try:
         watch = _Watch(args, session, recorder, interactive)
         watch.loop(stop, args.duration or (ONCE_TIMEOUT_S if args.once else None), args.once)

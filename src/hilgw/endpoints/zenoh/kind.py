@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hilgw.channels.registry import ChannelRegistry
@@ -49,6 +50,14 @@ def _add_options(parser: argparse.ArgumentParser) -> None:
         metavar="ENDPOINT",
         help="Zenoh endpoint to connect to, repeatable (a test hall's router: hilgw router)",
     )
+    parser.add_argument(
+        "--security",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="a secured hall (hilgw security init DIR): mutual TLS on every Zenoh link, "
+        "with this bench's certificate and access control",
+    )
 
 
 def _overrides(args: argparse.Namespace) -> EndpointOverrides:
@@ -61,13 +70,19 @@ def _overrides(args: argparse.Namespace) -> EndpointOverrides:
         params["listen"] = [listen]
     if connect:
         params["connect"] = list(connect)
-    return EndpointOverrides(params=params)
+    security = getattr(args, "security", None)
+    return EndpointOverrides(params=params, options={"security": security} if security else {})
 
 
 def _build(context: EndpointContext) -> Sequence[Endpoint]:
     from hilgw.endpoints.zenoh.endpoint import ZenohEndpoint
 
     params: ZenohParams = context.params
+    security = context.options.get("security")
+    if security is not None:
+        from hilgw.security.zenoh_access import Hall, secure_bench
+
+        params = secure_bench(params, Hall.open(Path(security)), context.bench_id)
     services = context.services
     return [
         ZenohEndpoint(

@@ -1,0 +1,333 @@
+"""A secured test hall over real processes: ``hilgw security init``, ``hilgw router
+--security``, a bench (``hilgw run --security``) and clients, all over loopback mutual TLS.
+
+What is checked is what a hall relies on: only certificates of the hall's CA get a link at
+all; an observer watches (subscribes, queries meta) but its command frames never reach the
+bench; the bench's own controller closes the loop through the router; the second bench's
+controller cannot command the first; a bench cannot publish under another bench's keys.
+Whether a frame reached the bench is read from the bench itself (its Zenoh endpoint's
+``accepted`` counter in ``meta/health``), never inferred from the sender.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+from tests.livegateway import free_port
+
+from hilgw.endpoints.zenoh.params import ZenohParams
+from hilgw.endpoints.zenoh.session import open_session
+from hilgw.security.zenoh_access import tool_params
+
+HILGW = (sys.executable, "-m", "hilgw.cli")
+START_TIMEOUT_S = 90.0
+#: how long an unauthorised sender keeps sending command frames (at 100 Hz)
+SEND_S = 2.0
+
+
+@dataclass(frozen=True)
+class Hall:
+    directory: Path
+    router: str  # the router's endpoint as clients dial it (a name its certificate has)
+    bench_out: Path
+
+
+def _init(directory: Path, *benches: str) -> subprocess.CompletedProcess[str]:
+    args = [*HILGW, "security", "init", str(directory)]
+    for bench in benches:
+        args += ["--bench", bench]
+    return subprocess.run(args, capture_output=True, text=True, timeout=60, check=False)
+
+
+@contextlib.contextmanager
+def _process(args: list[str], log: Path) -> Iterator[subprocess.Popen[bytes]]:
+    with log.open("wb") as out:
+        process = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT)
+    try:
+        yield process
+    finally:
+        if process.poll() is None:
+            process.send_signal(signal.SIGTERM)
+            try:
+                process.wait(15.0)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait(5.0)
+
+
+def _wait_for(text: str, log: Path, process: subprocess.Popen[bytes], timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if text in log.read_text("utf-8", "replace"):
+            return
+        if process.poll() is not None:
+            break
+        time.sleep(0.2)
+    raise AssertionError(f"'{text}' not seen; the log:\n{log.read_text('utf-8', 'replace')}")
+
+
+@pytest.fixture(scope="module")
+def hall(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Hall]:
+    root = tmp_path_factory.mktemp("hall")
+    directory = root / "pki"
+    made = _init(directory, "b1", "b2")
+    assert made.returncode == 0, made.stderr
+    router_port, bench_port = free_port(), free_port()
+    router = f"tcp/localhost:{router_port}"
+    with (
+        _process(
+            [
+                *HILGW,
+                "router",
+                "--listen",
+                f"tcp/127.0.0.1:{router_port}",
+                "--security",
+                str(directory),
+            ],
+            root / "router.log",
+        ) as router_process,
+    ):
+        _wait_for("listening on tls/", root / "router.log", router_process, 30.0)
+        bench_args = [
+            *HILGW,
+            "run",
+            "--controller",
+            "external",
+            "--bench-id",
+            "b1",
+            "--security",
+            str(directory),
+            "--zenoh-listen",
+            f"tcp/127.0.0.1:{bench_port}",
+            "--zenoh-connect",
+            router,
+            "--socketcand-port",
+            "0",
+            "--modbus-port",
+            "-1",
+            "--opcua-port",
+            "-1",
+            "--can-interface",
+            "virtual",
+            "--can-channel",
+            f"hall-{os.getpid()}",
+            "--start-speed-rpm",
+            "6500",
+            "--start-power-kw",
+            "12000",
+            "--catalog",
+            "none",
+            "--duration",
+            "600",
+        ]
+        with _process(bench_args, root / "bench.log") as bench:
+            hall = Hall(directory, router, root / "bench.log")
+            deadline = time.monotonic() + START_TIMEOUT_S
+            while _health(hall) is None:
+                assert bench.poll() is None, (root / "bench.log").read_text("utf-8", "replace")
+                assert time.monotonic() < deadline, "the bench never answered through the router"
+                time.sleep(0.5)
+            yield hall
+            assert bench.poll() is None, "the bench died during the tests"
+
+
+def _session(hall: Hall, identity: str) -> Any:
+    return open_session(tool_params([hall.router], hall.directory, identity))
+
+
+def _health(hall: Hall, identity: str = "observer") -> dict[str, Any] | None:
+    session = _session(hall, identity)
+    try:
+        for reply in session.get("hilgw/b1/meta/health", timeout=3.0):
+            if reply.ok is not None:
+                record: dict[str, Any] = json.loads(reply.ok.payload.to_string())
+                return record
+        return None
+    finally:
+        session.close()
+
+
+def _accepted(hall: Hall) -> int:
+    health = _health(hall)
+    assert health is not None, "the bench does not answer meta/health"
+    return int(health["endpoints"]["zenoh"]["counters"].get("accepted", 0))
+
+
+def _frame(seq: int) -> str:
+    """A well-formed controller frame: heartbeat and the static mode it holds."""
+    return json.dumps({"heartbeat": seq % 256, "governor_mode": 3, "loading_mode": 1})
+
+
+def _send_commands(session: Any, key: str = "hilgw/b1/cmd") -> int:
+    publisher = session.declare_publisher(key)
+    sent = 0
+    deadline = time.monotonic() + SEND_S
+    while time.monotonic() < deadline:
+        publisher.put(_frame(sent))
+        sent += 1
+        time.sleep(0.01)
+    publisher.undeclare()
+    return sent
+
+
+def test_init_makes_every_role_and_completes_a_hall_without_reissuing(tmp_path: Path) -> None:
+    first = _init(tmp_path, "b1")
+    assert first.returncode == 0, first.stderr
+    names = {p.name for p in tmp_path.iterdir()}
+    for stem in ("ca", "router", "observer", "bench-b1", "controller-b1"):
+        assert {f"{stem}.pem", f"{stem}-key.pem"} <= names
+    for key in tmp_path.glob("*-key.pem"):
+        assert key.stat().st_mode & 0o077 == 0, f"{key.name} is readable by others"
+    assert "access_control" in first.stdout and "bench-b1.pem" in first.stdout  # the snippet
+    router_pem = (tmp_path / "router.pem").read_bytes()
+    again = _init(tmp_path, "b1", "b3")
+    assert again.returncode == 0, again.stderr
+    assert (tmp_path / "router.pem").read_bytes() == router_pem  # kept, not re-issued
+    assert (tmp_path / "bench-b3.pem").is_file() and (tmp_path / "controller-b3.pem").is_file()
+    assert "kept  router" in again.stdout and "made  bench-b3" in again.stdout
+
+
+def test_a_run_without_the_halls_files_says_what_to_do(tmp_path: Path) -> None:
+    done = subprocess.run(
+        [*HILGW, "run", "--security", str(tmp_path / "nowhere"), "--duration", "1"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 2, done.stderr
+    assert "hilgw security init" in done.stderr and "--security" in done.stderr
+
+
+@pytest.mark.parametrize("who", ["no certificate", "another CA", "plain tcp"])
+def test_a_client_outside_the_hall_gets_no_link(hall: Hall, tmp_path: Path, who: str) -> None:
+    import zenoh
+
+    port = hall.router.rsplit(":", 1)[1]
+    tls: dict[str, Any] | None = None
+    endpoint = f"tls/localhost:{port}"
+    if who == "no certificate":
+        tls = {"root_ca_certificate": str(hall.directory / "ca.pem")}
+    elif who == "another CA":  # a certificate with the right name from the wrong CA
+        rogue = tmp_path / "rogue"
+        assert _init(rogue, "b1").returncode == 0
+        tls = {
+            "root_ca_certificate": str(hall.directory / "ca.pem"),
+            "connect_certificate": str(rogue / "controller-b1.pem"),
+            "connect_private_key": str(rogue / "controller-b1-key.pem"),
+            "enable_mtls": True,
+        }
+    else:
+        endpoint = f"tcp/127.0.0.1:{port}"
+    params = ZenohParams(mode="client", listen=[], connect=[endpoint], tls=tls)
+    with pytest.raises(zenoh.ZError):
+        open_session(params).close()
+
+
+def test_an_observer_watches_but_its_commands_never_reach_the_bench(hall: Hall) -> None:
+    observer = _session(hall, "observer")
+    try:
+        statuses: list[str] = []
+        subscriber = observer.declare_subscriber(
+            "hilgw/b1/status", lambda s: statuses.append(s.payload.to_string())
+        )
+        replies = list(observer.get("hilgw/b1/meta/channels", timeout=3.0))
+        assert replies and replies[0].ok is not None  # it may query
+        before = _accepted(hall)
+        sent = _send_commands(observer)
+        time.sleep(0.5)
+        after = _accepted(hall)
+        subscriber.undeclare()
+    finally:
+        observer.close()
+    assert sent > 100
+    assert len(statuses) >= 10  # it may subscribe (10 Hz status)
+    assert after == before, f"{after - before} of the observer's {sent} frames were accepted"
+
+
+def test_the_other_benchs_controller_cannot_command_this_bench(hall: Hall) -> None:
+    intruder = _session(hall, "controller-b2")
+    try:
+        before = _accepted(hall)
+        sent = _send_commands(intruder)
+        time.sleep(0.5)
+        after = _accepted(hall)
+    finally:
+        intruder.close()
+    assert sent > 100 and after == before
+
+
+def test_a_bench_cannot_publish_under_another_benchs_keys(hall: Hall) -> None:
+    observer = _session(hall, "observer")
+    impostor = _session(hall, "bench-b2")
+    try:
+        heard: list[str] = []
+        subscriber = observer.declare_subscriber(
+            "hilgw/b1/status", lambda s: heard.append(s.payload.to_string())
+        )
+        time.sleep(0.5)
+        for _ in range(20):
+            impostor.put("hilgw/b1/status", json.dumps({"bench_state": "forged"}))
+            time.sleep(0.02)
+        time.sleep(0.5)
+        subscriber.undeclare()
+    finally:
+        impostor.close()
+        observer.close()
+    assert heard, "the real bench's status did not arrive"
+    assert not any("forged" in text for text in heard)
+
+
+def test_the_benchs_controller_closes_the_loop_through_the_router(hall: Hall) -> None:
+    before = _accepted(hall)
+    controller = subprocess.Popen(
+        [
+            *HILGW,
+            "controller",
+            "--transport",
+            "zenoh",
+            "--zenoh-connect",
+            hall.router,
+            "--zenoh-root",
+            "hilgw/b1",
+            "--security",
+            str(hall.directory),
+            "--duration",
+            "10",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        # sampled while it drives: after it stops, the watchdog reacts to its silence
+        deadline = time.monotonic() + 60.0
+        health = _health(hall)
+        while time.monotonic() < deadline and controller.poll() is None:
+            health = _health(hall)
+            assert health is not None
+            if int(health["endpoints"]["zenoh"]["counters"].get("accepted", 0)) - before > 300:
+                break
+            time.sleep(0.5)
+        _, err = controller.communicate(timeout=60)
+    finally:
+        if controller.poll() is None:
+            controller.kill()
+    assert controller.returncode == 0, err
+    assert health is not None
+    accepted = int(health["endpoints"]["zenoh"]["counters"].get("accepted", 0)) - before
+    assert accepted > 300, accepted  # 100 Hz, less the controller's start
+    status = health["status"]
+    assert not status["waiting_for_controller"] and not status["watchdog_fired"], status
+    assert 6400.0 < status["n_fr_rpm"] < 6600.0 and 11_500.0 < status["power_kw"] < 12_500.0
