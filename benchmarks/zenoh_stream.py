@@ -80,6 +80,7 @@ from hilgw.profile.loader import DEFAULT_PROFILE, resolve, resolve_profile
 from hilgw.runtime.clock import RealtimeClock
 from hilgw.runtime.scheduling import bare_loop, set_fifo_priority
 from hilgw.runtime.timing import LatenessStats
+from hilgw.security.zenoh_access import tool_params
 
 RCP_RATE_HZ = 102400.0
 SCP_RATE_HZ = 100.0
@@ -176,6 +177,8 @@ class Recorder:
                 s["t"].append(item.time_s)
                 s["recv"].append(now)
             elif isinstance(item, Snapshot):
+                if str(sample.key_expr).endswith("/overview"):
+                    return  # the 50 Hz copy for operator stations: not the 1 kHz stream
                 self.snap["t"].append(item.time_s)
                 self.snap["recv"].append(now)
 
@@ -262,15 +265,23 @@ def summarize(rec: Recorder, start: float, w0: float, w1: float) -> dict[str, An
     return out
 
 
-def subscriber_main(port: int, seconds: float, root: str) -> None:
+def subscriber_main(
+    port: int, seconds: float, root: str, router: str = "", security: str = ""
+) -> None:
     """Subscribe to ``<root>/rcp/**`` and ``<root>/scp/**`` and account for every message.
 
     Protocol on stdin: ``start <CLOCK_MONOTONIC of bench time 0>``, then ``stop <w0> <w1>``
-    (the bench-time window); prints one JSON line. Gives up after ``seconds``.
+    (the bench-time window); prints one JSON line. Gives up after ``seconds``. With
+    ``router`` a client of that router instead of a peer of the gateway, and with
+    ``security`` (a hall's folder) the hall's observer over mutual TLS.
     """
     offset = clock_offset_s()
     rec = Recorder()
-    session = open_session(loopback(port, listen=False))
+    if router:
+        params = tool_params([router], Path(security) if security else None, "observer")
+    else:
+        params = loopback(port, listen=False)
+    session = open_session(params)
     subs = [session.declare_subscriber(f"{root}/{k}/**", rec.on_sample) for k in ("rcp", "scp")]
     lines = _stdin_lines()
     print("ready", repr(offset), flush=True)
@@ -423,10 +434,18 @@ class Window:
 
 
 def gateway_stream(
-    seconds: float, idle_seconds: float, port: int, priority: int | None
+    seconds: float,
+    idle_seconds: float,
+    port: int,
+    priority: int | None,
+    router: Router | None = None,
 ) -> dict[str, Any]:
     """The gateway alone for ``idle_seconds``, then streaming to a subscriber process for
-    ``seconds`` of bench time."""
+    ``seconds`` of bench time; with ``router``, both are the router's clients (and with
+    its hall, behind mutual TLS and access control)."""
+    via: dict[str, Any] = {}
+    if router is not None:
+        via = {"zenoh_connect": [router.endpoint], "security": router.security}
     with tempfile.TemporaryDirectory() as folder:
         gateway = build_gateway(
             stream_profile(folder),
@@ -440,6 +459,7 @@ def gateway_stream(
             start_power_kw=12000,
             realtime_priority=priority,
             opcua_port=-1,
+            **via,
         )
     endpoint = next(e for e in gateway.endpoints if e.kind == "zenoh")
     clock = gateway.clock
@@ -466,7 +486,8 @@ def gateway_stream(
         result["cpu_unsubscribed"] = 100 * (cpu_s() - cpu0) / (time.perf_counter() - wall0)
         result["lateness_unsubscribed"], clock.stats = clock.stats, LatenessStats()
         offset = clock_offset_s()
-        sub, ready = _spawn("--subscriber", port, seconds + 120, endpoint.root)
+        extra = [] if router is None else [router.endpoint, router.security or ""]
+        sub, ready = _spawn("--subscriber", port, seconds + 120, endpoint.root, *extra)
         result["clock_offsets_s"] = (offset, float(ready.split()[1]))
         _send(sub, f"start {clock.start_s - offset!r}")
         time.sleep(1.0)  # the subscriber's declarations reach the gateway
@@ -474,8 +495,14 @@ def gateway_stream(
         window.k1 = clock.cycle + 100 + round(seconds / clock.period_s)
         window.k0 = clock.cycle + 100
         give_up = time.monotonic() + 2 * seconds + 30
+        router_cpu = [0.0, 0.0]  # the router process's CPU seconds at the window's ends
         while window.w1 is None and runner.is_alive() and time.monotonic() < give_up:
+            if router is not None and window.w0 is not None and not router_cpu[0]:
+                router_cpu[0] = router.cpu_s()
             time.sleep(0.05)
+        if router is not None:
+            router_cpu[1] = router.cpu_s()
+            result["cpu_router"] = 100 * (router_cpu[1] - router_cpu[0]) / (seconds or 1.0)
         if window.w0 is None or window.w1 is None:
             raise RuntimeError("the gateway stopped before the window's end")
         process, thread, wall = window.cpu
@@ -604,6 +631,91 @@ def flat_out(session: Any, port: int, seconds: float) -> dict[str, tuple[int, in
 
 
 # -- the tables --
+
+
+class Router:
+    """``hilgw router`` in its own process (plain, or with ``security``: the hall's)."""
+
+    def __init__(self, port: int, security: Path | None) -> None:
+        self.security = security
+        # a name the router's certificate carries (verify_name_on_connect)
+        self.endpoint = f"tcp/localhost:{port}"
+        args = ["router", "--listen", f"tcp/127.0.0.1:{port}"]
+        if security is not None:
+            args += ["--security", str(security)]
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "hilgw.cli", *args], stdout=subprocess.PIPE, text=True
+        )
+        assert self.process.stdout is not None
+        give_up = time.monotonic() + 30
+        while "listening" not in self.process.stdout.readline():
+            if time.monotonic() > give_up or self.process.poll() is not None:
+                raise RuntimeError("the router did not start")
+
+    def cpu_s(self) -> float:
+        """User + system CPU of the router process so far (from /proc)."""
+        fields = Path(f"/proc/{self.process.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+    def close(self) -> None:
+        _end(self.process)
+
+
+def secured_comparison(args: argparse.Namespace) -> dict[str, Any]:
+    """The same stream through a router twice, plain TCP then mutual TLS with access
+    control (the hall's observer subscribing), interleaved with nothing else."""
+    from hilgw.profile.loader import DEFAULT_PROFILE, resolve, resolve_profile
+    from hilgw.security.pki import init_hall
+
+    bench = resolve_profile(resolve(None, "device_profiles", DEFAULT_PROFILE)).data["bench"]["id"]
+    priority = args.rt_priority or None
+    out: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as folder:
+        hall = Path(folder) / "hall"
+        init_hall(hall, [bench])
+        for name, security in (("plain TCP", None), ("mutual TLS + access control", hall)):
+            router = Router(args.port + 2, security)
+            try:
+                out[name] = gateway_stream(
+                    args.seconds, args.idle_seconds, args.port, priority, router
+                )
+            finally:
+                router.close()
+    return out
+
+
+def report_secured(args: argparse.Namespace, runs: dict[str, Any]) -> None:
+    names = list(runs)
+    print(
+        f"Through a router (hilgw router), {args.seconds:.0f} s each, the gateway and an "
+        "observer process both its clients over loopback"
+    )
+    print()
+    print(f"| stream | {' | '.join(names)} |")
+    print("|---|" + "---|" * len(names))
+    cells = [_secured_cells(runs[n]) for n in names]
+    for row, (label, _) in enumerate(cells[0]):
+        print(f"| {label} | {' | '.join(c[row][1] for c in cells)} |")
+
+
+def _secured_cells(run: dict[str, Any]) -> list[tuple[str, str]]:
+    rx, timing = run["received"], run["lateness"].summary()
+    return [
+        ("RCP samples/s per channel", _cell(run, "rcp_rate")),
+        ("RCP blocks lost -> samples lost", _cell(run, "rcp_lost")),
+        ("SCP samples / snapshots published -> received (lost)", _cell(run, "scp_lost")),
+        ("latency RCP block end -> receive, p50 / p99 / max ms", _lat(rx["rcp"])),
+        ("latency SCP sample -> receive, p50 / p99 / max ms", _lat(rx["scp"])),
+        ("latency snapshot -> receive, p50 / p99 / max ms", _lat(rx["snapshot"])),
+        (
+            "gateway process CPU, % of one core",
+            f"{run['cpu']:.1f} (cycle thread {run['cpu_cycle_thread']:.1f})",
+        ),
+        ("router process CPU, % of one core", f"{run['cpu_router']:.1f}"),
+        ("subscriber process CPU, % of one core", f"{rx['cpu_percent']:.1f}"),
+        ("gateway cycle lateness p99 ms", f"{timing['lateness_p99_ms']:.3f}"),
+        ("deadline misses", f"{timing['overruns']:.0f} of {timing['cycles']:.0f}"),
+    ]
 
 
 def _lat(stream: dict[str, Any]) -> str:
@@ -755,7 +867,16 @@ def main() -> None:
         default=0,
         help="SCHED_FIFO priority of the cycle thread and the bare loops (0: normal)",
     )
+    parser.add_argument(
+        "--security",
+        action="store_true",
+        help="instead: the stream through a router over plain TCP and over mutual TLS with "
+        "access control (a hall made by hilgw.security), side by side",
+    )
     args = parser.parse_args()
+    if args.security:
+        report_secured(args, secured_comparison(args))
+        return
     priority = args.rt_priority or None
     results: dict[str, Any] = {}
     results["bare_loop"], results["bare_loop_cpu"] = bare_loop(args.loop_seconds, priority)
@@ -772,7 +893,7 @@ def main() -> None:
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--subscriber":
         root = sys.argv[4] if len(sys.argv) > 4 else "hilgw/gpu12-hb"
-        subscriber_main(int(sys.argv[2]), float(sys.argv[3]), root)
+        subscriber_main(int(sys.argv[2]), float(sys.argv[3]), root, *sys.argv[5:7])
     elif len(sys.argv) > 1 and sys.argv[1] == "--flat-subscriber":
         flat_subscriber_main(int(sys.argv[2]), float(sys.argv[3]))
     else:
