@@ -1,6 +1,8 @@
 """``hilgw profile``: check a profile, print its schema, export what is generated from it.
 
-* ``check``: validate and report every problem with file and field (exit 2 on any);
+* ``check``: validate and report every problem with file and field (exit 2 on any),
+  and warn (on standard error, exit code unchanged) about every listener the network
+  reaches without authentication (:mod:`hilgw.profile.exposure`);
 * ``show``: the profile's file as written, or with ``--resolved`` merged with the files
   its ``extends`` chain names, every key a child sets marked with its file and line;
 * ``schema``: the JSON Schema of profiles, for editors;
@@ -163,8 +165,10 @@ def run(args: argparse.Namespace) -> int:
 def _check(source: str) -> int:
     """``profile check``: the validation pass of every command (``run``, ``simulate``,
     ``steady``), so a profile checked OK is one they accept; every problem is raised at
-    once as ``file:line: field: message`` lines (exit 2), else a summary is printed."""
+    once as ``file:line: field: message`` lines (exit 2), else a summary is printed and
+    each exposure warning as ``warning: file:line: field: message`` on standard error."""
     from hilgw.profile.artifacts import build_artifacts
+    from hilgw.profile.exposure import listener_warnings
     from hilgw.profile.loader import resolve_profile
     from hilgw.validation import check_profile
 
@@ -173,7 +177,8 @@ def _check(source: str) -> int:
     registry = artifacts.registry
     counts = {g: len(registry.group(g)) for g in ("scp", "discrete", "rcp", "command")}
     print(f"{source}: OK (for run, simulate and steady)")
-    chain = resolve_profile(Path(source)).chain
+    resolved = resolve_profile(Path(source))
+    chain = resolved.chain
     if len(chain) > 1:
         print(f"  extends {' -> '.join(chain[1:])}")
     print(
@@ -188,6 +193,8 @@ def _check(source: str) -> int:
         f"{can.bus_load():.1%} of {profile.endpoints.can.bitrate} bit/s"
     )
     print(f"  Modbus: {len(modbus.entries)} entries; Zenoh: {len(zenoh)} keys")
+    for field, message in listener_warnings(profile):
+        print(f"warning: {resolved.problem(field, message)}", file=sys.stderr)
     return 0
 
 

@@ -106,6 +106,9 @@ class EndpointKind(Generic[P]):
     command-line options to ``hilgw run``; ``overrides(namespace)`` turns what was given
     into (a) updates of the params (validated by the params model) and (b) options for
     the factory (``EndpointContext.options``); an empty result changes nothing.
+    ``exposure(params)`` lists what of the kind's listeners the network can reach without
+    authentication, as (field within the kind's section, message) pairs: ``hilgw profile
+    check`` warns about each (:mod:`hilgw.profile.exposure`).
     """
 
     name: str
@@ -115,6 +118,7 @@ class EndpointKind(Generic[P]):
     add_options: Callable[[argparse.ArgumentParser], None] | None = None
     overrides: Callable[[argparse.Namespace], EndpointOverrides] | None = None
     description: str = ""
+    exposure: Callable[[P], list[tuple[str, str]]] | None = None
 
 
 @dataclass(frozen=True, slots=True)

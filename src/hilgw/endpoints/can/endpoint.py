@@ -23,13 +23,19 @@ bit of the data bytes (a command frame then fails its CRC). ``error_frames`` and
 ``bus_off`` act on the whole node, here (:meth:`CanEndpoint._node_faults`). What a fault
 suppresses or alters is also what the taps (the socketcand relay) see, and every action
 is counted under a ``fault_*`` counter.
+
+Where a command came from, for the audit log: a frame heard on the bus carries the bus
+(``interface/channel``) as its ``peer``; one a socketcand client sent carries the
+client's address and, behind TLS, its certificate's name (``identity``), through the
+received faults (a delayed frame keeps its origin) into its
+:class:`~hilgw.endpoints.base.CommandUpdate` or :class:`CommandRejectedError`.
 """
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from hilgw.channels.scp import next_slot
 from hilgw.endpoints.base import CommandUpdate, Endpoint
@@ -93,6 +99,14 @@ def bus_off_burst() -> tuple[tuple[int, bytes], ...]:
 BUS_OFF_BURST = bus_off_burst()
 
 
+class Heard(NamedTuple):
+    """A received frame with where it came from (the handle of its :class:`BusMessage`)."""
+
+    frame: can.Message
+    peer: str
+    identity: str
+
+
 class CanEndpoint(Endpoint):
     """Measurement frames from the SCP readings; command frames to command updates."""
 
@@ -149,6 +163,8 @@ class CanEndpoint(Endpoint):
         self._bus_off_pending: list[str] = []
         #: a bus_off fault is active: the node neither sends nor receives
         self._off_bus = False
+        #: the peer of frames heard on the bus (the audit log's source)
+        self._bus_peer = f"{interface}/{channel}"
 
     def _tx_periods(self) -> list[float]:
         return [period for _, _, _, period in self._tx]
@@ -180,6 +196,7 @@ class CanEndpoint(Endpoint):
             kwargs.setdefault("bitrate", self.bitrate)
         self._can_error = can.CanError
         self.bus = can.Bus(interface=self.interface, channel=self.channel, **kwargs)
+        self._bus_peer = f"{self.interface}/{self.channel}"
         log.info("CAN endpoint on %s/%s", self.interface, self.channel)
 
     def _stop(self) -> None:
@@ -211,42 +228,52 @@ class CanEndpoint(Endpoint):
             self.counters["received"] += 1
             for tap in self.taps:
                 tap(message)
-            out.extend(self.handle(message))
+            out.extend(self.handle(message, peer=self._bus_peer))
             message = bus.recv(timeout=0.0)
         return out
 
-    def handle(self, message: can.Message) -> list[CommandUpdate | CommandRejectedError]:
+    def handle(
+        self, message: can.Message, peer: str = "", identity: str = ""
+    ) -> list[CommandUpdate | CommandRejectedError]:
         """Check one received frame (through the received faults): a command update, a
-        rejection, or nothing."""
+        rejection, or nothing; ``peer`` and ``identity`` (where it came from, who sent
+        it) go into the update or rejection."""
         target = None  # SYNC, error and remote frames, unknown IDs: no frame fault acts
         if not (message.is_error_frame or message.is_remote_frame):
             name = self._rx_names.get(message.arbitration_id)
             if name is not None and message.is_extended_id == self.extended:
                 target = name
-        return self._receive(BusMessage(target, bytes(message.data), message))
+        heard = Heard(message, peer, identity)
+        return self._receive(BusMessage(target, bytes(message.data), heard))
 
     def _decode(self, message: BusMessage[bytes]) -> list[CommandUpdate | CommandRejectedError]:
         """A frame the received faults let through (its data: the record's payload, which
         a corrupt fault altered); a node gone bus-off ignores every frame but SYNC."""
-        frame: can.Message = message.handle
+        heard: Heard = message.handle
+        frame = heard.frame
         is_data = not (frame.is_error_frame or frame.is_remote_frame)
         if self._off_bus and not (is_data and frame.arbitration_id == self.sync_id):
             self.counters["fault_bus_off_ignored"] += 1
             return []
-        return self._check(frame, message.payload)
+        return self._check(heard, message.payload)
 
-    def _check(self, frame: can.Message, data: bytes) -> list[CommandUpdate | CommandRejectedError]:
+    def _check(self, heard: Heard, data: bytes) -> list[CommandUpdate | CommandRejectedError]:
         """The checks of :meth:`handle`: SYNC, or a command frame for the decoder."""
+        frame, peer = heard.frame, heard.peer
         if frame.is_error_frame or frame.is_remote_frame:
             self.counters["error_or_remote_frames"] += 1
             return []
         if frame.is_extended_id != self.extended:
             return [
-                CommandRejectedError("unknown_id", f"0x{frame.arbitration_id:X}: wrong ID width")
+                CommandRejectedError(
+                    "unknown_id", f"0x{frame.arbitration_id:X}: wrong ID width", peer
+                )
             ]
         if frame.arbitration_id == self.sync_id:
             if len(data) != SYNC_SIGNAL_BYTES:
-                return [CommandRejectedError("wrong_dlc", f"sync frame with {len(data)} bytes")]
+                return [
+                    CommandRejectedError("wrong_dlc", f"sync frame with {len(data)} bytes", peer)
+                ]
             self.counters["sync_frames"] += 1
             if self.on_sync is not None:
                 self.on_sync(int.from_bytes(data, "little"))
@@ -254,8 +281,9 @@ class CanEndpoint(Endpoint):
         try:
             decoded = self.decoder.decode(frame.arbitration_id, data, self._bench_time_s)
         except CommandRejectedError as rejected:
+            rejected.peer = peer
             return [rejected]
-        return [CommandUpdate("can", decoded.values)]
+        return [CommandUpdate("can", decoded.values, peer, heard.identity)]
 
     def _publish_internal(self, t_s: float) -> int:
         """Every frame due at ``t_s`` to ``_emit`` (a frame the faults suppress still

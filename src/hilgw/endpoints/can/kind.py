@@ -1,6 +1,7 @@
 """CAN as the gateway's registry sees it: the profile's ``endpoints.can``, the frame
 layout (the DBC's source), ``--can-interface/--can-channel/--socketcand-port``, and the
-bus endpoint with its socketcand relay."""
+bus endpoint with its socketcand relay (its listener from ``endpoints.can.socketcand``,
+the port overridden by ``--socketcand-port``)."""
 
 from __future__ import annotations
 
@@ -10,14 +11,11 @@ from typing import TYPE_CHECKING
 
 from hilgw.channels.registry import ChannelRegistry
 from hilgw.endpoints.can.layout import CanLayout, build_layout
-from hilgw.endpoints.can.params import CanParams
+from hilgw.endpoints.can.params import DEFAULT_SOCKETCAND_PORT, CanParams, can_exposure
 from hilgw.endpoints.registry import EndpointContext, EndpointKind, EndpointOverrides
 
 if TYPE_CHECKING:
     from hilgw.endpoints.base import Endpoint
-
-#: the socketcand relay's TCP port unless ``--socketcand-port`` says otherwise (0: off)
-DEFAULT_SOCKETCAND_PORT = 29536
 
 
 def _artifact(registry: ChannelRegistry, params: CanParams, bench_id: str) -> CanLayout:
@@ -39,7 +37,8 @@ def _add_options(parser: argparse.ArgumentParser) -> None:
         type=port(0, note=" (0: off)"),
         default=None,
         metavar="PORT",
-        help=f"serve CAN over TCP on 127.0.0.1:PORT (default {DEFAULT_SOCKETCAND_PORT}, 0: off)",
+        help="serve CAN over TCP (socketcand) on PORT of the profile's "
+        f"endpoints.can.socketcand.host (default {DEFAULT_SOCKETCAND_PORT}, 0: off)",
     )
 
 
@@ -72,12 +71,23 @@ def _build(context: EndpointContext) -> Sequence[Endpoint]:
         on_sync=context.services.grant,
         stagger_s=context.cycle_s,
     )
-    port = int(context.options.get("socketcand_port", DEFAULT_SOCKETCAND_PORT))
+    relay = params.socketcand
+    port = int(context.options.get("socketcand_port", relay.port))
     if not port:
         return [bus]
-    from hilgw.endpoints.can.socketcand import SocketcandServer
+    from hilgw.endpoints.can.socketcand import SocketcandServer, server_tls_context
 
-    return [bus, SocketcandServer(bus, host="127.0.0.1", port=port)]
+    tls = None if relay.tls is None else server_tls_context(relay.tls)
+    server = SocketcandServer(
+        bus,
+        host=relay.host,
+        port=port,
+        max_clients=relay.max_clients,
+        handshake_timeout_s=relay.handshake_timeout_s,
+        allowed_clients=relay.allowed_clients,
+        tls=tls,
+    )
+    return [bus, server]
 
 
 KIND = EndpointKind(
@@ -88,4 +98,5 @@ KIND = EndpointKind(
     add_options=_add_options,
     overrides=_overrides,
     description="CAN (python-can: SocketCAN, virtual) and a socketcand TCP relay",
+    exposure=can_exposure,
 )

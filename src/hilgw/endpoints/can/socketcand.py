@@ -39,25 +39,53 @@ mode that only listens (a candump-like observer) is never closed for being quiet
 
 python-can's handshake read fails when ``< ok >`` and the first frame arrive in one
 read, so a client's frames are held back (queued) for a short pause after its handshake.
-Loopback only by default. Clients should set TCP_NODELAY (python-can's
-``tcp_tune=True``): with Nagle's algorithm each small frame waits for a delayed ACK.
+Clients should set TCP_NODELAY (python-can's ``tcp_tune=True``): with Nagle's algorithm
+each small frame waits for a delayed ACK.
+
+Who may connect: loopback only by default. Bound to another address, the profile names
+``allowed_clients`` (:class:`~hilgw.endpoints.can.params.SocketcandParams`); a client
+from an address outside them is closed at accept, before it is sent anything. Behind
+TLS (stunnel-style: TLS around the same line protocol) a client must finish a TLS
+handshake first, with a certificate of the hall's CA when one is required. The TLS
+handshakes are done off the cycle thread, by one worker thread per server
+(:class:`_TlsHandshakes`: non-blocking, selector-driven, so a client that says nothing
+holds up no other one; at most ``max_clients`` at once, a newcomer beyond closing the
+oldest) within ``handshake_timeout_s``; the cycle thread takes the finished ones at its
+poll, counts the outcomes and serves the protocol as for plain TCP, its only TLS work
+being the records' encryption. The certificate's common name is the client's identity: every
+command it sends carries it, with its address, to the audit log
+(:class:`~hilgw.endpoints.base.CommandUpdate` ``peer``/``identity``). Every refused
+connection is counted by reason and in ``refused``: ``refused_address`` (not allowed),
+``refused_tls`` (its TLS handshake failed: no certificate, another CA, not TLS at all),
+``refused_clients`` (every slot held by a client in raw mode), and logged at most once a
+minute per address (for at most :data:`MAX_LOGGED_ADDRESSES` addresses at a time).
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import queue
 import re
+import selectors
 import socket
+import ssl
+import threading
 import time
+from collections import deque
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from hilgw.endpoints.base import CommandUpdate, Endpoint
 from hilgw.endpoints.can.endpoint import CanEndpoint
+from hilgw.endpoints.listeners import AnyNetwork, is_allowed, loopback_networks
 from hilgw.errors import CommandRejectedError, ConfigError, EndpointError
 
 if TYPE_CHECKING:
     import can
+
+    from hilgw.endpoints.can.params import SocketcandTls
 
 log = logging.getLogger(__name__)
 HANDSHAKE_PAUSE_S = 0.05
@@ -80,6 +108,16 @@ MAX_PENDING_BYTES = 256 * 1024
 #: the kernel's send buffer of a client socket, fixed (no autotuning to megabytes), so
 #: what a client that does not read costs is the server's queue, bounded and counted
 CLIENT_SEND_BUFFER_BYTES = 64 * 1024
+#: the longest the TLS worker sleeps between looks at its handshakes' deadlines
+TLS_WORKER_TICK_S = 0.25
+#: bytes handed to one TLS write (a TLS record's payload at most): a write that could not
+#: go out is retried with the same bytes first, as OpenSSL requires
+TLS_WRITE_BYTES = 16 * 1024
+#: a refused address is logged at most once per this many seconds ...
+REFUSAL_LOG_INTERVAL_S = 60.0
+#: ... and at most this many addresses are remembered for it (beyond: not logged, counted)
+MAX_LOGGED_ADDRESSES = 256
+TLS_WAITING = (ssl.SSLWantReadError, ssl.SSLWantWriteError)
 STANDARD_ID_MAX = 0x7FF
 EXTENDED_ID_MAX = 0x1FFFFFFF
 SEND = re.compile(
@@ -93,8 +131,11 @@ COMMAND_NAME = re.compile(r"^<\s*([^\s>]*)")
 @dataclass(slots=True)
 class _Client:
     sock: socket.socket
+    #: "host:port", the peer of its commands in the audit log
     address: str
     state: str = "hello"  # hello -> open -> raw
+    #: the common name of its TLS client certificate ("" without one)
+    identity: str = ""
     #: received bytes not yet handled: at most MAX_READ_BYTES
     inbox: bytearray = field(default_factory=bytearray)
     #: encoded frames not yet sent: at most MAX_PENDING_BYTES
@@ -122,6 +163,8 @@ class SocketcandServer(Endpoint):
         port: int = 29536,
         max_clients: int = 16,
         handshake_timeout_s: float = HANDSHAKE_TIMEOUT_S,
+        allowed_clients: Sequence[AnyNetwork] | None = None,
+        tls: ssl.SSLContext | None = None,
     ) -> None:
         super().__init__()
         if not 0 <= port <= 65535:  # the TCP port range
@@ -133,14 +176,25 @@ class SocketcandServer(Endpoint):
         self.port = port
         self.max_clients = max_clients
         self.handshake_timeout_s = handshake_timeout_s
+        #: who may connect (None: loopback only)
+        self.allowed_clients: list[AnyNetwork] = list(
+            loopback_networks() if allowed_clients is None else allowed_clients
+        )
+        #: the server side of TLS (:func:`server_tls_context`), None: plain TCP
+        self.tls = tls
+        #: when each refused address was last logged (monotonic), at most MAX_LOGGED_ADDRESSES
+        self._refusals_logged: dict[str, float] = {}
         self.clients: list[_Client] = []
         self.listener: socket.socket | None = None
         self._turn = 0  # which client is read first at the next poll
+        #: the TLS handshakes' worker while the server runs with TLS
+        self._handshakes: _TlsHandshakes | None = None
         self._next_handshake_check = 0.0
         can_endpoint.taps.append(self._relay)
 
     def _start(self) -> None:
-        listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        family = socket.AF_INET6 if ":" in self.host else socket.AF_INET
+        listener = socket.socket(family, socket.SOCK_STREAM)
         try:
             listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             listener.bind((self.host, self.port))
@@ -154,9 +208,16 @@ class SocketcandServer(Endpoint):
         listener.setblocking(False)
         self.port = listener.getsockname()[1]
         self.listener = listener
-        log.info("socketcand server on %s:%d", self.host, self.port)
+        if self.tls is not None:
+            self._handshakes = _TlsHandshakes(self.tls, self.handshake_timeout_s, self.max_clients)
+            self._handshakes.start()
+        how = "TLS" if self.tls is not None else "TCP"
+        log.info("socketcand server on %s:%d (%s)", self.host, self.port, how)
 
     def _stop(self) -> None:
+        if self._handshakes is not None:
+            self._handshakes.stop()
+            self._handshakes = None
         for client in self.clients:
             client.sock.close()
         self.clients.clear()
@@ -175,14 +236,14 @@ class SocketcandServer(Endpoint):
                 return
             except OSError:  # the peer gave up while queued (ECONNABORTED): the next one
                 continue
-            if len(self.clients) >= self.max_clients:
-                waiting = [c for c in self.clients if c.state != "raw"]
-                if not waiting:
-                    sock.close()
-                    self.counters["refused_clients"] += 1
-                    continue
-                self._drop(min(waiting, key=lambda c: c.connected_at))
-                self.counters["clients_evicted"] += 1
+            host = str(address[0])
+            if not is_allowed(host, self.allowed_clients):
+                sock.close()
+                self._refused("refused_address", host, "not in allowed_clients")
+                continue
+            if not self._make_room(host):
+                sock.close()
+                continue
             try:
                 sock.setblocking(False)
                 sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -190,15 +251,73 @@ class SocketcandServer(Endpoint):
             except OSError:  # gone already
                 sock.close()
                 continue
-            client = _Client(sock, f"{address[0]}:{address[1]}", connected_at=time.monotonic())
-            self.clients.append(client)
             self.counters["clients"] += 1
-            self._reply(client, b"< hi >")
+            if self._handshakes is not None:
+                self._handshakes.submit(sock, host, int(address[1]))
+            else:
+                self._admit(sock, f"{host}:{address[1]}", "")
+
+    def _make_room(self, host: str) -> bool:
+        """Whether a newcomer from ``host`` gets a slot: when every one is taken, the
+        oldest client still in its handshake is closed for it (``clients_evicted``); when
+        every one is in raw mode, the newcomer is refused (``refused_clients``)."""
+        if len(self.clients) < self.max_clients:
+            return True
+        waiting = [c for c in self.clients if c.state != "raw"]
+        if not waiting:
+            self._refused("refused_clients", host, "every slot is in raw mode")
+            return False
+        self._drop(min(waiting, key=lambda c: c.connected_at))
+        self.counters["clients_evicted"] += 1
+        return True
+
+    def _admit(self, sock: socket.socket, address: str, identity: str) -> None:
+        """A client (past its TLS handshake, if any) starts the protocol: ``< hi >``."""
+        client = _Client(sock, address, identity=identity, connected_at=time.monotonic())
+        self.clients.append(client)
+        self._reply(client, b"< hi >")
+
+    def _take_handshakes(self, handshakes: _TlsHandshakes) -> None:
+        """The TLS handshakes the worker finished: admitted, or counted by reason."""
+        done = handshakes.done
+        while done:
+            outcome = done.popleft()
+            if outcome.sock is None:
+                if outcome.reason == "refused_tls":
+                    self._refused("refused_tls", outcome.host, outcome.detail)
+                else:  # handshake_timeouts, clients_evicted: the handshake's own slots
+                    self.counters[outcome.reason] += 1
+                continue
+            if not self._make_room(outcome.host):
+                outcome.sock.close()
+                continue
+            self._admit(outcome.sock, f"{outcome.host}:{outcome.port}", outcome.identity)
+
+    def _refused(self, reason: str, host: str, detail: str) -> None:
+        """Count a refused connection by reason (and in ``refused``); log it, at most
+        once a minute per address and for a bounded number of addresses."""
+        self.counters[reason] += 1
+        self.counters["refused"] += 1
+        now = time.monotonic()
+        logged = self._refusals_logged
+        last = logged.get(host)
+        if last is not None and now - last < REFUSAL_LOG_INTERVAL_S:
+            return
+        if last is None and len(logged) >= MAX_LOGGED_ADDRESSES:
+            for old in [h for h, t in logged.items() if now - t >= REFUSAL_LOG_INTERVAL_S]:
+                del logged[old]
+            if len(logged) >= MAX_LOGGED_ADDRESSES:
+                self.counters["refusals_not_logged"] += 1
+                return
+        logged[host] = now
+        log.warning("socketcand: refused a connection from %s (%s): %s", host, reason, detail)
 
     def _poll_internal(self, timeout_s: float) -> list[CommandUpdate | CommandRejectedError]:
         self._accept()
         out: list[CommandUpdate | CommandRejectedError] = []
         clients = self.clients
+        if self._handshakes is not None and self._handshakes.done:
+            self._take_handshakes(self._handshakes)
         if not clients:
             return out
         now = time.monotonic()
@@ -222,7 +341,7 @@ class SocketcandServer(Endpoint):
             if room > 0:
                 try:
                     data = client.sock.recv(room)
-                except BlockingIOError:
+                except (BlockingIOError, *TLS_WAITING):
                     data = None
                 except OSError:
                     data = b""
@@ -320,20 +439,20 @@ class SocketcandServer(Endpoint):
         import can
 
         match = SEND.match(line)
+        peer = client.address
         if match is None:
-            return [CommandRejectedError("malformed", f"from {client.address}: {line[:60]}")]
+            return [CommandRejectedError("malformed", f"from {peer}: {line[:60]}", peer)]
         id_text, dlc_text, data_text = match.groups()
         data = bytes(int(b, 16) for b in data_text.split())
         if len(data) != int(dlc_text, 16) or len(data) > 8:  # classic CAN
-            return [CommandRejectedError("wrong_dlc", f"from {client.address}: {line[:60]}")]
+            return [CommandRejectedError("wrong_dlc", f"from {peer}: {line[:60]}", peer)]
         frame_id = int(id_text, 16)
         extended = len(id_text) > 3  # socketcand: 3 hex digits = 11 bits
         if frame_id > (EXTENDED_ID_MAX if extended else STANDARD_ID_MAX):
             width = "29" if extended else "11"
             return [
                 CommandRejectedError(
-                    "invalid_id",
-                    f"from {client.address}: 0x{frame_id:X} is not a {width}-bit CAN ID",
+                    "invalid_id", f"from {peer}: 0x{frame_id:X} is not a {width}-bit CAN ID", peer
                 )
             ]
         message = can.Message(arbitration_id=frame_id, data=data, is_extended_id=extended)
@@ -344,7 +463,7 @@ class SocketcandServer(Endpoint):
                 bus.send(message, timeout=0.0)
             except can.CanError:
                 self.counters["bus_send_errors"] += 1
-        return self.can_endpoint.handle(message)
+        return self.can_endpoint.handle(message, peer=peer, identity=client.identity)
 
     def _relay(self, message: can.Message, exclude: _Client | None = None) -> None:
         """Queue a frame for every client in raw mode (dropped, counted, for a client
@@ -385,12 +504,16 @@ class SocketcandServer(Endpoint):
         self._accept()
         sent = 0
         now = time.monotonic()
+        tls = self.tls is not None
         for client in list(self.clients):
             if not client.outbox or now < client.ready_at:  # let the handshake be read first
                 continue
             try:
-                n = client.sock.send(client.outbox)
-            except BlockingIOError:
+                # TLS: a bounded prefix, so a write retried is the same bytes (and more)
+                n = client.sock.send(
+                    bytes(client.outbox[:TLS_WRITE_BYTES]) if tls else client.outbox
+                )
+            except (BlockingIOError, *TLS_WAITING):
                 n = 0
             except OSError:
                 self._drop(client)
@@ -402,8 +525,196 @@ class SocketcandServer(Endpoint):
                     client.dropping = False
         return sent
 
-    def _drop(self, client: _Client) -> None:
+    def _drop(self, client: _Client, *, counted: bool = True) -> None:
+        """Close a client (``counted``: as a disconnect; a refusal is counted by reason)."""
         client.sock.close()
         if client in self.clients:
             self.clients.remove(client)
-            self.counters["disconnects"] += 1
+            if counted:
+                self.counters["disconnects"] += 1
+
+
+@dataclass(frozen=True, slots=True)
+class _Handshake:
+    """A TLS handshake's outcome, from the worker to the cycle thread: the socket and
+    the certificate's name, or None and the counter's reason (``refused_tls``,
+    ``handshake_timeouts``, ``clients_evicted``) with what went wrong."""
+
+    host: str
+    port: int
+    sock: ssl.SSLSocket | None
+    identity: str = ""
+    reason: str = ""
+    detail: str = ""
+
+
+class _TlsHandshakes:
+    """The TLS handshakes of one server, off the cycle thread: one worker thread steps
+    every pending handshake without blocking as its bytes arrive (a selector), closes
+    those not done within ``timeout_s``, and keeps at most ``max_pending`` (a newcomer
+    beyond closes the oldest). The cycle thread hands accepted sockets to
+    :meth:`submit` and takes the outcomes from :attr:`done`; the two share only the
+    queue and the deque (thread-safe), never a socket at the same time."""
+
+    def __init__(self, context: ssl.SSLContext, timeout_s: float, max_pending: int) -> None:
+        self.context = context
+        self.timeout_s = timeout_s
+        self.max_pending = max_pending
+        #: finished handshakes, for the cycle thread (at most max_pending + what it left)
+        self.done: deque[_Handshake] = deque()
+        self._incoming: queue.SimpleQueue[tuple[socket.socket, str, int]] = queue.SimpleQueue()
+        self._stopping = threading.Event()
+        self._wake_out, self._wake_in = socket.socketpair()
+        self._wake_out.setblocking(False)
+        self._wake_in.setblocking(False)
+        self._thread = threading.Thread(target=self._run, name="socketcand-tls", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def submit(self, sock: socket.socket, host: str, port: int) -> None:
+        """Hand an accepted (non-blocking) socket over for its handshake."""
+        self._incoming.put((sock, host, port))
+        self._wake()
+
+    def stop(self) -> None:
+        """End the worker (its pending sockets closed) and close what it left undone."""
+        self._stopping.set()
+        self._wake()
+        self._thread.join(5.0)
+        self._wake_out.close()
+        self._wake_in.close()
+        while self.done:
+            outcome = self.done.popleft()
+            if outcome.sock is not None:
+                outcome.sock.close()
+
+    def _wake(self) -> None:
+        with contextlib.suppress(OSError):  # full (it is awake already), closed (stopping)
+            self._wake_in.send(b"\0")
+
+    def _run(self) -> None:
+        selector = selectors.DefaultSelector()
+        selector.register(self._wake_out, selectors.EVENT_READ)
+        #: pending handshakes, oldest first: (host, port, deadline)
+        pending: dict[ssl.SSLSocket, tuple[str, int, float]] = {}
+        try:
+            while not self._stopping.is_set():
+                now = time.monotonic()
+                for sock, (_, _, deadline) in list(pending.items()):
+                    if now >= deadline:
+                        self._finish(selector, pending, sock, "handshake_timeouts", "timed out")
+                wait_s = TLS_WORKER_TICK_S
+                if pending:
+                    wait_s = min(wait_s, max(0.0, min(d for _, _, d in pending.values()) - now))
+                for key, _ in selector.select(wait_s):
+                    if key.fileobj is self._wake_out:
+                        self._take_incoming(selector, pending)
+                    elif isinstance(key.fileobj, ssl.SSLSocket):
+                        self._step(selector, pending, key.fileobj)
+        finally:
+            for sock in pending:
+                sock.close()
+            while True:
+                try:
+                    self._incoming.get_nowait()[0].close()
+                except queue.Empty:
+                    break
+            selector.close()
+
+    def _take_incoming(
+        self,
+        selector: selectors.BaseSelector,
+        pending: dict[ssl.SSLSocket, tuple[str, int, float]],
+    ) -> None:
+        with contextlib.suppress(BlockingIOError):
+            while self._wake_out.recv(4096):
+                pass
+        while True:
+            try:
+                raw, host, port = self._incoming.get_nowait()
+            except queue.Empty:
+                return
+            if len(pending) >= self.max_pending:
+                oldest = next(iter(pending))
+                self._finish(selector, pending, oldest, "clients_evicted", "evicted")
+            try:
+                sock = self.context.wrap_socket(
+                    raw, server_side=True, do_handshake_on_connect=False
+                )
+            except (OSError, ValueError):  # gone already
+                raw.close()
+                continue
+            pending[sock] = (host, port, time.monotonic() + self.timeout_s)
+            selector.register(sock, selectors.EVENT_READ)
+            self._step(selector, pending, sock)
+
+    def _step(
+        self,
+        selector: selectors.BaseSelector,
+        pending: dict[ssl.SSLSocket, tuple[str, int, float]],
+        sock: ssl.SSLSocket,
+    ) -> None:
+        """One non-blocking step of a handshake, as far as the bytes that arrived allow."""
+        try:
+            sock.do_handshake()
+        except ssl.SSLWantReadError:
+            selector.modify(sock, selectors.EVENT_READ)
+            return
+        except ssl.SSLWantWriteError:
+            selector.modify(sock, selectors.EVENT_WRITE)
+            return
+        except (OSError, ValueError) as exc:  # a bad certificate, none, not TLS, gone
+            detail = str(getattr(exc, "reason", None) or exc)
+            self._finish(selector, pending, sock, "refused_tls", detail)
+            return
+        selector.unregister(sock)
+        host, port, _ = pending.pop(sock)
+        self.done.append(_Handshake(host, port, sock, _common_name(sock.getpeercert())))
+
+    def _finish(
+        self,
+        selector: selectors.BaseSelector,
+        pending: dict[ssl.SSLSocket, tuple[str, int, float]],
+        sock: ssl.SSLSocket,
+        reason: str,
+        detail: str,
+    ) -> None:
+        """A handshake that failed: closed, its outcome counted by the cycle thread."""
+        selector.unregister(sock)
+        host, port, _ = pending.pop(sock)
+        sock.close()
+        self.done.append(_Handshake(host, port, None, reason=reason, detail=detail))
+
+
+def _common_name(certificate: Mapping[str, Any] | None) -> str:
+    """The subject's common name of a peer certificate as ``getpeercert()`` gives it."""
+    for rdn in (certificate or {}).get("subject", ()):
+        for key, value in rdn:
+            if key == "commonName":
+                return str(value)
+    return ""
+
+
+def server_tls_context(tls: SocketcandTls) -> ssl.SSLContext:
+    """The server side of socketcand's TLS from the profile's files: TLS 1.2 or later,
+    the client's certificate checked against ``ca`` (required unless the profile says
+    otherwise). A file that cannot be read is a ConfigError naming its field."""
+    context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+    context.minimum_version = ssl.TLSVersion.TLSv1_2
+    where = "endpoints.can.socketcand.tls"
+    try:
+        context.load_cert_chain(tls.certificate, tls.private_key)
+    except (OSError, ssl.SSLError) as exc:
+        raise ConfigError(
+            f"cannot load {tls.certificate} with its key {tls.private_key}: {exc}",
+            field=f"{where}.certificate",
+        ) from exc
+    if tls.ca is None:
+        return context
+    try:
+        context.load_verify_locations(cafile=tls.ca)
+    except (OSError, ssl.SSLError) as exc:
+        raise ConfigError(f"cannot load the CA {tls.ca}: {exc}", field=f"{where}.ca") from exc
+    context.verify_mode = ssl.CERT_REQUIRED if tls.require_client_certificate else ssl.CERT_OPTIONAL
+    return context

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from hilgw.channels.registry import ChannelRegistry
-from hilgw.endpoints.modbus.params import ModbusParams
+from hilgw.endpoints.modbus.params import ModbusParams, modbus_exposure
 from hilgw.endpoints.modbus.register_map import RegisterMap, build_register_map
 from hilgw.endpoints.registry import EndpointContext, EndpointKind, EndpointOverrides
 
@@ -54,4 +54,5 @@ KIND = EndpointKind(
     add_options=_add_options,
     overrides=_overrides,
     description="Modbus TCP and RTU (a server process of its own)",
+    exposure=modbus_exposure,
 )

@@ -7,21 +7,27 @@ one rather than turn the newcomer away; ``idle_timeout_s`` closes a connection t
 has had no traffic for that long, so clients that went away without closing never hold
 slots for ever. A connection with a partial frame is closed sooner
 (``incomplete_frame_timeout_s``), so the idle timeout may not be shorter than that one.
+
+Modbus has no authentication: bound beyond loopback, the address allow-list is all that
+protects the bench, so a ``host`` that is not loopback needs ``allowed_clients`` named
+in the profile (:func:`hilgw.endpoints.listeners.check_bind`), and ``hilgw profile
+check`` warns about every such listener (:func:`modbus_exposure`).
 """
 
 from __future__ import annotations
 
-from ipaddress import IPv4Network, IPv6Network
 from typing import Literal
 
 from pydantic import Field, IPvAnyNetwork, model_validator
 
+from hilgw.endpoints.listeners import (
+    allow_list_warnings,
+    check_bind,
+    is_loopback_host,
+    loopback_networks,
+)
 from hilgw.endpoints.registry import EndpointParams
 from hilgw.schema import StrictModel
-
-
-def _loopback() -> list[IPvAnyNetwork]:
-    return [IPv4Network("127.0.0.0/8"), IPv6Network("::1/128")]
 
 
 class RtuParams(StrictModel):
@@ -46,11 +52,15 @@ class RtuParams(StrictModel):
 class ModbusParams(EndpointParams):
     """Server, device id, value format and where each table's allocation starts."""
 
-    host: str = Field("127.0.0.1", description="bind address (loopback by default)")
+    host: str = Field(
+        "127.0.0.1",
+        description="bind address (loopback by default; any other needs allowed_clients)",
+    )
     port: int = Field(5020, ge=0, le=65535, description="TCP port (0: any free port)")
     allowed_clients: list[IPvAnyNetwork] = Field(
-        default_factory=_loopback,
-        description="client addresses or networks that may connect; others are refused",
+        default_factory=loopback_networks,
+        description="client addresses or networks that may connect; others are refused "
+        "(counted as rejected_refused_address)",
     )
     max_connections: int = Field(
         8,
@@ -94,3 +104,25 @@ class ModbusParams(EndpointParams):
                 "timeout; raise idle_timeout_s or lower incomplete_frame_timeout_s"
             )
         return self
+
+    @model_validator(mode="after")
+    def _check_bind(self) -> ModbusParams:
+        check_bind(self, "the Modbus server")
+        return self
+
+
+def modbus_exposure(params: ModbusParams) -> list[tuple[str, str]]:
+    """``profile check``'s warnings for the Modbus listener (fields within the section)."""
+    if is_loopback_host(params.host):
+        return []
+    warnings = [
+        (
+            "host",
+            f"the Modbus server listens on {params.host}: Modbus has no authentication, "
+            "so anyone at an address in allowed_clients can read and command the bench "
+            "(the allow-list is its only protection)",
+        )
+    ]
+    return warnings + allow_list_warnings(
+        params.allowed_clients, "allowed_clients", "the Modbus server"
+    )
