@@ -331,3 +331,87 @@ def test_the_benchs_controller_closes_the_loop_through_the_router(hall: Hall) ->
     status = health["status"]
     assert not status["waiting_for_controller"] and not status["watchdog_fired"], status
     assert 6400.0 < status["n_fr_rpm"] < 6600.0 and 11_500.0 < status["power_kw"] < 12_500.0
+
+
+def test_an_observer_gets_no_answer_from_the_operator_queryable(hall: Hall) -> None:
+    request = json.dumps({"operator": "mallory", "action": "trip_reset"})
+    observer = _session(hall, "observer")
+    try:
+        replies = list(observer.get("hilgw/b1/op", payload=request, timeout=3.0))
+    finally:
+        observer.close()
+    assert replies == [] or all(r.ok is None for r in replies)
+
+
+def _get_json(url: str) -> Any:
+    import urllib.request
+
+    with urllib.request.urlopen(url, timeout=5) as answer:
+        return json.loads(answer.read())
+
+
+def _post_json(url: str, body: dict[str, Any]) -> tuple[int, str]:
+    import urllib.error
+    import urllib.request
+
+    request = urllib.request.Request(
+        url,
+        data=json.dumps(body).encode(),
+        headers={"Content-Type": "application/json", "Origin": url.split("/api/")[0]},
+        method="POST",
+    )
+    try:
+        with urllib.request.urlopen(request, timeout=15) as answer:
+            return answer.status, answer.read().decode()
+    except urllib.error.HTTPError as error:
+        return error.code, error.read().decode()
+
+
+@pytest.mark.parametrize("identity", ["observer", "controller-b1"])
+def test_a_station_joins_the_hall_as_its_certificate_allows(
+    hall: Hall, tmp_path: Path, identity: str
+) -> None:
+    port = free_port()
+    base = f"http://127.0.0.1:{port}"
+    args = [*HILGW, "ui", "--connect", hall.router, "--listen", f"127.0.0.1:{port}"]
+    args += ["--security", str(hall.directory), "--identity", identity]
+    with _process(args, tmp_path / "ui.log") as station:
+        deadline = time.monotonic() + 60.0
+        benches: list[Any] = []
+        while time.monotonic() < deadline and not benches:
+            assert station.poll() is None, (tmp_path / "ui.log").read_text("utf-8", "replace")
+            with contextlib.suppress(OSError, ValueError):
+                benches = [b for b in _get_json(f"{base}/api/hall") if b["id"] == "b1"]
+            time.sleep(0.5)
+        assert benches, "the station never saw bench b1 through the secured router"
+        read_only = _get_json(f"{base}/api/config")["read_only"]
+        status, text = _post_json(
+            f"{base}/api/benches/b1/op", {"operator": "alice", "action": "trip_reset"}
+        )
+    if identity == "observer":  # the hall lets it watch only: it offers no command
+        assert read_only and status == 403, (status, text)
+    else:  # the bench itself answers (accepted or refused with its reason)
+        assert not read_only and status == 200, (status, text)
+        assert "did not answer" not in text and "accepted" in json.loads(text), text
+
+
+def test_watch_sees_the_hall_as_its_observer(hall: Hall) -> None:
+    watched = subprocess.run(
+        [
+            *HILGW,
+            "watch",
+            "hilgw/*/status",
+            "--connect",
+            hall.router,
+            "--security",
+            str(hall.directory),
+            "--duration",
+            "3",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert watched.returncode == 0, watched.stderr
+    assert "hilgw/b1/status" in watched.stdout and "tls/localhost" in watched.stderr

@@ -137,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
         shown = f"[{host}]" if ":" in host else host
         print(
             f"hilgw ui: serving {settings.scheme}://{shown}:{listen_port}/ "
-            f"({'read-only' if args.read_only else 'commands enabled'})",
+            f"({'read-only' if read_only else 'commands enabled'})",
             flush=True,
         )
         await serve(hall, settings, stop, ssl=context)

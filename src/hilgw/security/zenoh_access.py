@@ -194,6 +194,23 @@ def _watch_rules(prefix: str) -> list[dict[str, Any]]:
     ]
 
 
+def _interest_rules(prefix: str, flow: str) -> list[dict[str, Any]]:
+    """What a bench must hear of the hall's watchers (``flow``: egress at the router,
+    ingress at the bench): their subscriptions and queries as they were declared, with
+    wildcards. A rule on the bench's root alone does not admit ``hilgw/*/status`` (wider
+    than it), the bench never learnt of the subscriber, and its publishers, which send
+    only where a subscriber was declared, sent nothing to the operator station."""
+    return [
+        _rule(f"interest-{flow}", WATCH_IN, [flow], [f"{prefix}/**"]),
+        _rule(
+            f"interest-query-{flow}",
+            ["query"],
+            [flow],
+            [f"{prefix}/*/{k}" for k in QUERYABLE_TO_WATCHERS],
+        ),
+    ]
+
+
 def _command_rules(prefix: str, bench: str) -> list[dict[str, Any]]:
     root = f"{prefix}/{bench}"
     return [
@@ -211,14 +228,20 @@ def router_rules(prefix: str, benches: Sequence[str]) -> dict[str, Any]:
     """The router's access control: each bench publishes and answers under its own root
     only (a bench cannot pose as another), each bench's controller commands that bench
     only, observers and controllers watch the whole hall, everyone else nothing."""
-    rules = _watch_rules(prefix)
+    rules = [*_watch_rules(prefix), *_interest_rules(prefix, "egress")]
     grants: list[tuple[str, list[str], list[str]]] = [
         ("observers", ["observer"], ["watch-in", "watch-query", "watch-out"])
     ]
     for bench in benches:
         rules.append(_rule(f"bench-{bench}", ALL_MESSAGES, BOTH, _under(f"{prefix}/{bench}")))
         rules += _command_rules(prefix, bench)
-        grants.append((f"bench-{bench}", [f"bench-{bench}"], [f"bench-{bench}"]))
+        grants.append(
+            (
+                f"bench-{bench}",
+                [f"bench-{bench}"],
+                [f"bench-{bench}", "interest-egress", "interest-query-egress"],
+            )
+        )
         grants.append(
             (
                 f"controller-{bench}",
@@ -243,12 +266,13 @@ def bench_rules(prefix: str, bench: str) -> dict[str, Any]:
     root = f"{prefix}/{bench}"
     rules = [
         _rule("via-router", ALL_MESSAGES, BOTH, _under(root)),
+        *_interest_rules(prefix, "ingress"),
         *_command_rules(prefix, bench),
         *_watch_rules(prefix),
     ]
     watch = ["watch-in", "watch-query", "watch-out"]
     grants = [
-        ("router", [ROUTER.name], ["via-router"]),
+        ("router", [ROUTER.name], ["via-router", "interest-ingress", "interest-query-ingress"]),
         (
             f"controller-{bench}",
             [f"controller-{bench}"],
