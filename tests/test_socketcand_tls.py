@@ -11,6 +11,7 @@ served) nor a slot for longer than the handshake timeout.
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import socket
 import ssl
@@ -31,7 +32,8 @@ from hilgw.endpoints.can.endpoint import CanEndpoint
 from hilgw.endpoints.can.layout import CanLayout
 from hilgw.endpoints.can.params import SocketcandTls
 from hilgw.endpoints.can.socketcand import SocketcandServer, server_tls_context
-from hilgw.errors import ConfigError
+from hilgw.endpoints.faults import BusFault
+from hilgw.errors import CommandRejectedError, ConfigError
 from hilgw.profile.artifacts import build_artifacts
 from hilgw.profile.schema import Profile
 from livegateway import free_port, wait_for
@@ -99,8 +101,9 @@ def layout(default_profile: Profile) -> CanLayout:
     return build_artifacts(default_profile).can
 
 
-@pytest.fixture()
-def polled(layout: CanLayout, hall: Hall) -> Iterator[Polled]:
+@contextlib.contextmanager
+def _polled(layout: CanLayout, hall: Hall, max_clients: int = 16) -> Iterator[Polled]:
+    """A TLS server with the hall's certificates, requiring a client certificate."""
     size = 1 + max(s.channel.index for f in layout.frames for s in f.signals)
     endpoint = CanEndpoint(
         layout, [0.0] * size, interface="virtual", channel=f"hilgw-tls-{uuid.uuid4().hex}"
@@ -113,6 +116,7 @@ def polled(layout: CanLayout, hall: Hall) -> Iterator[Polled]:
         endpoint,
         host="127.0.0.1",
         port=0,
+        max_clients=max_clients,
         handshake_timeout_s=HANDSHAKE_TIMEOUT_S,
         tls=server_tls_context(tls),
     )
@@ -128,6 +132,12 @@ def polled(layout: CanLayout, hall: Hall) -> Iterator[Polled]:
         server.stop()
         endpoint.stop()
     print(f"longest poll {running.longest_poll_s * 1e3:.2f} ms over {running.polls} polls")
+
+
+@pytest.fixture()
+def polled(layout: CanLayout, hall: Hall) -> Iterator[Polled]:
+    with _polled(layout, hall) as running:
+        yield running
 
 
 def _client_context(hall: Hall, pair: Pair | None) -> ssl.SSLContext:
@@ -234,6 +244,21 @@ def test_a_silent_connection_holds_neither_the_cycle_nor_a_slot(polled: Polled, 
     assert wait_for(lambda: polled.count("handshake_timeouts") == 1, 2.0)
 
 
+def test_silent_connections_beyond_the_slots_cannot_lock_the_controller_out(
+    layout: CanLayout, hall: Hall
+) -> None:
+    with _polled(layout, hall, max_clients=2) as running, contextlib.ExitStack() as stack:
+        port = running.server.port
+        for _ in range(3):  # every handshake slot taken, then one more
+            stack.enter_context(socket.create_connection(("127.0.0.1", port), timeout=5.0))
+        assert wait_for(lambda: running.count("clients_evicted") == 1, 2.0)
+        started = time.monotonic()
+        with _connect(port, hall, hall.controller) as sock:  # the oldest silent one goes
+            assert _read_until(sock, b"< hi >").endswith(b"< hi >")
+        assert time.monotonic() - started < 1.0  # not after the handshake timeout
+        assert wait_for(lambda: running.count("clients_evicted") == 2, 2.0)
+
+
 def test_a_missing_certificate_file_is_a_config_error_naming_the_field(tmp_path: Path) -> None:
     tls = SocketcandTls(
         certificate=tmp_path / "none.pem",
@@ -323,3 +348,39 @@ def test_python_can_reaches_the_tls_server_through_a_client_side_stunnel(
     assert update.identity == CONTROLLER
     assert update.peer.startswith("127.0.0.1:")
     assert polled.count("refused_tls") == 0, log
+
+
+def test_a_commands_origin_survives_a_delay_fault_and_the_bus_is_named_as_peer(
+    layout: CanLayout,
+) -> None:
+    """The peer and identity ride with the frame through the received faults: a frame
+    a delay fault holds comes out later with them; a frame heard on the bus names it."""
+    size = 1 + max(s.channel.index for f in layout.frames for s in f.signals)
+    channel = f"hilgw-origin-{uuid.uuid4().hex}"
+    endpoint = CanEndpoint(layout, [0.0] * size, interface="virtual", channel=channel)
+    endpoint.start()
+    frame = layout.frame(next(f.frame_id for f in layout.frames if f.name == COMMAND))
+    codec = FrameCodec(frame)
+    try:
+        with can.Bus(interface="virtual", channel=channel) as peer:
+            data = codec.encode(GOOD_COMMAND, counter=1)
+            peer.send(can.Message(arbitration_id=frame.frame_id, data=data, is_extended_id=False))
+            endpoint.publish(0.0)
+            (heard,) = endpoint.poll(timeout_s=1.0)
+        assert (heard.peer, heard.identity) == (f"virtual/{channel}", "")
+        repeat = can.Message(arbitration_id=frame.frame_id, data=data, is_extended_id=False)
+        (rejected,) = endpoint.handle(repeat, peer="10.231.0.2:40000", identity=CONTROLLER)
+        assert isinstance(rejected, CommandRejectedError)  # the same counter again
+        assert rejected.peer == "10.231.0.2:40000"
+        endpoint.inject_fault(
+            "f1", BusFault("delay", targets=frozenset({COMMAND}), direction="rx", delay_s=0.05)
+        )
+        data = codec.encode(GOOD_COMMAND, counter=2)
+        message = can.Message(arbitration_id=frame.frame_id, data=data, is_extended_id=False)
+        assert endpoint.handle(message, peer="10.231.0.2:40000", identity=CONTROLLER) == []
+        endpoint.publish(0.1)
+        (delayed,) = endpoint.poll()
+        assert (delayed.peer, delayed.identity) == ("10.231.0.2:40000", CONTROLLER)
+        assert endpoint.counters["fault_rx_delayed_released"] == 1
+    finally:
+        endpoint.stop()

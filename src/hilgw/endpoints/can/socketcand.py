@@ -50,10 +50,12 @@ handshake first, with a certificate of the hall's CA when one is required. The T
 handshakes are done off the cycle thread, by one worker thread per server
 (:class:`_TlsHandshakes`: non-blocking, selector-driven, so a client that says nothing
 holds up no other one; at most ``max_clients`` at once, a newcomer beyond closing the
-oldest) within ``handshake_timeout_s``; the cycle thread takes the finished ones at its
-poll, counts the outcomes and serves the protocol as for plain TCP, its only TLS work
-being the records' encryption. The certificate's common name is the client's identity: every
-command it sends carries it, with its address, to the audit log
+oldest, ``clients_evicted``), each within ``handshake_timeout_s``
+(``handshake_timeouts``), after which the protocol's handshake has its own
+``handshake_timeout_s``; the cycle thread takes the finished ones at its poll, counts the
+outcomes and serves the protocol as for plain TCP, its only TLS work the records'
+encryption. The certificate's common name is the client's identity: every command it
+sends carries it, with its address, to the audit log
 (:class:`~hilgw.endpoints.base.CommandUpdate` ``peer``/``identity``). Every refused
 connection is counted by reason and in ``refused``: ``refused_address`` (not allowed),
 ``refused_tls`` (its TLS handshake failed: no certificate, another CA, not TLS at all),
@@ -599,19 +601,9 @@ class _TlsHandshakes:
         #: pending handshakes, oldest first: (host, port, deadline)
         pending: dict[ssl.SSLSocket, tuple[str, int, float]] = {}
         try:
-            while not self._stopping.is_set():
-                now = time.monotonic()
-                for sock, (_, _, deadline) in list(pending.items()):
-                    if now >= deadline:
-                        self._finish(selector, pending, sock, "handshake_timeouts", "timed out")
-                wait_s = TLS_WORKER_TICK_S
-                if pending:
-                    wait_s = min(wait_s, max(0.0, min(d for _, _, d in pending.values()) - now))
-                for key, _ in selector.select(wait_s):
-                    if key.fileobj is self._wake_out:
-                        self._take_incoming(selector, pending)
-                    elif isinstance(key.fileobj, ssl.SSLSocket):
-                        self._step(selector, pending, key.fileobj)
+            self._loop(selector, pending)
+        except Exception:  # a bug: no handshake finishes from now on; say so once
+            log.exception("socketcand: the TLS handshake worker stopped")
         finally:
             for sock in pending:
                 sock.close()
@@ -621,6 +613,26 @@ class _TlsHandshakes:
                 except queue.Empty:
                     break
             selector.close()
+
+    def _loop(
+        self,
+        selector: selectors.BaseSelector,
+        pending: dict[ssl.SSLSocket, tuple[str, int, float]],
+    ) -> None:
+        """Until stopped: deadlines, new sockets, and a step of each that can take one."""
+        while not self._stopping.is_set():
+            now = time.monotonic()
+            for sock, (_, _, deadline) in list(pending.items()):
+                if now >= deadline:
+                    self._finish(selector, pending, sock, "handshake_timeouts", "timed out")
+            wait_s = TLS_WORKER_TICK_S
+            if pending:
+                wait_s = min(wait_s, max(0.0, min(d for _, _, d in pending.values()) - now))
+            for key, _ in selector.select(wait_s):
+                if key.fileobj is self._wake_out:
+                    self._take_incoming(selector, pending)
+                elif isinstance(key.fileobj, ssl.SSLSocket) and key.fileobj in pending:
+                    self._step(selector, pending, key.fileobj)  # (not finished in this batch)
 
     def _take_incoming(
         self,
