@@ -415,3 +415,42 @@ def test_watch_sees_the_hall_as_its_observer(hall: Hall) -> None:
     )
     assert watched.returncode == 0, watched.stderr
     assert "hilgw/b1/status" in watched.stdout and "tls/localhost" in watched.stderr
+
+
+@pytest.mark.parametrize(
+    ("zenoh", "field"),
+    [
+        ({"listen": ["tcp/0.0.0.0:7447"]}, "endpoints.zenoh.listen"),
+        (
+            {"listen": ["tls/10.231.0.1:7447"], "tls": {"root_ca_certificate": "ca.pem"}},
+            "endpoints.zenoh.tls",
+        ),
+        (
+            {"listen": ["tls/[::]:7447"], "tls": {"enable_mtls": True}},
+            "endpoints.zenoh.access_control",
+        ),
+        ({"listen": ["tcp/127.0.0.1:7447", "tcp/[::1]:7448"]}, None),
+        ({"mode": "client", "listen": ["tcp/0.0.0.0:7447"]}, None),
+    ],
+)
+def test_profile_check_warns_about_a_zenoh_listener_open_without_authentication(
+    tmp_path: Path, zenoh: dict[str, Any], field: str | None
+) -> None:
+    import yaml
+
+    path = tmp_path / "hall.yaml"
+    path.write_text(yaml.safe_dump({"extends": "gpu12-hydrobrake", "endpoints": {"zenoh": zenoh}}))
+    done = subprocess.run(
+        [*HILGW, "profile", "check", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    warnings = [line for line in done.stderr.splitlines() if line.startswith("warning: ")]
+    if field is None:
+        assert warnings == []
+    else:
+        (warning,) = warnings  # located where the field is set (or, unset, in its base)
+        assert f": {field}: " in warning, warning

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 from hilgw.channels.registry import ChannelRegistry
 from hilgw.endpoints.registry import EndpointContext, EndpointKind, EndpointOverrides
+from hilgw.endpoints.zenoh.exposure import zenoh_exposure
 from hilgw.endpoints.zenoh.keys import KeyEntry, bench_root, build_keys
 from hilgw.endpoints.zenoh.params import ZenohParams
 
@@ -106,4 +107,5 @@ KIND = EndpointKind(
     add_options=_add_options,
     overrides=_overrides,
     description="Zenoh (zenoh-python): publications, queryables, operator requests",
+    exposure=zenoh_exposure,
 )
