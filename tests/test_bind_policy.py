@@ -160,16 +160,31 @@ def test_profile_check_warns_about_listeners_open_to_the_network_and_exits_0(
 def test_socketcand_behind_tls_with_client_certificates_is_no_warning_but_any_address_is(
     tmp_path: Path,
 ) -> None:
-    tls = {"certificate": "bench.pem", "private_key": "bench-key.pem", "ca": "ca.pem"}
+    tls: dict[str, Any] = {
+        "certificate": "bench.pem",
+        "private_key": "bench-key.pem",
+        "ca": "ca.pem",
+        "senders": ["controller-b1"],
+    }
     settings = {"host": "0.0.0.0", "allowed_clients": ["::/0", "10.0.0.0/8"], "tls": tls}
-    done = _hilgw("profile", "check", str(_profile(tmp_path, _section("socketcand", settings))))
-    assert done.returncode == 0, done.stderr
-    (warning,) = _warnings(done)
+
+    def check() -> list[str]:
+        done = _hilgw("profile", "check", str(_profile(tmp_path, _section("socketcand", settings))))
+        assert done.returncode == 0, done.stderr
+        return _warnings(done)
+
+    (warning,) = check()
     assert ": endpoints.can.socketcand.allowed_clients: " in warning and "::/0" in warning
-    tls["require_client_certificate"] = False  # type: ignore[assignment]
-    done = _hilgw("profile", "check", str(_profile(tmp_path, _section("socketcand", settings))))
-    fields = sorted(line.split(": ")[2] for line in _warnings(done))
-    assert fields == ["endpoints.can.socketcand.allowed_clients", "endpoints.can.socketcand.tls"]
+    del tls["senders"]  # every certificate of the CA may send
+    fields = {line.split(": ")[2]: line for line in check()}
+    assert "observers'" in fields["endpoints.can.socketcand.tls"]
+    tls["require_client_certificate"] = False
+    fields = {line.split(": ")[2]: line for line in check()}
+    assert "no client certificates" in fields["endpoints.can.socketcand.tls"]
+    assert sorted(fields) == [
+        "endpoints.can.socketcand.allowed_clients",
+        "endpoints.can.socketcand.tls",
+    ]
 
 
 def test_the_bundled_profile_has_no_exposure_warning() -> None:

@@ -12,10 +12,12 @@ served) nor a slot for longer than the handshake timeout.
 from __future__ import annotations
 
 import contextlib
+import json
 import shutil
 import socket
 import ssl
 import subprocess
+import sys
 import threading
 import time
 import uuid
@@ -25,6 +27,7 @@ from pathlib import Path
 
 import can
 import pytest
+import yaml
 
 from hilgw.endpoints.base import CommandUpdate
 from hilgw.endpoints.can.codec import FrameCodec
@@ -384,3 +387,86 @@ def test_a_commands_origin_survives_a_delay_fault_and_the_bus_is_named_as_peer(
         assert endpoint.counters["fault_rx_delayed_released"] == 1
     finally:
         endpoint.stop()
+
+
+def _raw_mode(sock: ssl.SSLSocket) -> None:
+    """Take a connected client through ``< hi >``, ``< open >`` and ``< rawmode >``."""
+    assert _read_until(sock, b"< hi >").endswith(b"< hi >")
+    for line in (b"< open vcan0 >", b"< rawmode >"):
+        sock.sendall(line)
+        assert _read_until(sock, b"< ok >") == b"< ok >"
+
+
+def _connect_when_up(port: int, hall: Hall, pair: Pair, timeout_s: float) -> ssl.SSLSocket:
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            return _connect(port, hall, pair)
+        except ConnectionRefusedError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.1)
+
+
+def test_hilgw_run_serves_socketcand_with_the_halls_pki_and_only_the_controller_sends(
+    tmp_path: Path, layout: CanLayout
+) -> None:
+    """``hilgw security init`` and ``hilgw run`` as a user runs them: the bench's
+    certificate serves, the controller's and the observer's are served (both watch the
+    bench's frames), only the controller's frames are taken, no certificate is refused."""
+    directory = tmp_path / "hall"
+    made = subprocess.run(
+        [sys.executable, "-m", "hilgw.cli", "security", "init", str(directory), "--bench", "b1"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert made.returncode == 0, made.stderr
+
+    def pair(name: str) -> Pair:
+        return Pair(directory / f"{name}.pem", directory / f"{name}-key.pem")
+
+    hall = Hall(directory / "ca.pem", pair("bench-b1"), pair(CONTROLLER), pair("observer"))
+    tls = {
+        "certificate": str(hall.server.certificate),
+        "private_key": str(hall.server.key),
+        "ca": str(hall.ca),
+        "senders": [CONTROLLER],
+    }
+    profile = tmp_path / "tls.yaml"
+    profile.write_text(
+        yaml.safe_dump(
+            {"extends": "gpu12-hydrobrake", "endpoints": {"can": {"socketcand": {"tls": tls}}}}
+        ),
+        "utf-8",
+    )
+    port, status = free_port(), tmp_path / "status.json"
+    command = [
+        *(sys.executable, "-m", "hilgw.cli", "run", str(profile), "--duration", "12"),
+        *("--quiet", "--catalog", "none", "--modbus-port", "-1", "--zenoh-listen", "off"),
+        *("--opcua-port", "-1", "--can-interface", "virtual"),
+        *("--can-channel", f"hilgw-tls-{uuid.uuid4().hex}", "--socketcand-port", str(port)),
+        *("--status-json", str(status)),
+    ]
+    with subprocess.Popen(command, stderr=subprocess.PIPE, text=True) as gateway:
+        try:
+            with (
+                _connect_when_up(port, hall, hall.controller, 30.0) as controller,
+                _connect(port, hall, hall.stranger) as watcher,  # the observer's certificate
+            ):
+                _raw_mode(controller)
+                _raw_mode(watcher)
+                for sock in (controller, watcher):  # the bench's frames, through TLS
+                    assert b"< frame " in _read_until(sock, b"< frame ")
+                watcher.sendall(_command_line(layout, counter=1))
+                with _connect(port, hall, None) as anonymous:
+                    assert b"< hi >" not in _refused(anonymous)
+            _, errors = gateway.communicate(timeout=60)
+        finally:
+            gateway.kill()
+    assert gateway.returncode == 0, errors
+    counters = json.loads(status.read_text("utf-8"))["endpoints"]["socketcand"]
+    assert counters["rejected_not_sender"] == 1
+    assert counters["refused_tls"] == 1
+    assert counters["refused"] == 1

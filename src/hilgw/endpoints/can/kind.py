@@ -86,6 +86,7 @@ def _build(context: EndpointContext) -> Sequence[Endpoint]:
         handshake_timeout_s=relay.handshake_timeout_s,
         allowed_clients=relay.allowed_clients,
         tls=tls,
+        senders=None if relay.tls is None else relay.tls.senders,
     )
     return [bus, server]
 

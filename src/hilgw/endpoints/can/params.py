@@ -30,13 +30,20 @@ DEFAULT_SOCKETCAND_PORT = 29536
 class SocketcandTls(StrictModel):
     """TLS around the socketcand protocol (PEM files; relative paths from the working
     directory). With ``require_client_certificate`` a client must present a certificate
-    signed by ``ca``; its common name is the client's identity in the audit log."""
+    signed by ``ca``; its common name is the client's identity in the audit log, and
+    ``senders`` (when given) names the identities that may put frames on the bus: any
+    other client only watches (its ``< send >`` refused, ``rejected_not_sender``)."""
 
     certificate: Path = Field(description="the server's certificate (PEM, chain allowed)")
     private_key: Path = Field(description="the server certificate's private key (PEM)")
     ca: Path | None = Field(None, description="the CA client certificates must be signed by")
     require_client_certificate: bool = Field(
         True, description="refuse clients without a certificate of ca (counted refused_tls)"
+    )
+    senders: list[str] | None = Field(
+        None,
+        description="certificate common names that may send frames (e.g. the bench's "
+        "controller-<id>); the others only watch. null: every client may send",
     )
 
     @model_validator(mode="after")
@@ -45,6 +52,11 @@ class SocketcandTls(StrictModel):
             raise ValueError(
                 "require_client_certificate needs ca (the CA the client certificates are "
                 "checked against); name ca or set require_client_certificate: false"
+            )
+        if self.senders is not None and not self.require_client_certificate:
+            raise ValueError(
+                "senders needs require_client_certificate: true (without a certificate "
+                "a client has no name to be allowed by)"
             )
         return self
 
@@ -127,6 +139,15 @@ def can_exposure(params: CanParams) -> list[tuple[str, str]]:
                 "authentication, so anyone at an address in allowed_clients can put frames "
                 "on the bench's bus; set socketcand.tls with ca and "
                 "require_client_certificate: true",
+            )
+        )
+    elif tls.senders is None:
+        warnings.append(
+            (
+                "socketcand.tls",
+                f"the socketcand server listens on {relay.host} and takes frames from every "
+                "certificate of its CA (observers' and other benches' controllers' too); name "
+                "the bench's controller in socketcand.tls.senders",
             )
         )
     return warnings + allow_list_warnings(

@@ -56,7 +56,10 @@ oldest, ``clients_evicted``), each within ``handshake_timeout_s``
 outcomes and serves the protocol as for plain TCP, its only TLS work the records'
 encryption. The certificate's common name is the client's identity: every command it
 sends carries it, with its address, to the audit log
-(:class:`~hilgw.endpoints.base.CommandUpdate` ``peer``/``identity``). Every refused
+(:class:`~hilgw.endpoints.base.CommandUpdate` ``peer``/``identity``), and when the
+profile names ``senders`` only those identities' frames are taken: any other client
+watches (its ``< send >`` is refused before the bus or another client sees it,
+``rejected_not_sender``), as an observer may on Zenoh. Every refused
 connection is counted by reason and in ``refused``: ``refused_address`` (not allowed),
 ``refused_tls`` (its TLS handshake failed: no certificate, another CA, not TLS at all),
 ``refused_clients`` (every slot held by a client in raw mode), and logged at most once a
@@ -167,6 +170,7 @@ class SocketcandServer(Endpoint):
         handshake_timeout_s: float = HANDSHAKE_TIMEOUT_S,
         allowed_clients: Sequence[AnyNetwork] | None = None,
         tls: ssl.SSLContext | None = None,
+        senders: Sequence[str] | None = None,
     ) -> None:
         super().__init__()
         if not 0 <= port <= 65535:  # the TCP port range
@@ -184,6 +188,8 @@ class SocketcandServer(Endpoint):
         )
         #: the server side of TLS (:func:`server_tls_context`), None: plain TCP
         self.tls = tls
+        #: the certificate names whose frames are taken (None: every client's)
+        self.senders = None if senders is None else frozenset(senders)
         #: when each refused address was last logged (monotonic), at most MAX_LOGGED_ADDRESSES
         self._refusals_logged: dict[str, float] = {}
         self.clients: list[_Client] = []
@@ -442,6 +448,9 @@ class SocketcandServer(Endpoint):
 
         match = SEND.match(line)
         peer = client.address
+        if self.senders is not None and client.identity not in self.senders:
+            who = client.identity or "no certificate"
+            return [CommandRejectedError("not_sender", f"from {peer} ({who}): only watches", peer)]
         if match is None:
             return [CommandRejectedError("malformed", f"from {peer}: {line[:60]}", peer)]
         id_text, dlc_text, data_text = match.groups()
