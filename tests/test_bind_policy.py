@@ -28,9 +28,11 @@ from typing import Any
 import pytest
 import yaml
 
-from hilgw.endpoints.can.socketcand import SocketcandServer
+from hilgw.endpoints.can.endpoint import CanEndpoint
+from hilgw.endpoints.can.socketcand import MAX_LOGGED_ADDRESSES, SocketcandServer
 from hilgw.endpoints.modbus.endpoint import ModbusEndpoint
 from hilgw.launch import build_gateway
+from hilgw.profile.artifacts import build_artifacts
 from hilgw.profile.loader import load_profile
 from hilgw.profile.problems import ProfileError
 from livegateway import Running, free_port, wait_for
@@ -349,3 +351,25 @@ def test_an_allowed_loopback_address_is_served_and_another_refused() -> None:
                 sock.connect(("127.0.0.1", server.port))
                 assert sock.recv(256) == expected
         assert wait_for(lambda: server.counters["refused_address"] == 1, 2.0)
+
+
+def test_refusals_are_logged_once_a_minute_per_address_for_a_bounded_number_of_addresses(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """A sweep from many addresses (or one address hammering) costs a bounded memory
+    and a bounded log; every refusal is still counted."""
+    profile = load_profile()
+    layout = build_artifacts(profile).can
+    size = 1 + max(s.channel.index for f in layout.frames for s in f.signals)
+    endpoint = CanEndpoint(layout, [0.0] * size, interface="virtual", channel="unused")
+    server = SocketcandServer(endpoint)  # not started: its refusals are fed by hand
+    caplog.set_level(logging.WARNING, logger="hilgw.endpoints.can.socketcand")
+    sweep = [f"10.232.{k // 250}.{k % 250 + 1}" for k in range(MAX_LOGGED_ADDRESSES + 44)]
+    for host in sweep + sweep[:10]:
+        server._refused("refused_address", host, "not in allowed_clients")
+    assert server.counters["refused_address"] == len(sweep) + 10
+    assert server.counters["refused"] == len(sweep) + 10
+    logged = [r for r in caplog.records if "refused a connection" in r.getMessage()]
+    assert len(logged) == MAX_LOGGED_ADDRESSES  # the first ones, once each
+    assert len(server._refusals_logged) == MAX_LOGGED_ADDRESSES
+    assert server.counters["refusals_not_logged"] == 44
