@@ -40,7 +40,7 @@ SEND_S = 2.0
 class Hall:
     directory: Path
     router: str  # the router's endpoint as clients dial it (a name its certificate has)
-    bench_out: Path
+    bench: str  # the bench's own listener, for peers that dial it directly
 
 
 def _init(directory: Path, *benches: str) -> subprocess.CompletedProcess[str]:
@@ -132,7 +132,7 @@ def hall(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Hall]:
             "600",
         ]
         with _process(bench_args, root / "bench.log") as bench:
-            hall = Hall(directory, router, root / "bench.log")
+            hall = Hall(directory, router, f"tcp/localhost:{bench_port}")
             deadline = time.monotonic() + START_TIMEOUT_S
             while _health(hall) is None:
                 assert bench.poll() is None, (root / "bench.log").read_text("utf-8", "replace")
@@ -142,8 +142,11 @@ def hall(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Hall]:
             assert bench.poll() is None, "the bench died during the tests"
 
 
-def _session(hall: Hall, identity: str) -> Any:
-    return open_session(tool_params([hall.router], hall.directory, identity))
+def _session(hall: Hall, identity: str, direct: bool = False) -> Any:
+    """A client session as ``identity``: through the router, or ``direct`` to the bench."""
+    return open_session(
+        tool_params([hall.bench if direct else hall.router], hall.directory, identity)
+    )
 
 
 def _health(hall: Hall, identity: str = "observer") -> dict[str, Any] | None:
@@ -165,8 +168,10 @@ def _accepted(hall: Hall) -> int:
 
 
 def _frame(seq: int) -> str:
-    """A well-formed controller frame: heartbeat and the static mode it holds."""
-    return json.dumps({"heartbeat": seq % 256, "governor_mode": 3, "loading_mode": 1})
+    """A well-formed controller frame without a heartbeat: the bench accepts (counts) it,
+    but a burst of them does not arm the watchdog, which would trip the bench when the
+    burst ends and spoil the closed loop the last test runs."""
+    return json.dumps({"governor_mode": 3, "loading_mode": 1 + seq % 2})
 
 
 def _send_commands(session: Any, key: str = "hilgw/b1/cmd") -> int:
@@ -256,8 +261,13 @@ def test_an_observer_watches_but_its_commands_never_reach_the_bench(hall: Hall) 
     assert after == before, f"{after - before} of the observer's {sent} frames were accepted"
 
 
-def test_the_other_benchs_controller_cannot_command_this_bench(hall: Hall) -> None:
-    intruder = _session(hall, "controller-b2")
+@pytest.mark.parametrize("direct", [False, True], ids=["via the router", "dialling the bench"])
+@pytest.mark.parametrize("identity", ["controller-b2", "observer", "controller-b1"])
+def test_only_the_benchs_own_controller_may_command_it(
+    hall: Hall, identity: str, direct: bool
+) -> None:
+    """Frames reach the bench from its own controller only, whichever way they come."""
+    intruder = _session(hall, identity, direct)
     try:
         before = _accepted(hall)
         sent = _send_commands(intruder)
@@ -265,7 +275,11 @@ def test_the_other_benchs_controller_cannot_command_this_bench(hall: Hall) -> No
         after = _accepted(hall)
     finally:
         intruder.close()
-    assert sent > 100 and after == before
+    assert sent > 100
+    if identity == "controller-b1":
+        assert after - before > sent // 2, f"{after - before} of {sent} frames accepted"
+    else:
+        assert after == before, f"{after - before} of {sent} frames accepted"
 
 
 def test_a_bench_cannot_publish_under_another_benchs_keys(hall: Hall) -> None:
