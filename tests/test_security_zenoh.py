@@ -194,7 +194,19 @@ def test_init_makes_every_role_and_completes_a_hall_without_reissuing(tmp_path: 
         assert {f"{stem}.pem", f"{stem}-key.pem"} <= names
     for key in tmp_path.glob("*-key.pem"):
         assert key.stat().st_mode & 0o077 == 0, f"{key.name} is readable by others"
-    assert "access_control" in first.stdout and "bench-b1.pem" in first.stdout  # the snippet
+    # the snippet it prints is a profile section that profile check accepts
+    snippet = first.stdout[first.stdout.index("# bench b1") :]
+    profile = tmp_path / "b1.yaml"
+    profile.write_text(f"extends: gpu12-hydrobrake\n{snippet}", "utf-8")
+    checked = subprocess.run(
+        [*HILGW, "profile", "check", str(profile)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert checked.returncode == 0, checked.stderr
+    assert "access_control" in snippet and "senders: [controller-b1]" in snippet
     router_pem = (tmp_path / "router.pem").read_bytes()
     again = _init(tmp_path, "b1", "b3")
     assert again.returncode == 0, again.stderr

@@ -78,18 +78,28 @@ def snippet(directory: Path, bench: str, prefix: str) -> str:
     import yaml
 
     from hilgw.endpoints.zenoh.params import ZenohParams
+    from hilgw.security.roles import bench_identity, controller_identity
     from hilgw.security.zenoh_access import Hall, secure_bench
 
-    params = secure_bench(
-        ZenohParams(prefix=prefix, connect=["tcp/localhost:7447"]),
-        Hall.open(directory.resolve()),
-        bench,
-    )
+    hall = Hall.open(directory.resolve())
+    params = secure_bench(ZenohParams(prefix=prefix, connect=["tcp/localhost:7447"]), hall, bench)
     zenoh = params.model_dump(include={"listen", "connect", "tls", "access_control"})
+    cert, key = hall.credentials(bench_identity(bench))
+    # socketcand behind the same certificates: the bench's controller sends, the rest watch
+    socketcand = {
+        "tls": {
+            "certificate": str(cert),
+            "private_key": str(key),
+            "ca": str(hall.ca),
+            "senders": [controller_identity(bench).name],
+        }
+    }
+    endpoints = {"zenoh": zenoh, "can": {"socketcand": socketcand}}
     body = yaml.safe_dump(
-        {"endpoints": {"zenoh": zenoh}}, sort_keys=False, width=100, default_flow_style=None
+        {"endpoints": endpoints}, sort_keys=False, width=100, default_flow_style=None
     )
     return (
         f"# bench {bench} behind the hall's router, mutual TLS and access control "
-        f"(or: hilgw run --bench-id {bench} --security {directory})\n{body}"
+        f"(Zenoh: or hilgw run --bench-id {bench} --security {directory}); socketcand "
+        f"behind TLS (python-can reaches it through a client-side stunnel)\n{body}"
     )
