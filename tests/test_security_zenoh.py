@@ -462,10 +462,47 @@ def test_watch_sees_the_hall_as_its_observer(hall: Hall) -> None:
 def test_profile_check_warns_about_a_zenoh_listener_open_without_authentication(
     tmp_path: Path, zenoh: dict[str, Any], field: str | None
 ) -> None:
+    _check_warns(tmp_path, {"zenoh": zenoh}, field)
+
+
+@pytest.mark.parametrize(
+    ("opcua", "field"),
+    [
+        ({"host": "0.0.0.0"}, "endpoints.opcua.security.policies"),
+        (
+            {
+                "host": "10.231.0.1",
+                "writable_from_remote": True,
+                "security": {
+                    "policies": ["Basic256Sha256_SignAndEncrypt"],
+                    "certificate": "{pki}/bench-b1.pem",
+                    "private_key": "{pki}/bench-b1-key.pem",
+                },
+            },
+            "endpoints.opcua.writable_from_remote",
+        ),
+        ({"host": "127.0.0.1", "writable_from_remote": True}, None),
+    ],
+)
+def test_profile_check_warns_about_an_opcua_server_open_to_anonymous_clients(
+    tmp_path: Path, opcua: dict[str, Any], field: str | None
+) -> None:
+    opcua = json.loads(json.dumps(opcua))  # its own copy: the parameter is shared
+    security = opcua.get("security")
+    if security is not None:  # the server's certificate: one of a hall's
+        assert _init(tmp_path / "pki", "b1").returncode == 0
+        for key in ("certificate", "private_key"):
+            security[key] = security[key].format(pki=tmp_path / "pki")
+    _check_warns(tmp_path, {"opcua": opcua}, field)
+
+
+def _check_warns(tmp_path: Path, endpoints: dict[str, Any], field: str | None) -> None:
+    """``profile check`` of the default bench with ``endpoints``: exit 0, and exactly one
+    warning, at ``field`` (None: none)."""
     import yaml
 
     path = tmp_path / "hall.yaml"
-    path.write_text(yaml.safe_dump({"extends": "gpu12-hydrobrake", "endpoints": {"zenoh": zenoh}}))
+    path.write_text(yaml.safe_dump({"extends": "gpu12-hydrobrake", "endpoints": endpoints}))
     done = subprocess.run(
         [*HILGW, "profile", "check", str(path)],
         capture_output=True,

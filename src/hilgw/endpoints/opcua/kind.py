@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from hilgw.channels.registry import ChannelRegistry
-from hilgw.endpoints.opcua.params import OpcUaParams
+from hilgw.endpoints.opcua.params import OpcUaParams, opcua_exposure
 from hilgw.endpoints.opcua.space import AddressSpace, build_address_space
 from hilgw.endpoints.registry import EndpointContext, EndpointKind, EndpointOverrides
 
@@ -57,4 +57,5 @@ KIND = EndpointKind(
     add_options=_add_options,
     overrides=_overrides,
     description="OPC UA server (asyncua, a server process of its own)",
+    exposure=opcua_exposure,
 )

@@ -96,3 +96,31 @@ class OpcUaParams(EndpointParams):
     def url(self) -> str:
         """The endpoint URL clients connect to (with the configured port)."""
         return f"opc.tcp://{self.host}:{self.port}"
+
+
+def opcua_exposure(params: OpcUaParams) -> list[tuple[str, str]]:
+    """``hilgw profile check``'s warnings (:mod:`hilgw.profile.exposure`): a server the
+    network reaches that lets anonymous clients in (to read; with ``writable_from_remote``
+    to write commands too)."""
+    from hilgw.endpoints.listeners import is_loopback_host
+
+    if is_loopback_host(params.host):
+        return []
+    found: list[tuple[str, str]] = []
+    if params.writable_from_remote:
+        found.append(
+            (
+                "writable_from_remote",
+                f"OPC UA on {params.host}: anonymous clients from the network may write "
+                "commands (users over Basic256Sha256_SignAndEncrypt authenticate them)",
+            )
+        )
+    if "none" in params.security.policies:
+        found.append(
+            (
+                "security.policies",
+                f"OPC UA on {params.host} offers the none policy: anyone on the network "
+                "reads every channel unauthenticated and unencrypted",
+            )
+        )
+    return found
