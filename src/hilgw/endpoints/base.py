@@ -25,11 +25,18 @@ from abc import ABC, abstractmethod
 from collections import Counter
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal, Protocol
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol
 
 from hilgw.endpoints.fault_pipeline import MAX_DELAYED_MESSAGES, BusMessage, FaultPipeline
 from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.errors import CommandRejectedError, ConfigError
+
+if TYPE_CHECKING:
+    from hilgw.runtime.audit import AuditEntry
+
+#: refusals one endpoint keeps for the audit log between two hand-overs (the gateway
+#: takes them after every poll); beyond, they are only counted (``take_refusals``)
+MAX_REFUSALS_KEPT = 64
 
 
 @dataclass(frozen=True, slots=True)
@@ -147,6 +154,10 @@ class Endpoint(ABC):
         self._suppressed: str | None = None
         #: bench time of the last publish (received faults hold messages from it)
         self._bench_time_s = 0.0
+        #: refusals since the gateway last took them, for the audit log (bounded), and
+        #: how many did not fit
+        self._refusals: list[CommandRejectedError] = []
+        self._refusals_lost = 0
 
     def inject_fault(self, fault_id: str, fault: BusFault) -> None:
         """Start a bus fault (one the endpoint kind supports) on this endpoint."""
@@ -206,7 +217,8 @@ class Endpoint(ABC):
 
     def poll(self, timeout_s: float = 0.0) -> list[CommandUpdate]:
         """Every command received since the last poll (received messages whose delay is
-        over among them); rejected ones are only counted."""
+        over among them); rejected ones are counted and kept for the audit log
+        (:meth:`take_refusals`)."""
         updates: list[CommandUpdate] = []
         items = self._poll_internal(timeout_s)
         if self._pipeline.rx_due:  # a new list: the kind's may be its own
@@ -216,10 +228,31 @@ class Endpoint(ABC):
                 self.counters[f"rejected_{item.reason}"] += 1
                 self.counters["rejected"] += 1
                 self.last_rejection = str(item)
+                self._note_refusal(item)
             else:
                 self.counters["accepted"] += 1
                 updates.append(item)
         return updates
+
+    def _note_refusal(self, error: CommandRejectedError) -> None:
+        """Keep a refusal for the audit log (already counted: kinds whose refusals are
+        counted elsewhere, Modbus's server process, call this directly)."""
+        if len(self._refusals) < MAX_REFUSALS_KEPT:
+            self._refusals.append(error)
+        else:
+            self._refusals_lost += 1
+
+    def take_refusals(self) -> tuple[list[CommandRejectedError], int]:
+        """The refusals since the last call (at most :data:`MAX_REFUSALS_KEPT`) and how
+        many more there were; the gateway takes them after every poll."""
+        refusals, lost = self._refusals, self._refusals_lost
+        if refusals or lost:
+            self._refusals, self._refusals_lost = [], 0
+        return refusals, lost
+
+    def audit(self, entry: AuditEntry) -> None:  # noqa: B027 - optional hook
+        """An entry of the gateway's audit log, once as it is logged; the recorder
+        overrides this (audit.csv)."""
 
     def publish(self, t_s: float) -> int:
         """Send whatever is due at bench time ``t_s``; returns how many messages went out.

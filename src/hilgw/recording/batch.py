@@ -11,9 +11,13 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from hilgw.runtime.audit import AuditEntry
 
 #: how long the writer thread sleeps between pieces of work: a sleep (not ``sleep(0)``,
 #: after which the writer may take the GIL straight back) lets the cycle thread run
@@ -64,6 +68,8 @@ class Batch:
     commands: list[tuple[float, tuple[float, ...]]] = field(default_factory=list)
     events: list[tuple[float, str, str]] = field(default_factory=list)
     frames: list[Frame] = field(default_factory=list)
+    #: the command audit log's new entries (audit.csv: one file, never split or shed)
+    audit: list[AuditEntry] = field(default_factory=list)
     #: bench time of the first cycle in the batch (nan until one was recorded)
     start_s: float = math.nan
     #: the part ends with this batch (time rotation): the next batch starts a new file
@@ -83,6 +89,7 @@ class Batch:
 
     @property
     def is_empty(self) -> bool:
+        """Nothing for the part's files (audit entries go to audit.csv, not to a part)."""
         return not (self.rows or self.rcp or self.commands or self.events or self.frames)
 
     def add_scp(self, t_s: float, values: Sequence[float], status: Sequence[int]) -> None:

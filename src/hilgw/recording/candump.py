@@ -8,24 +8,22 @@ times as candump writes them; bench time = timestamp - the TDMS root's
 
 from __future__ import annotations
 
-import io
-import os
 from pathlib import Path
 from typing import Any
 
 from hilgw.recording.batch import Frame, yield_gil
+from hilgw.recording.text_file import BufferedTextFile
 
 FRAMES_PER_CHUNK = 200
 
 
-class CandumpPart:
+class CandumpPart(BufferedTextFile):
     """One open candump log."""
 
     def __init__(self, path: Path, channel: str, start_epoch_s: float) -> None:
         import can
 
-        self._file = path.open("w", encoding="ascii", newline="\n")
-        self._text = io.StringIO()  # a batch's lines, appended to the file in one write
+        super().__init__(path, encoding="ascii", newline="\n")  # a batch's lines, one write
         self._writer: Any = can.io.CanutilsLogWriter(self._text, channel=channel)
         self._message = can.Message
         self.start_epoch_s = start_epoch_s
@@ -50,23 +48,5 @@ class CandumpPart:
                 )
             )
 
-    @property
-    def bytes_written(self) -> int:
-        return self._file.tell()
-
-    def flush(self) -> None:
-        text = self._text
-        if text.tell():
-            self._file.write(text.getvalue())
-            text.seek(0)
-            text.truncate()
-        self._file.flush()
-
-    def sync(self) -> None:
-        os.fsync(self._file.fileno())
-
-    def close(self) -> None:
-        self.flush()
-        self.sync()
+    def _release(self) -> None:
         self._writer.stop()  # closes the in-memory text
-        self._file.close()

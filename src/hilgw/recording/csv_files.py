@@ -10,6 +10,11 @@
   values in force at the start of every part);
 - ``events.csv``: ``time_s, kind, text``, a row per event (quoted by the csv module, so
   commas or newlines in a text cannot break the file).
+
+One file per recording, not per part: ``audit.csv`` (:class:`AuditCsv`), the command
+audit log's entries (:data:`hilgw.runtime.audit.CSV_HEADER`), appended and fsynced with
+every batch that has any: it is small (rate-limited at its source) and one file is what
+an auditor reads.
 Floats are written with ``repr`` (exact; ``nan``/``inf`` as such). Rows are formatted a
 few at a time, yielding the GIL between, so the 1 kHz cycle thread is never held long,
 into memory; ``flush`` appends a batch's text with one write per file, so a kill leaves
@@ -29,6 +34,8 @@ import numpy as np
 
 from hilgw.recording.batch import Batch, yield_gil
 from hilgw.recording.layout import RecordingLayout
+from hilgw.recording.text_file import BufferedTextFile
+from hilgw.runtime.audit import CSV_HEADER, AuditEntry
 
 ROWS_PER_CHUNK = 5
 
@@ -93,3 +100,26 @@ class CsvPart:
         self.sync()
         for f in self._files.values():
             f.close()
+
+
+class AuditCsv(BufferedTextFile):
+    """``audit.csv`` of a recording: the header at the start, rows as entries arrive."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__(path)
+        self.path = path
+        self._writer = csv.writer(self._text)
+        self._writer.writerow(CSV_HEADER)
+        self.rows = 0
+        self.flush()
+
+    def write(self, entries: list[AuditEntry]) -> None:
+        """Format ``entries`` (a few at a time, yielding the GIL between) and append them
+        with one write."""
+        writer = self._writer
+        chunk = 4 * ROWS_PER_CHUNK
+        for start in range(0, len(entries), chunk):
+            writer.writerows(entry.row() for entry in entries[start : start + chunk])
+            yield_gil()
+        self.rows += len(entries)
+        self.flush()

@@ -38,11 +38,15 @@ from hilgw.recording.writer import RecordingWriter
 
 #: the longest RCP gap written as NaN samples; a longer one ends the part (bench seconds)
 NAN_FILL_MAX_S = 5.0
+#: audit entries one batch (about a second) holds for audit.csv; beyond, counted
+#: ``audit_shed`` (the log is rate-limited at its source, so this is a backstop)
+MAX_AUDIT_PER_BATCH = 2000
 
 if TYPE_CHECKING:
     import can
 
     from hilgw.endpoints.can.endpoint import CanEndpoint
+    from hilgw.runtime.audit import AuditEntry
     from hilgw.runtime.gateway import Gateway
 
 
@@ -147,6 +151,7 @@ class RecorderEndpoint(Endpoint):
             out["rcp_blocks_shed"] = writer.rcp_blocks_shed
             out["scp_rows_shed"] = writer.scp_rows_shed
             out["can_frames_shed"] = writer.frames_shed
+            out["audit_rows"] = writer.audit_rows
         return out
 
     # -- what the runtime drives --
@@ -207,6 +212,14 @@ class RecorderEndpoint(Endpoint):
         """Kept for the ``events`` group and events.csv."""
         self._batch.events.append((t_s, str(kind), str(text)))
 
+    def audit(self, entry: AuditEntry) -> None:
+        """Kept for audit.csv (at most MAX_AUDIT_PER_BATCH a batch; the rest counted)."""
+        entries = self._batch.audit
+        if len(entries) < MAX_AUDIT_PER_BATCH:
+            entries.append(entry)
+        else:
+            self.counters["audit_shed"] += 1
+
     def _flush_internal(self) -> int:
         """Lockstep idles between grants: still write about once a second."""
         if self.writer is not None and time.monotonic() >= self._next_flush_s:
@@ -262,6 +275,7 @@ class RecorderEndpoint(Endpoint):
         counters["rcp_blocks"] += len(batch.rcp)
         counters["can_frames"] += len(batch.frames)
         counters["events"] += len(batch.events)
+        counters["audit_entries"] += len(batch.audit)
         counters["batches"] += 1
 
 

@@ -12,14 +12,18 @@ machine, a slow disk), the queue sheds the oldest waiting data instead of holdin
 of it unwritten: with more than ``RCP_WAITING_BATCHES`` batches waiting, the oldest
 waiting one's RCP blocks (the bulk of the data) are dropped and become a marked NaN gap
 in the TDMS file; with more than ``WAITING_BATCHES``, its SCP rows and CAN frames too.
-Commands, events and part ends are always written. Everything shed is counted. Without
-real time (``fast``, ``lockstep``: no deadline to keep) ``submit`` waits instead while
-``WAITING_BATCHES`` are waiting, so an offline recording is complete.
+Commands, events, audit entries and part ends are always written. Everything shed is
+counted. Without real time (``fast``, ``lockstep``: no deadline to keep) ``submit``
+waits instead while ``WAITING_BATCHES`` are waiting, so an offline recording is complete.
 
 ``recording.json`` is written when the recording starts (the first part's file names),
 after every batch written (the files so far, how far they reach, the gaps) and at the
 stop (``"complete": true``), each time to a temporary file renamed over the old one, so
 a kill leaves the previous or the new manifest, never half of one.
+
+``audit.csv`` (the command audit log, :mod:`hilgw.runtime.audit`) is one file for the
+whole recording, opened with its header at the start and appended, flushed and fsynced
+with every batch that brings entries (a kill loses at most the last second of them).
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ from typing import Any
 
 from hilgw.recording.batch import Batch
 from hilgw.recording.candump import CandumpPart
-from hilgw.recording.csv_files import CsvPart
+from hilgw.recording.csv_files import AuditCsv, CsvPart
 from hilgw.recording.layout import Properties, RecordingLayout
 from hilgw.recording.mdf4 import Mdf4Part
 from hilgw.recording.params import RecordParams
@@ -52,6 +56,7 @@ WAITING_BATCHES = 8
 
 
 CSV_KINDS = ("scp", "commands", "events")
+AUDIT_FILE = "audit.csv"
 
 
 def part_paths(params: RecordParams, number: int, can_log: bool) -> list[Path]:
@@ -181,9 +186,18 @@ class RecordingWriter:
         self.write_s_last = 0.0
         self.write_s_max = 0.0
         self.bytes_written = 0
+        self._audit: AuditCsv | None = None
+        #: audit entries written to audit.csv
+        self.audit_rows = 0
 
     def start(self) -> None:
         self.params.directory.mkdir(parents=True, exist_ok=True)
+        try:
+            self._audit = AuditCsv(self.params.directory / AUDIT_FILE)
+        except OSError as exc:
+            self.errors += 1
+            self.last_error = str(exc)
+            log.error("recording: %s", exc)
         self._write_manifest(complete=False)
         self._thread = threading.Thread(target=self._loop, name="hilgw-recorder", daemon=True)
         self._thread.start()
@@ -253,8 +267,22 @@ class RecordingWriter:
             if not batch.is_empty or batch.part_end:
                 self._write_manifest(complete=False)
         self._close_part()
+        audit, self._audit = self._audit, None
+        if audit is not None:
+            try:
+                audit.close()
+            except OSError as exc:
+                self.errors += 1
+                self.last_error = str(exc)
+                log.error("recording: closing %s: %s", AUDIT_FILE, exc)
 
     def _write(self, batch: Batch) -> None:
+        audit = self._audit
+        if batch.audit and audit is not None:
+            audit.write(batch.audit)
+            if self.params.fsync:
+                audit.sync()
+            self.audit_rows = audit.rows
         if batch.is_empty and not batch.part_end:
             return
         last = batch.commands[-1][1] if batch.commands else None
@@ -319,6 +347,7 @@ class RecordingWriter:
         return {
             **self.root,
             "files": [path.name for path in files],
+            "audit": AUDIT_FILE,
             "complete": complete,
             "written_to_s": written if math.isfinite(written) else None,
             "errors": self.errors,

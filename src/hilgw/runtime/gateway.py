@@ -48,6 +48,7 @@ from hilgw.channels.value_tables import (
 from hilgw.endpoints.base import Endpoint
 from hilgw.profile.artifacts import ProfileArtifacts, build_artifacts, plant_quantities
 from hilgw.profile.schema import Profile
+from hilgw.runtime.audit import AuditEntry, AuditLog
 from hilgw.runtime.bench import Bench
 from hilgw.runtime.clock import (
     Clock,
@@ -118,6 +119,10 @@ class Gateway:
         self.program: Driver | None = None
         #: the run's events, newest kept, rate-limited; endpoints get each logged one once
         self.events = EventLog()
+        #: every accepted and refused command with its source (bounded, rate-limited:
+        #: :mod:`hilgw.runtime.audit`); endpoints get each entry once (the recorder)
+        self.audit = AuditLog()
+        self.audit.on_entry = self._hand_out_audit
         #: how long each cycle's own work took (its start to the end of publishing), in
         #: wall time and in the cycle thread's CPU time: where the first is much longer,
         #: the machine (or another thread holding the GIL) took the core, not the work
@@ -147,10 +152,17 @@ class Gateway:
         t_s = self.clock.bench_time_s
         # under manual control the operator alone steers the internal controllers
         receive = self.controller == "external" or not self.operators.manual
+        audit = self.audit
         for endpoint in self.endpoints:
             for update in endpoint.poll(timeout_s):
+                audit.command(t_s, update.source, update.peer, update.identity, update.values)
                 if receive:
                     self.commands.receive(update.values, t_s)
+            refusals, lost = endpoint.take_refusals()
+            for refused in refusals:
+                audit.refusal(t_s, endpoint.kind, refused.peer, refused.reason, refused.detail)
+            if lost:
+                audit.refusals_lost(lost)
             timeout_s = 0.0
 
     def _idle(self, timeout_s: float) -> None:
@@ -212,6 +224,10 @@ class Gateway:
         for endpoint in self.endpoints:
             endpoint.event(event.kind, event.text, event.t_s)
 
+    def _hand_out_audit(self, entry: AuditEntry) -> None:
+        for endpoint in self.endpoints:
+            endpoint.audit(entry)
+
     def cycle(self, periods: int = 1) -> None:
         """One runtime cycle that advances bench time by ``periods`` cycle periods."""
         if periods > 1:  # skipped cycles: the bench stood still, the controller was not silent
@@ -253,6 +269,7 @@ class Gateway:
             self._events_sent = watchdog.events_total
         for summary in self.events.due_summaries(t_s):
             self._hand_out(summary)
+        self.audit.due(t_s)
         modes = (self.bench.governor.mode, self.bench.dyno.mode)
         if modes != self._modes:
             self._modes = modes
@@ -308,6 +325,7 @@ class Gateway:
             events_evicted=events.evicted,
             active_faults=dict(self.active_faults),
             acquisition=self.acquisition.stats(),
+            audit=self.audit.counts(),
         )
 
     def health(self) -> dict[str, Any]:
@@ -387,11 +405,32 @@ class Gateway:
                 with environment:  # after the endpoints: their processes keep normal scheduling
                     self._loop(duration_s, environment)
             finally:
+                self.close_audit()
                 for endpoint in self.endpoints:
                     endpoint.stop()
         finally:
             environment.restore_signals()
         return self.status()
+
+    def close_audit(self) -> None:
+        """The audit log's open counts (repeats, suppressed refusals) as entries, before
+        the recorder stops, and its totals logged (the end of a run shows them)."""
+        audit = self.audit
+        audit.close(self.clock.bench_time_s)
+        counts = audit.counts()
+        if counts["accepted"] or counts["refused"]:
+            log.info(
+                "audit: %d entries (%d accepted, %d refused commands; %d repeats counted, "
+                "%d refusals suppressed by the rate limit, %d not handed over, %d entries "
+                "fell out of the in-memory log)",
+                counts["entries"],
+                counts["accepted"],
+                counts["refused"],
+                counts["repeats"],
+                counts["suppressed"],
+                counts["overflow"],
+                counts["dropped"],
+            )
 
     def _start_endpoints(self) -> None:
         try:

@@ -12,7 +12,7 @@ uptime), and the endpoint that answers the query formats it on its own worker th
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any, TypedDict
 
 from hilgw.results.json_values import finite, without_nan
@@ -111,6 +111,9 @@ class HealthSnapshot:
     active_faults: dict[str, str]
     #: the RCP stream's lag, overruns and skipped samples
     acquisition: dict[str, int]
+    #: the command audit log's counts (entries, dropped, suppressed ...:
+    #: :meth:`hilgw.runtime.audit.AuditLog.counts`)
+    audit: dict[str, int] = field(default_factory=dict)
 
     def timing(self) -> TimingRecord:
         """The cycle's counts and durations (percentiles computed here, not on the cycle
@@ -152,6 +155,7 @@ class HealthSnapshot:
             },
             "active_faults": self.active_faults,
             "acquisition": self.acquisition,
+            "audit": self.audit,
         }
 
     def to_json(self) -> str:

@@ -155,11 +155,37 @@ class Operators:
             reply = self._scenario_start(request)
         else:
             reply = self._scenario_stop(request.operator)
+        gateway = self.gateway
+        what = request.scenario or ""
+        gateway.audit.operator(
+            gateway.clock.bench_time_s,
+            request.operator,
+            request.action,
+            request.values,
+            accepted=reply.accepted,
+            text=f"{what}: {reply.text}" if what else reply.text,
+            reason="" if reply.accepted else f"{request.action}: {reply.reason}",
+        )
         if not reply.accepted:
-            self.refused(request.operator, reply.text)
+            self._log_refused(request.operator, reply.text)
         return reply
 
     def refused(self, operator: str, reason: str) -> None:
+        """A request the endpoint refused before it reached the desk (a malformed one,
+        a name not allowed): an event and an audit entry (the name as claimed)."""
+        gateway = self.gateway
+        gateway.audit.operator(
+            gateway.clock.bench_time_s,
+            operator,
+            "",
+            {},
+            accepted=False,
+            text=reason,
+            reason="refused_by_endpoint",
+        )
+        self._log_refused(operator, reason)
+
+    def _log_refused(self, operator: str, reason: str) -> None:
         self.gateway.emit(EVENT, f"{operator or '(no operator)'}: refused: {reason}")
 
     def prepare(self, request: OperatorRequest) -> OperatorRequest:

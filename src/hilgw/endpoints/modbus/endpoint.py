@@ -16,7 +16,12 @@ loads it.
   total, and only when it moved and :data:`REJECTION_SYNC_S` passed does it add the
   reasons' increments to ``rejected_<reason>`` and ``rejected`` (so the counters lag
   by at most that much; they are brought up to date at the stop);
-- the pipe: at most :data:`MAX_MESSAGES_PER_POLL` messages (start-up, fault sets applied).
+- the pipe: at most :data:`MAX_MESSAGES_PER_POLL` messages (start-up, fault sets applied);
+- for the audit log: each write record carries its client's ``host:port`` (the
+  update's ``peer``), and at most :data:`MAX_REFUSALS_PER_POLL` refusal records (reason,
+  peer, detail) are taken from the server's refusal ring per poll and handed to the
+  audit (not counted again: the counters above count them); refusals the full ring
+  could not take are handed over as a count.
 
 ``poll_items_max`` is the most items (write records and pipe messages) one poll took.
 
@@ -63,6 +68,8 @@ MAX_MESSAGES_PER_POLL = 4
 #: lag the server's by at most this)
 REJECTION_SYNC_S = 0.1
 REJECTED = STAT_INDEX["rejected"]
+#: refusal records (for the audit log) one poll takes from the server's ring
+MAX_REFUSALS_PER_POLL = 8
 
 
 def device_identity(bench_name: str) -> dict[int, str]:
@@ -105,6 +112,8 @@ class ModbusEndpoint(Endpoint):
         self._rejected_seen = 0
         self._rejections_seen = [0] * len(REJECTIONS)
         self._next_sync_s = 0.0
+        #: the refusal ring's lost count as last handed to the audit
+        self._refusals_lost_seen = 0
 
     def _measurement_slots(self) -> dict[str, tuple[list[int], list[int]]]:
         """Per measurement channel: its word slots and bit slots in the image."""
@@ -178,6 +187,7 @@ class ModbusEndpoint(Endpoint):
         params = self.register_map.params
         self.image = RegisterImage.create(self.layout)
         self._rejected_seen, self._rejections_seen = 0, [0] * len(REJECTIONS)
+        self._refusals_lost_seen = 0
         try:
             self.packer.pack(self.readings, self.image)
             config = ServerConfig(
@@ -208,15 +218,29 @@ class ModbusEndpoint(Endpoint):
         image = self.image
         if image is not None:
             writes = image.writes
-            items.extend(CommandUpdate("modbus", v) for v in writes.take(MAX_WRITES_PER_POLL))
+            items.extend(
+                CommandUpdate("modbus", values, peer)
+                for values, peer in writes.take_with_peers(MAX_WRITES_PER_POLL)
+            )
             if len(items) == MAX_WRITES_PER_POLL and writes.waiting():
                 self.counters["writes_deferred"] += 1
             if int(image.stats[REJECTED]) != self._rejected_seen:
                 self._sync_rejections(image)
+            self._audit_refusals(image)
         taken = len(items) + self._poll_pipe(0.0 if items else timeout_s)
         if taken > self.counters["poll_items_max"]:
             self.counters["poll_items_max"] = taken
         return items
+
+    def _audit_refusals(self, image: RegisterImage) -> None:
+        """Hand the server's refusal records to the audit log (bounded per poll; those
+        left wait for the next polls): two indices read when there are none."""
+        for reason, peer, detail in image.refused.take(MAX_REFUSALS_PER_POLL):
+            self._note_refusal(CommandRejectedError(REJECTIONS[reason], detail, peer))
+        lost = image.refused.lost
+        if lost != self._refusals_lost_seen:
+            self._refusals_lost += lost - self._refusals_lost_seen
+            self._refusals_lost_seen = lost
 
     def _poll_pipe(self, timeout_s: float) -> int:
         conn = self.conn

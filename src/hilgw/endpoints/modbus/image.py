@@ -15,7 +15,7 @@ whatever the clients send: the server's statistics and its refusals counted by r
 request), and the ring of accepted writes (:mod:`writes`).
 
 Layout: uint64 sequence | int64 statistics[STATS] | int64 rejections[REJECTIONS] |
-uint16 words[n_words] | uint8 bits[n_bits] | pad to 8 | write queue.
+uint16 words[n_words] | uint8 bits[n_bits] | pad to 8 | write queue | refusal queue.
 """
 
 from __future__ import annotations
@@ -29,7 +29,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hilgw.endpoints.modbus.register_map import RegisterMap
-from hilgw.endpoints.modbus.writes import WRITE_QUEUE_SLOTS, WriteQueue, queue_size
+from hilgw.endpoints.modbus.writes import (
+    REFUSAL_QUEUE_SLOTS,
+    WRITE_QUEUE_SLOTS,
+    RefusalQueue,
+    WriteQueue,
+    queue_size,
+    refusal_queue_size,
+)
 
 STATS = (
     "requests",
@@ -122,8 +129,12 @@ class ImageLayout:
         return (end + 7) // 8 * 8
 
     @property
-    def size(self) -> int:
+    def refusals_offset(self) -> int:
         return self.queue_offset + queue_size(len(self.commands), self.write_slots)
+
+    @property
+    def size(self) -> int:
+        return self.refusals_offset + refusal_queue_size(REFUSAL_QUEUE_SLOTS)
 
 
 class RegisterImage:
@@ -147,6 +158,8 @@ class RegisterImage:
         )
         #: accepted writes, server -> cycle
         self.writes = WriteQueue(buf, layout.queue_offset, layout.commands, layout.write_slots)
+        #: refusals with their peer and detail, server -> cycle (the audit log's)
+        self.refused = RefusalQueue(buf, layout.refusals_offset, REFUSAL_QUEUE_SLOTS)
         #: slots the writes leave unchanged (the writer's side; None: refresh everything)
         self.held: HeldSlots | None = None
         self._kept: tuple[HeldSlots, NDArray[np.uint16], NDArray[np.uint8]] | None = None
@@ -159,6 +172,7 @@ class RegisterImage:
         image.stats[:] = 0
         image.rejections[:] = 0
         image.writes.reset()
+        image.refused.reset()
         return image
 
     @classmethod
@@ -209,6 +223,7 @@ class RegisterImage:
     def close(self) -> None:
         # drop the numpy views first: SharedMemory.close refuses while buffers are exported
         self.writes.release()
+        self.refused.release()
         del self.sequence, self.stats, self.rejections, self.words, self.bits
         with contextlib.suppress(BufferError):  # a view held elsewhere: unmapped at exit
             self.memory.close()

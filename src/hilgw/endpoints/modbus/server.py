@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import ipaddress
 import logging
 import socket
@@ -133,6 +134,7 @@ class RequestServer:
         self.stats = image.stats
         self.rejections = image.rejections
         self.writes = image.writes
+        self.refused = image.refused
 
     def count(self, stat: str) -> None:
         self.stats[STAT_INDEX[stat]] += 1
@@ -140,24 +142,27 @@ class RequestServer:
     def set_level(self, stat: str, value: int) -> None:
         self.stats[STAT_INDEX[stat]] = value
 
-    def reject(self, reason: str, detail: str) -> None:
+    def reject(self, reason: str, detail: str, peer: bytes = b"") -> None:
         """Count one refusal by reason (the reason first, then the total the gateway
-        watches, so the gateway never sees a total its reasons do not add up to)."""
-        self.rejections[REJECTION_INDEX.get(reason, OTHER_REASON)] += 1
+        watches, so the gateway never sees a total its reasons do not add up to), and
+        queue it with its peer for the audit log (a full ring counts it lost)."""
+        index = REJECTION_INDEX.get(reason, OTHER_REASON)
+        self.rejections[index] += 1
         self.count("rejected")
+        self.refused.put(index, peer, detail)
         if log.isEnabledFor(logging.DEBUG):
             log.debug("refused (%s): %s", reason, detail)
 
-    def answer(self, pdu: bytes) -> tuple[bytes | None, float]:
-        """The response to one request PDU (None: no answer at all) and how many seconds
-        it is to be held back (a delay fault; 0 otherwise)."""
+    def answer(self, pdu: bytes, peer: bytes = b"") -> tuple[bytes | None, float]:
+        """The response to one request PDU from ``peer`` (None: no answer at all) and
+        how many seconds it is to be held back (a delay fault; 0 otherwise)."""
         self.count("requests")
         if not pdu:
             self.count("dropped_frames")
-            self.reject("empty_pdu", "a frame without a function code")
+            self.reject("empty_pdu", "a frame without a function code", peer)
             return None, 0.0
         if not self.faults:
-            return self.execute(pdu), 0.0
+            return self.execute(pdu, peer), 0.0
         verdict = self.faults.verdict(pdu)
         if verdict.drop:  # read and dropped: nothing executed, no answer
             self.count("fault_unanswered")
@@ -167,35 +172,35 @@ class RequestServer:
         if verdict.exception_code is not None:  # nothing executed
             self.count("fault_exceptions")
             return exception_pdu(pdu[0], verdict.exception_code), verdict.delay_s
-        return self.execute(pdu), verdict.delay_s
+        return self.execute(pdu, peer), verdict.delay_s
 
-    def execute(self, pdu: bytes) -> bytes:
-        """Execute one (non-empty) request PDU: the response; an accepted write is queued
-        for the cycle, a refusal counted."""
+    def execute(self, pdu: bytes, peer: bytes = b"") -> bytes:
+        """Execute one (non-empty) request PDU of ``peer``: the response; an accepted
+        write is queued for the cycle with its peer, a refusal counted."""
         if pdu[0] in WRITE_FUNCTIONS and self.writes.full():  # nothing executed: retry later
             self.count("writes_busy")
             self.count("exceptions")
-            self.reject("device_busy", "the queue of accepted writes to the bench is full")
+            self.reject("device_busy", "the queue of accepted writes to the bench is full", peer)
             return exception_pdu(pdu[0], SERVER_DEVICE_BUSY)
         try:
             outcome = self.space.handle(pdu)
         except ModbusExceptionError as exc:
             self.count("exceptions")
-            self.reject(exc.reason, exc.detail)
+            self.reject(exc.reason, exc.detail, peer)
             return exc.response()
         except Exception as exc:  # a bug must not take the server down: answer 04
             log.exception("request %s failed", pdu.hex())
             self.count("exceptions")
-            self.reject("device_failure", f"{type(exc).__name__}: {exc}")
+            self.reject("device_failure", f"{type(exc).__name__}: {exc}", peer)
             return exception_pdu(pdu[0], SERVER_DEVICE_FAILURE)
         if outcome.commands:
-            self.writes.put(outcome.commands)  # room was checked above (one producer)
+            self.writes.put(outcome.commands, peer)  # room was checked above (one producer)
             self.count("writes_queued")
         return outcome.response
 
-    def dropped(self, error: FramingError) -> None:
+    def dropped(self, error: FramingError, peer: bytes = b"") -> None:
         self.count("dropped_frames")
-        self.reject(error.reason, str(error))
+        self.reject(error.reason, str(error), peer)
 
 
 def _params(name: str, comm_type: CommType, **kwargs: Any) -> CommParams:
@@ -247,6 +252,20 @@ class _Connection(ModbusProtocol):
 
     def callback_new_connection(self) -> ModbusProtocol:  # pragma: no cover - not a listener
         raise RuntimeError("a connection does not accept connections")
+
+    @functools.cached_property
+    def peer(self) -> bytes:
+        """Who is at the other end, for the audit log: ``host:port`` (``[v6]:port``) of
+        a TCP client, the serial device of the line; b"" unknown."""
+        rtu = self.server.params.rtu
+        if not isinstance(self, _TcpConnection):
+            return (rtu.port if rtu is not None else "").encode()
+        transport = self.transport
+        address = transport.get_extra_info("peername") if transport is not None else None
+        if not address:
+            return b""
+        host, port = str(address[0]), address[1]
+        return (f"[{host}]:{port}" if ":" in host else f"{host}:{port}").encode()
 
     def callback_connected(self) -> None:
         pass
@@ -430,7 +449,7 @@ class _TcpConnection(_Connection):
                 try:
                     used, adu = split_mbap(buffer, offset)
                 except FramingError as error:
-                    self.server.dropped(error)
+                    self.server.dropped(error, self.peer)
                     taken += 1
                     if error.close:
                         offset = len(buffer)
@@ -446,12 +465,14 @@ class _TcpConnection(_Connection):
                 taken += 1
                 if adu.unit_id != device_id and adu.unit_id not in TCP_ANY_UNIT:
                     self.server.count("requests")
-                    self.server.reject("unknown_unit", f"unit id {adu.unit_id} is not {device_id}")
+                    self.server.reject(
+                        "unknown_unit", f"unit id {adu.unit_id} is not {device_id}", self.peer
+                    )
                     function = adu.pdu[0] if adu.pdu else 0
                     refusal = exception_pdu(function, GATEWAY_TARGET_FAILED)
                     self.queue(out, encode_mbap(adu.transaction_id, adu.unit_id, refusal), 0.0)
                     continue
-                response, delay_s = self.server.answer(adu.pdu)
+                response, delay_s = self.server.answer(adu.pdu, self.peer)
                 if response is not None:
                     self.queue(out, encode_mbap(adu.transaction_id, adu.unit_id, response), delay_s)
             return bytes(out), taken, False
@@ -522,12 +543,12 @@ class _RtuConnection(_Connection):
         try:
             address, pdu = decode_rtu(frame)
         except FramingError as error:
-            self.server.dropped(error)
+            self.server.dropped(error, self.peer)
             return
         device_id = self.server.params.device_id
         if address not in (device_id, 0):
             return  # another device's frame on a shared line
-        response, delay_s = self.server.answer(pdu)
+        response, delay_s = self.server.answer(pdu, self.peer)
         if response is None or address == 0:  # broadcast: executed, never answered
             return
         self.queue(out, encode_rtu(device_id, response), delay_s)
