@@ -11,6 +11,7 @@ refused one with its reason.
 from __future__ import annotations
 
 import csv
+import json
 import os
 import re
 import shutil
@@ -502,3 +503,35 @@ def test_a_killed_run_keeps_its_audit_up_to_the_last_second(tmp_path: Path) -> N
         (modbus_peer, "accepted"),
         (modbus_peer, "refused"),
     ]
+
+
+def test_zenoh_answers_the_audit_logs_newest_entries_in_a_bounded_reply() -> None:
+    from hilgw.endpoints.zenoh.endpoint import AUDIT_IN_ANSWER
+    from test_zenoh import make_gateway, open_session, query, query_until_answered, zenoh_of
+
+    gateway = make_gateway()
+    endpoint = zenoh_of(gateway)
+    with Running(gateway):
+        session = open_session("peer", list(endpoint.params.listen))
+        try:
+            assert query_until_answered(session, f"{endpoint.root}/meta/audit") == b"[]"
+            session.put(f"{endpoint.root}/cmd/power_setpoint_kw", "4500")
+            session.put(f"{endpoint.root}/cmd/no_such_command", "1")
+            assert wait_for(lambda: gateway.audit.refused >= 1, 5.0)
+            first = json.loads(query(session, f"{endpoint.root}/meta/audit")[0][1])
+
+            def flood() -> None:  # more than an answer holds, from many peers
+                for k in range(3 * AUDIT_IN_ANSWER):
+                    gateway.audit.command(1.0, "modbus", f"127.0.0.1:{k}", "", {"start": 1.0})
+
+            assert gateway.run_on_cycle(flood, 5.0)
+            second = json.loads(query(session, f"{endpoint.root}/meta/audit")[0][1])
+        finally:
+            session.close()
+    assert [(e["source"], e["outcome"], e["commands"], e["reason"]) for e in first] == [
+        ("zenoh", "accepted", {"power_setpoint_kw": 4500.0}, ""),
+        ("zenoh", "refused", {}, "unknown_command"),
+    ]
+    assert "no_such_command" in first[1]["detail"]
+    assert len(second) == AUDIT_IN_ANSWER
+    assert second[-1]["peer"] == f"127.0.0.1:{3 * AUDIT_IN_ANSWER - 1}"  # the newest

@@ -4,7 +4,8 @@ Every cycle ``publish`` puts the SCP channels sampled in that cycle on their own
 the all-SCP snapshot, the blocks of RCP channels that completed (a few channels per
 cycle, so a block never lands in one cycle), the status record at its period and any new
 events. ``poll`` takes commands (validated like on every endpoint) and answers the
-queryables (operator requests, channel metadata, the profile, health, latest values).
+queryables (operator requests, channel metadata, the profile, health, the audit log's
+newest entries, latest values).
 Subscribers and
 queryables use FIFO handlers read from the cycle thread: no Python callbacks run on
 Zenoh's threads, so they never take the GIL from the 1 kHz loop. Payloads: :mod:`codec`.
@@ -56,7 +57,7 @@ import math
 import time
 from collections import deque
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -88,6 +89,9 @@ from hilgw.endpoints.zenoh.keys import KeyEntry
 from hilgw.endpoints.zenoh.params import ZenohParams
 from hilgw.errors import CommandRejectedError, ConfigError, EndpointError
 
+if TYPE_CHECKING:
+    from hilgw.runtime.audit import AuditEntry
+
 log = logging.getLogger(__name__)
 QUEUE = 4096
 RCP_QUEUE_BLOCKS = 4
@@ -110,7 +114,9 @@ MAX_DELAYED_PUTS = 100_000
 #: without targets act on them
 SNAPSHOT_TARGET, STATUS_TARGET = "<snapshot>", "<status>"
 #: the queryables, in the order a poll answers them (operator requests first)
-QUERYABLES = ("op", "meta/channels", "meta/profile", "meta/health", "latest/**")
+QUERYABLES = ("op", "meta/channels", "meta/profile", "meta/health", "meta/audit", "latest/**")
+#: the audit log's newest entries a ``meta/audit`` query is answered with (oldest first)
+AUDIT_IN_ANSWER = 100
 #: command channels an operator request may not set, and why
 NOT_FOR_OPERATORS = {
     "heartbeat": "heartbeat is the external controller's alive counter, not an operator command",
@@ -186,6 +192,8 @@ class ZenohEndpoint(Endpoint):
         self._events: Any = None
         self._commands_sub: Any = None
         self._queryables: list[tuple[str, Any]] = []
+        #: the gateway's newest audit entries (handed over on the cycle thread)
+        self._audit: deque[AuditEntry] = deque(maxlen=AUDIT_IN_ANSWER)
         self._rcp_pending: deque[tuple[int, NDArray[np.float32], int, float]] = deque()
         self._rcp_seen = 0
         # enough puts per cycle to keep up while the RCP system catches up after a stall
@@ -335,6 +343,10 @@ class ZenohEndpoint(Endpoint):
         """Published on ``.../events`` in the next cycle."""
         self._pending_events.append({"time_s": t_s, "kind": kind, "text": text})
 
+    def audit(self, entry: AuditEntry) -> None:
+        """Kept (the newest AUDIT_IN_ANSWER) for the ``meta/audit`` queryable."""
+        self._audit.append(entry)
+
     # -- commands and queries --
 
     def _poll_internal(self, timeout_s: float) -> list[CommandUpdate | CommandRejectedError]:
@@ -404,6 +416,9 @@ class ZenohEndpoint(Endpoint):
             query.drop()
         elif name == "meta/health":
             self._answer_health(key, query)
+        elif name == "meta/audit":  # a copy of references here, JSON on the worker
+            entries = list(self._audit)
+            self._offload(query, lambda: self._reply_audit(key, query, entries))
         else:  # latest/**: the newest sample of every SCP channel the selector matches
             scp = self.acquisition.scp
             readings = (
@@ -566,6 +581,12 @@ class ZenohEndpoint(Endpoint):
         else:
             query.reply(key, cache[1])
         query.drop()
+
+    def _reply_audit(self, key: str, query: Any, entries: list[AuditEntry]) -> None:
+        try:
+            query.reply(key, json.dumps([entry.as_dict() for entry in entries]))
+        finally:
+            query.drop()
 
     def _reply_latest(
         self, query: Any, readings: tuple[list[float], list[float], list[int], list[int]]

@@ -110,6 +110,7 @@ FIXED = {
     "meta/channels": ("metadata_json", "every channel: key, unit, range, rate, snapshot_index"),
     "meta/profile": ("metadata_json", "the device profile"),
     "meta/health": ("metadata_json", "status, timing, endpoints' counters, newest events"),
+    "meta/audit": ("metadata_json", "the command audit log's newest entries (who commanded)"),
     "latest/**": ("scp_sample", "the newest sample of every SCP channel the selector matches"),
     "scp/snapshot": ("snapshot", "every SCP channel, each snapshot_period_s"),
     "scp/overview": ("snapshot", "every SCP channel, each overview_period_s (stations)"),

@@ -24,6 +24,7 @@ FIXED_KEYS = (
     "meta/channels",
     "meta/profile",
     "meta/health",
+    "meta/audit",
     "latest/**",
 )
 
