@@ -31,6 +31,7 @@ import cantools
 import pytest
 from pymodbus.client import ModbusTcpClient
 
+from hilgw.endpoints.audit_entry import CSV_HEADER, AuditEntry
 from hilgw.endpoints.base import MAX_REFUSALS_KEPT, CommandUpdate, Endpoint, OperatorRequest
 from hilgw.endpoints.can.dbc import dbc_text
 from hilgw.endpoints.modbus.endpoint import ModbusEndpoint
@@ -42,12 +43,10 @@ from hilgw.refcontroller.can_link import CanLink
 from hilgw.refcontroller.controller import MEASURED
 from hilgw.runtime.audit import (
     CAPACITY,
-    CSV_HEADER,
     MAX_REFUSAL_KEYS,
     MAX_SOURCES,
     REFUSAL_BURST,
     REFUSALS_PER_WINDOW,
-    AuditEntry,
     AuditLog,
 )
 from livegateway import Running, free_port, wait_for

@@ -32,7 +32,7 @@ from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.errors import CommandRejectedError, ConfigError
 
 if TYPE_CHECKING:
-    from hilgw.runtime.audit import AuditEntry
+    from hilgw.endpoints.audit_entry import AuditEntry
 
 #: refusals one endpoint keeps for the audit log between two hand-overs (the gateway
 #: takes them after every poll); beyond, they are only counted (``take_refusals``)

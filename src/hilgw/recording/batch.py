@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from hilgw.runtime.audit import AuditEntry
+    from hilgw.endpoints.audit_entry import AuditEntry
 
 #: how long the writer thread sleeps between pieces of work: a sleep (not ``sleep(0)``,
 #: after which the writer may take the GIL straight back) lets the cycle thread run

@@ -12,7 +12,7 @@
   commas or newlines in a text cannot break the file).
 
 One file per recording, not per part: ``audit.csv`` (:class:`AuditCsv`), the command
-audit log's entries (:data:`hilgw.runtime.audit.CSV_HEADER`), appended and fsynced with
+audit log's entries (:data:`hilgw.endpoints.audit_entry.CSV_HEADER`), appended and fsynced with
 every batch that has any: it is small (rate-limited at its source) and one file is what
 an auditor reads.
 Floats are written with ``repr`` (exact; ``nan``/``inf`` as such). Rows are formatted a
@@ -32,10 +32,10 @@ from typing import TextIO
 
 import numpy as np
 
+from hilgw.endpoints.audit_entry import CSV_HEADER, AuditEntry
 from hilgw.recording.batch import Batch, yield_gil
 from hilgw.recording.layout import RecordingLayout
 from hilgw.recording.text_file import BufferedTextFile
-from hilgw.runtime.audit import CSV_HEADER, AuditEntry
 
 ROWS_PER_CHUNK = 5
 

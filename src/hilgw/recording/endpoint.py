@@ -45,8 +45,8 @@ MAX_AUDIT_PER_BATCH = 2000
 if TYPE_CHECKING:
     import can
 
+    from hilgw.endpoints.audit_entry import AuditEntry
     from hilgw.endpoints.can.endpoint import CanEndpoint
-    from hilgw.runtime.audit import AuditEntry
     from hilgw.runtime.gateway import Gateway
 
 

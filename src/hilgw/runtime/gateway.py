@@ -45,10 +45,11 @@ from hilgw.channels.value_tables import (
     TIME_MODE_CODES,
     trip_cause_codes,
 )
+from hilgw.endpoints.audit_entry import AuditEntry
 from hilgw.endpoints.base import Endpoint
 from hilgw.profile.artifacts import ProfileArtifacts, build_artifacts, plant_quantities
 from hilgw.profile.schema import Profile
-from hilgw.runtime.audit import AuditEntry, AuditLog
+from hilgw.runtime.audit import AuditLog
 from hilgw.runtime.bench import Bench
 from hilgw.runtime.clock import (
     Clock,

@@ -90,7 +90,7 @@ from hilgw.endpoints.zenoh.params import ZenohParams
 from hilgw.errors import CommandRejectedError, ConfigError, EndpointError
 
 if TYPE_CHECKING:
-    from hilgw.runtime.audit import AuditEntry
+    from hilgw.endpoints.audit_entry import AuditEntry
 
 log = logging.getLogger(__name__)
 QUEUE = 4096
