@@ -350,6 +350,7 @@ def _start_run(record: Path) -> tuple[RunProcess, dict[str, int]]:
         [
             *(sys.executable, "-m", "hilgw.cli", "run", "--controller", "external"),
             *("--time-mode", "realtime", "--record", str(record), "--quiet"),
+            *("--status-json", str(record.parent / "status.json")),
             *("--can-interface", "virtual", "--can-channel", channel),
             *("--socketcand-port", str(socketcand), "--modbus-port", "0"),
             *("--zenoh-listen", "off", "--opcua-port", "-1", "--duration", "120"),
@@ -487,6 +488,8 @@ def test_hilgw_run_records_every_accepted_and_refused_command_with_its_source(
     assert re.search(r"audit: \d+ entries \(\d+ accepted, 2 refused commands", err), err
     manifest = (record / "recording.json").read_text(encoding="utf-8")
     assert '"audit": "audit.csv"' in manifest
+    counts = json.loads((tmp_path / "status.json").read_text(encoding="utf-8"))["audit"]
+    assert counts["refused"] == 2 and counts["accepted"] >= 3 and counts["dropped"] == 0
 
 
 def test_a_killed_run_keeps_its_audit_up_to_the_last_second(tmp_path: Path) -> None:

@@ -113,7 +113,8 @@ def add_record_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="DIR",
         help="record the run continuously to DIR: run.tdms (SCP, RCP, commands, events), "
-        "scp.csv, commands.csv, events.csv and can.log (candump), flushed every second",
+        "scp.csv, commands.csv, events.csv, audit.csv (every command taken or refused, "
+        "with its source) and can.log (candump), flushed every second",
     )
     parser.add_argument(
         "--record-rotate-s",

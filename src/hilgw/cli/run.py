@@ -229,6 +229,7 @@ def run(args: argparse.Namespace) -> int:
             "event_log": health["event_log"],
             "acquisition": health["acquisition"],
             "active_faults": dict(gateway.active_faults),
+            "audit": health["audit"],
         }
         args.status_json.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
     return code

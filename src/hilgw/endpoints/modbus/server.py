@@ -434,7 +434,7 @@ class _TcpConnection(_Connection):
 
     def _refuse(self, reason: str, detail: str) -> None:
         self.server.count("refused_connections")
-        self.server.reject(reason, detail)
+        self.server.reject(reason, detail, self.peer)  # the audit log names who it was
         self.close()
 
     def take_frames(self, limit: int) -> tuple[bytes, int, bool]:
