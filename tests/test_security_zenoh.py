@@ -43,11 +43,18 @@ class Hall:
     bench: str  # the bench's own listener, for peers that dial it directly
 
 
+def _hilgw(*args: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess[str]:
+    """``hilgw ARGS`` as a process, to its end."""
+    return subprocess.run(
+        [*HILGW, *args], capture_output=True, text=True, timeout=timeout_s, check=False
+    )
+
+
 def _init(directory: Path, *benches: str) -> subprocess.CompletedProcess[str]:
-    args = [*HILGW, "security", "init", str(directory)]
+    args = ["security", "init", str(directory)]
     for bench in benches:
         args += ["--bench", bench]
-    return subprocess.run(args, capture_output=True, text=True, timeout=60, check=False)
+    return _hilgw(*args, timeout_s=60.0)
 
 
 @contextlib.contextmanager
@@ -198,13 +205,7 @@ def test_init_makes_every_role_and_completes_a_hall_without_reissuing(tmp_path: 
     snippet = first.stdout[first.stdout.index("# bench b1") :]
     profile = tmp_path / "b1.yaml"
     profile.write_text(f"extends: gpu12-hydrobrake\n{snippet}", "utf-8")
-    checked = subprocess.run(
-        [*HILGW, "profile", "check", str(profile)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
+    checked = _hilgw("profile", "check", str(profile))
     assert checked.returncode == 0, checked.stderr
     assert "access_control" in snippet and "senders: [controller-b1]" in snippet
     router_pem = (tmp_path / "router.pem").read_bytes()
@@ -216,13 +217,7 @@ def test_init_makes_every_role_and_completes_a_hall_without_reissuing(tmp_path: 
 
 
 def test_a_run_without_the_halls_files_says_what_to_do(tmp_path: Path) -> None:
-    done = subprocess.run(
-        [*HILGW, "run", "--security", str(tmp_path / "nowhere"), "--duration", "1"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
+    done = _hilgw("run", "--security", str(tmp_path / "nowhere"), "--duration", "1")
     assert done.returncode == 2, done.stderr
     assert "hilgw security init" in done.stderr and "--security" in done.stderr
 
@@ -422,22 +417,10 @@ def test_a_station_joins_the_hall_as_its_certificate_allows(
 
 
 def test_watch_sees_the_hall_as_its_observer(hall: Hall) -> None:
-    watched = subprocess.run(
-        [
-            *HILGW,
-            "watch",
-            "hilgw/*/status",
-            "--connect",
-            hall.router,
-            "--security",
-            str(hall.directory),
-            "--duration",
-            "3",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=False,
+    watched = _hilgw(
+        *("watch", "hilgw/*/status", "--connect", hall.router),
+        *("--security", str(hall.directory), "--duration", "3"),
+        timeout_s=60.0,
     )
     assert watched.returncode == 0, watched.stderr
     assert "hilgw/b1/status" in watched.stdout and "tls/localhost" in watched.stderr
@@ -503,13 +486,7 @@ def _check_warns(tmp_path: Path, endpoints: dict[str, Any], field: str | None) -
 
     path = tmp_path / "hall.yaml"
     path.write_text(yaml.safe_dump({"extends": "gpu12-hydrobrake", "endpoints": endpoints}))
-    done = subprocess.run(
-        [*HILGW, "profile", "check", str(path)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
+    done = _hilgw("profile", "check", str(path))
     assert done.returncode == 0, done.stderr
     warnings = [line for line in done.stderr.splitlines() if line.startswith("warning: ")]
     if field is None:

@@ -39,14 +39,26 @@ from hilgw.endpoints.faults import BusFault
 from hilgw.errors import CommandRejectedError, ConfigError
 from hilgw.profile.artifacts import build_artifacts
 from hilgw.profile.schema import Profile
+from hilgw.security.pki import certificate_path, init_hall, key_path
 from livegateway import free_port, wait_for
-from tlscerts import Pair, authority
 
 COMMAND = "CMD_100"  # heartbeat, governor_mode, a_diz_deg, n_t_setpoint_rpm
 GOOD_COMMAND = (1.0, 1.0, 30.0, 0.0)
 CONTROLLER = "controller-b1"
 HANDSHAKE_TIMEOUT_S = 1.5
 STUNNEL = shutil.which("stunnel4") or shutil.which("stunnel")
+
+
+@dataclass(frozen=True)
+class Pair:
+    """A certificate and its key, as PEM files."""
+
+    certificate: Path
+    key: Path
+
+
+def _pair(directory: Path, name: str) -> Pair:
+    return Pair(certificate_path(directory, name), key_path(directory, name))
 
 
 @dataclass(frozen=True)
@@ -62,13 +74,11 @@ class Hall:
 @pytest.fixture(scope="module")
 def hall(tmp_path_factory: pytest.TempPathFactory) -> Hall:
     root = tmp_path_factory.mktemp("hall")
-    ca = authority(root / "hall", "hall-ca")
-    other = authority(root / "other", "other-ca")
+    ours, other = root / "hall", root / "other"
+    init_hall(ours, ["b1"])
+    init_hall(other, ["b1"])  # the stranger: the controller's very name, from another CA
     return Hall(
-        ca.pem,
-        ca.issue("bench-b1", server=True),
-        ca.issue(CONTROLLER),
-        other.issue("intruder"),
+        ours / "ca.pem", _pair(ours, "bench-b1"), _pair(ours, CONTROLLER), _pair(other, CONTROLLER)
     )
 
 
@@ -424,10 +434,12 @@ def test_hilgw_run_serves_socketcand_with_the_halls_pki_and_only_the_controller_
     )
     assert made.returncode == 0, made.stderr
 
-    def pair(name: str) -> Pair:
-        return Pair(directory / f"{name}.pem", directory / f"{name}-key.pem")
-
-    hall = Hall(directory / "ca.pem", pair("bench-b1"), pair(CONTROLLER), pair("observer"))
+    hall = Hall(
+        directory / "ca.pem",
+        _pair(directory, "bench-b1"),
+        _pair(directory, CONTROLLER),
+        _pair(directory, "observer"),
+    )
     tls = {
         "certificate": str(hall.server.certificate),
         "private_key": str(hall.server.key),
