@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import datetime
 import ipaddress
+import itertools
 import json
 import subprocess
 import sys
@@ -403,6 +404,36 @@ def test_governor_and_valve_commands_from_the_page(station: Station) -> None:
         texts = [rows.nth(k).text_content() or "" for k in range(rows.count())]
         assert any("power_setpoint_kw" in t and "7000" in t for t in texts), texts
         assert any("brake_inlet_valve_cmd" in t for t in texts), texts
+
+
+def test_mnemonic_readouts_refresh_twice_a_second_from_one_snapshot(station: Station) -> None:
+    """The values arrive 10x a second; the diagram's readouts are redrawn at most every
+    500 ms (all at once), but they are redrawn: a noisy exhaust temperature changes."""
+    with browser_page("controls-refresh", station.url) as (page, _):
+        page.goto(f"{station.url}/#/bench/{BENCH}/mnemonic")
+        exhaust = reading(page, "t_exhaust_01_c")
+        exhaust.wait_for()
+        assert wait_for(
+            lambda: "—" not in (exhaust.locator("tspan.reading").text_content() or "—"), 15
+        )
+        page.evaluate(
+            """() => {
+                window.refreshes = [];
+                const svg = document.querySelector('#mnemonic svg');
+                new MutationObserver((records) => window.refreshes.push(
+                    [performance.now(), records.length]))
+                    .observe(svg, { characterData: true, childList: true, subtree: true });
+            }"""
+        )
+        time.sleep(4.0)
+        # one refresh changes many texts in one task (one callback); a reading that crosses
+        # a limit between refreshes changes one or two
+        batches = page.evaluate("window.refreshes")
+        refreshes = [t for t, changed in batches if changed >= 10]
+        gaps = [b - a for a, b in itertools.pairwise(refreshes)]
+        assert len(refreshes) >= 4, refreshes  # they go on (4 s at 2 Hz: about 8)
+        assert len(refreshes) <= 10, refreshes  # not 10x a second (about 40)
+        assert min(gaps) >= 400, gaps
 
 
 def test_overspeed_trip_turns_red_shows_the_banner_and_resets_from_the_page(

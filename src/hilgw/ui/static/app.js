@@ -5,6 +5,13 @@
 const STATUS_BITS = [[1, "NE43 low"], [2, "NE43 high"], [4, "saturated"], [8, "stale"]];
 const SPANS_S = [10, 30, 60, 300, 600];
 const MAX_TRENDS = 12;
+// The mnemonic's readouts, level bars and actuator states refresh at 2 Hz, all from one
+// snapshot, as SCADA screens do: a digit that changes ten times a second cannot be read,
+// and in Blink every changed SVG text is laid out and repainted again. Measured by
+// bench/ui.py (two pages, 12 trends and the mnemonic on screen, 2 cores): at 10 Hz the
+// page drew 11-19 frames/s, at 2 Hz 40. A reading that crosses a limit, the trip banner
+// and "lost" show at once.
+const MNEMONIC_REFRESH_MS = 500;
 
 const state = {
   config: { read_only: true, modes: {} },
@@ -454,16 +461,30 @@ function onValues() {
   const page = state.route.page;
   const svg = $("#mnemonic svg");
   if (svg) {
-    // each node is touched only when its value or status changes (re-laying out ~200 SVG
-    // texts 10x a second costs the page frames)
+    // each node is touched only when its value or status changes, and at most every
+    // MNEMONIC_REFRESH_MS (re-laying out ~200 SVG texts 10x a second costs the page frames)
     if (!svg.hilgwNodes) svg.hilgwNodes = mnemonicNodes(svg);
+    const nowMs = performance.now();
+    const due = svg.hilgwShownMs === undefined || nowMs - svg.hilgwShownMs >= MNEMONIC_REFRESH_MS;
+    if (due) svg.hilgwShownMs = nowMs;
+    else if (!svg.hilgwLater) {  // the newest values are shown even if no more come
+      svg.hilgwLater = setTimeout(() => { svg.hilgwLater = null; onValues(); },
+        MNEMONIC_REFRESH_MS - (nowMs - svg.hilgwShownMs));
+    }
     for (const entry of svg.hilgwNodes) {
       const { node, c } = entry;
       const v = values[c.index], b = bits[c.index] || 0;
+      if (entry.kind === undefined) {
+        entry.kind = node.dataset.fill !== undefined ? "level" : node.dataset.actuator !== undefined ? "actuator" : "reading";
+      }
+      // between refreshes only a reading whose limit colour changes is drawn, so a limit
+      // crossed for less than the refresh period still shows (with the value that crossed it)
+      const cls = entry.kind === "reading" ? valueClass(v, b, c, entry.limits) : null;
+      if (!due && (cls === null || cls === (entry.cls || ""))) continue;
       const key = `${v}|${b}`;
       if (entry.shown === key) continue;
       entry.shown = key;
-      if (node.dataset.fill !== undefined) {  // a level: the rect grows up from its bottom
+      if (entry.kind === "level") {  // a level: the rect grows up from its bottom
         if (node.dataset.bottom === undefined) node.dataset.bottom = Number(node.getAttribute("y")) + Number(node.getAttribute("height"));
         if (node.dataset.fullHeight === undefined) node.dataset.fullHeight = node.getAttribute("height");
         const full = Number(node.dataset.fullHeight), bottom = Number(node.dataset.bottom);
@@ -472,14 +493,14 @@ function onValues() {
         node.setAttribute("y", (bottom - full * share).toFixed(1));
         continue;
       }
-      if (node.dataset.actuator !== undefined) {
+      if (entry.kind === "actuator") {
         const lo = c.low ?? 0, open = v > lo + 0.05 * ((c.high ?? 1) - lo);
         setClasses(entry, open ? "open" : "closed");
         continue;
       }
       const text = entry.reading ? fmt(v) : fmt(v, c.unit);
-      if (entry.text !== text) { entry.text = text; (entry.reading || node).textContent = text; }
-      setClasses(entry, valueClass(v, b, c, entry.limits));
+      if (entry.text !== text) { entry.text = text; setText(entry.reading || node, text); }
+      setClasses(entry, cls);
     }
     const banner = svg.querySelector("#trip-banner");
     if (banner) {
@@ -506,6 +527,14 @@ function onValues() {
   } else if (page === "events") {
     renderTimeline();
   }
+}
+
+// a text's one Text node changed in place: textContent would replace the node, and Blink
+// then recalculates its style as well as laying it out again
+function setText(node, text) {
+  const child = node.firstChild;
+  if (child && child.nodeType === Node.TEXT_NODE && !child.nextSibling) child.data = text;
+  else node.textContent = text;
 }
 
 function onTrend(trend) {
