@@ -6,12 +6,12 @@ Two benches, one after the other: (a) the default profile and (b) the same profi
 temporary YAML file as benchmarks/zenoh_stream.py does). Each: ``hilgw run`` holding 6,500 rpm /
 12,000 kW (internal controllers, Zenoh on 127.0.0.1 only, no Modbus, no socketcand),
 ``hilgw ui`` connected to it (a Zenoh client, scouting off) and Debian's Chromium driven
-headless by Playwright, two browser contexts (two "browsers") on the overview screen:
-the mnemonic above 12 live trends, one channel each, of the fastest SCP channels (the
-default profile has only three at 100 Hz: the trends are filled from the three at 100 Hz,
-the four at 1 kHz and the fastest at 50 Hz; the station draws every trend from its own
-50 Hz history of the 1 kHz snapshot, so a channel's own rate changes neither the station's
-work nor the latency measured).
+headless by Playwright, two browser contexts (two "browsers", each 1400 x 2600 px, so
+everything is on screen) on the overview screen: the mnemonic above 12 live trends, one
+channel each, of the fastest SCP channels (the default profile has only three at 100 Hz:
+the trends are filled from the three at 100 Hz, the four at 1 kHz and the fastest at
+50 Hz; the station draws every trend from its own 50 Hz history of the 1 kHz snapshot, so
+a channel's own rate changes neither the station's work nor the latency measured).
 
 Measured for each bench:
 1. sample-to-screen latency p50/p99 of page A (``window.hilgwStats.latencies_ms``: at each
@@ -85,6 +85,10 @@ CHROMIUM_ARGS = [
 ]
 HOLD = ["--start-speed-rpm", "6500", "--start-power-kw", "12000"]
 TICK_S = os.sysconf("SC_CLK_TCK")
+# tall enough that the mnemonic and all 12 trends are on screen at once: at 1400 x 900 the
+# trends lay below the fold, where Chromium draws their canvases but never rasters them,
+# so the frame rate measured there left out most of the work (wait_for_charts checks it)
+VIEWPORT = {"width": 1400, "height": 2600}
 DRAIN_S = 5.0  # page A's latencies are fetched and emptied this often (its array is bounded)
 
 
@@ -280,7 +284,7 @@ def rcp_profile(folder: Path) -> str:
 
 def new_page(browser: Any, url: str) -> Any:
     """A page in a context of its own (a browser of its own, to the station)."""
-    context = browser.new_context(viewport={"width": 1400, "height": 900})
+    context = browser.new_context(viewport=VIEWPORT)
     page = context.new_page()
     page.set_default_timeout(30_000)
     page.goto(url)
@@ -301,6 +305,12 @@ def wait_for_charts(page: Any) -> None:
     page.wait_for_selector("#mnemonic svg")
     wait_until(page, f"() => document.querySelectorAll('canvas.trend').length === {TRENDS}")
     wait_until(page, "() => window.hilgwStats.latencies_ms.length > 0")
+    below = page.evaluate(
+        "() => [...document.querySelectorAll('canvas.trend, #mnemonic svg')]"
+        ".filter((e) => e.getBoundingClientRect().bottom > window.innerHeight).length"
+    )
+    if below:
+        raise RuntimeError(f"{below} trends or the mnemonic lie below the viewport {VIEWPORT}")
 
 
 def reset_stats(page: Any) -> tuple[int, int, float]:
