@@ -8,9 +8,9 @@ const MAX_TRENDS = 12;
 // The mnemonic's readouts, level bars and actuator states refresh at 2 Hz, all from one
 // snapshot, as SCADA screens do: a digit that changes ten times a second cannot be read,
 // and in Blink every changed SVG text is laid out and repainted again. Measured by
-// bench/ui.py (two pages, 12 trends and the mnemonic on screen, 2 cores): at 10 Hz the
-// page drew 11-19 frames/s, at 2 Hz 40. A reading that crosses a limit, the trip banner
-// and "lost" show at once.
+// benchmarks/ui.py (two pages, 12 trends and the mnemonic on screen, 2 cores): at 10 Hz
+// the page drew 11-19 frames/s, at 2 Hz 35-41. A reading that crosses a limit, the trip
+// banner and "lost" show at once.
 const MNEMONIC_REFRESH_MS = 500;
 
 const state = {
