@@ -64,6 +64,24 @@ def test_a_stall_is_skipped_not_replayed(fake: FakeTime) -> None:
     assert [clock.wait(stop) for _ in range(5)] == [1] * 5  # then back on the 1 ms grid
 
 
+def test_drift_is_read_at_the_last_cycle_not_when_reported(fake: FakeTime) -> None:
+    """A report read after the run stopped (the end-of-run status JSON, a health query
+    during shutdown) shows the drift the run had, not the shutdown's seconds."""
+    clock = RealtimeClock(0.001)
+    stop = FakeStop(fake)
+    for _ in range(1000):
+        clock.wait(stop)
+    fake.now += 0.012  # a 12 ms stall: skipped, and bench time is back within a cycle
+    clock.wait(stop)
+    for _ in range(10):
+        clock.wait(stop)
+    worst_s = clock.max_drift_s
+    assert 0.0 < worst_s < 0.001
+    fake.now += 1.3  # the run has stopped; the shutdown takes 1.3 s before the report
+    assert abs(clock.drift_s()) < 0.001
+    assert clock.max_drift_s == worst_s
+
+
 def test_lockstep_runs_only_granted_cycles() -> None:
     clock = LockstepClock(0.001)
     stop = threading.Event()

@@ -68,6 +68,10 @@ def test_signal_stops_the_realtime_run_cleanly(tmp_path: Path, sig: signal.Signa
     record = json.loads(status.read_text())
     assert record["status"]["bench_time_s"] > 0.5
     assert record["timing"]["cycles"] > 400
+    # the drift the run had (stalls are skipped, so within a cycle or two of 1 ms), not
+    # the shutdown's time between the last cycle and the report
+    assert 0.0 <= record["timing"]["max_drift_ms"] <= 2.0
+    assert abs(record["drift_s"]) <= 0.002
 
 
 def test_quick_start_main_job() -> None:

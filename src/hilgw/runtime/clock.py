@@ -63,6 +63,8 @@ class RealtimeClock(Clock):
         super().__init__(period_s)
         self.start_s: float | None = None
         self.max_drift_s = 0.0  # largest |bench - wall| at the start of a cycle
+        #: bench minus wall time at the start of the newest cycle (positive: bench ahead)
+        self._drift_s = 0.0
 
     def wait(self, stop: threading.Event) -> int:
         if stop.is_set():
@@ -98,15 +100,16 @@ class RealtimeClock(Clock):
 
     def _note_drift(self, now: float) -> None:
         start = self.start_s if self.start_s is not None else now
-        drift = abs(self.cycle * self.period_s - (now - start))
+        self._drift_s = self.cycle * self.period_s - (now - start)
+        drift = abs(self._drift_s)
         if drift > self.max_drift_s:
             self.max_drift_s = drift
 
     def drift_s(self) -> float:
-        """Bench time minus wall time since start (positive: bench ahead)."""
-        if self.start_s is None:
-            return 0.0
-        return self.bench_time_s - (time.perf_counter() - self.start_s)
+        """Bench time minus wall time since start at the start of the newest cycle
+        (positive: bench ahead). Taken when the cycle starts, not when asked, so a report
+        read after the run has stopped does not count the shutdown as drift."""
+        return self._drift_s
 
 
 #: grants whose completion is still to be reported; beyond it a grant joins the last one

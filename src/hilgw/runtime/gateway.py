@@ -318,7 +318,7 @@ class Gateway:
             lateness=self.clock.stats.copy(),
             work=self.work.copy(),
             work_cpu=self.work_cpu.copy(),
-            drift_s=self.drift_s(),
+            max_drift_s=self.max_drift_s(),
             endpoints={e.kind: (e.running, e.stats()) for e in self.endpoints},
             events=events.tail(EVENTS_IN_HEALTH),
             events_total=events.total,
@@ -462,4 +462,9 @@ class Gateway:
                     self.on_status(self.status())
 
     def drift_s(self) -> float:
+        """Bench minus wall time at the newest cycle's start (0 off the real-time clock)."""
         return self.clock.drift_s() if isinstance(self.clock, RealtimeClock) else 0.0
+
+    def max_drift_s(self) -> float:
+        """The largest |bench - wall time| at any cycle start (0 off the real-time clock)."""
+        return self.clock.max_drift_s if isinstance(self.clock, RealtimeClock) else 0.0

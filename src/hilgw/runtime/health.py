@@ -102,7 +102,8 @@ class HealthSnapshot:
     lateness: LatenessStats
     work: DurationStats
     work_cpu: DurationStats
-    drift_s: float
+    #: the largest |bench - wall time| at any cycle start so far (0 off the real-time clock)
+    max_drift_s: float
     endpoints: dict[str, tuple[bool, dict[str, int]]]
     events: list[GatewayEvent]
     events_total: int
@@ -133,7 +134,7 @@ class HealthSnapshot:
             work_cpu_p50_ms=finite(work_cpu["work_cpu_p50_ms"]),
             work_cpu_p99_ms=finite(work_cpu["work_cpu_p99_ms"]),
             work_cpu_max_ms=finite(work_cpu["work_cpu_max_ms"]),
-            max_drift_ms=finite(1000.0 * self.drift_s),
+            max_drift_ms=finite(1000.0 * self.max_drift_s),
         )
 
     def as_dict(self) -> dict[str, Any]:
