@@ -28,12 +28,19 @@ Measured for each bench:
    last, max and the least-squares slope after the first minute in MB per 10 min. The
    forced GCs run on page B only, so they do not pause page A's measurements;
 5. the gateway's cycle lateness p99 with the station attached vs without, interleaved
-   as benchmarks/loop.py does: ``--rounds`` rounds, each one run of ``hilgw run --status-json F
-   --duration --round-seconds`` without and one with ``hilgw ui`` and one browser page on
-   the overview (order alternating per round; the station and the browser start before
-   the gateway and the page goes to the overview once the bench is seen, so neither's
-   start-up falls into the run), each run's lateness p99 read from its JSON; pooled
-   medians and their ratio.
+   as benchmarks/loop.py does: ``--rounds`` rounds, each three runs of ``hilgw run
+   --status-json F --duration --round-seconds`` (their order rotating per round): without
+   the station; with ``hilgw ui`` attached and no browser (5a: what the gateway pays for
+   the station, one more Zenoh client on status, events and the 50 Hz overview, as when
+   the operators' browsers run on their own PCs); and with ``hilgw ui`` and one browser
+   page on the overview on this machine's other core (5b). The station and the browser
+   start before the gateway and the page goes to the overview once the bench is seen, so
+   neither's start-up falls into the run. Each run's JSON carries its lateness
+   histogram; an arm's runs are pooled (benchmarks/loop.py merges its rounds the same way)
+   and the goal is the pooled p99's ratio. The median of the runs' own p99s is printed
+   beside it: on this machine a run's p99 is either ~0.2 µs or 12-50 µs, in every arm
+   (the late cycles come in some runs only), so a median of a few runs turns on one run.
+   ``--lateness-only`` measures (5) alone.
 
 Placement (``--cpu``, default the last CPU, as benchmarks/loop.py): the gateway's cycle thread
 runs alone on that CPU (``hilgw run --cycle-cpu``), and the station and Chromium run on
@@ -45,9 +52,10 @@ deployment the station and the browsers run on another machine and the gateway o
 pays for one more Zenoh subscriber.
 
 Run: ``python benchmarks/ui.py [--minutes 10] [--heap-every 30] [--rounds 6] [--round-seconds 60]
-[--modes default,rcp] [--rt-priority 50] [--quick]``. Default runtime ~55 min: per bench
-20 s start, 20 s station idle, 60 s warm-up, ``--minutes`` (10) of window, then rounds x 2
-x (``--round-seconds`` + ~10 s) = 14 min. ``--quick``: a ~3 min smoke run of everything.
+[--modes default,rcp] [--rt-priority 50] [--quick] [--lateness-only]``. Default runtime
+~65 min: per bench 20 s start, 20 s station idle, 60 s warm-up, ``--minutes`` (10) of
+window, then rounds x 3 x (``--round-seconds`` + ~10 s) = 21 min. ``--quick``: a ~4 min
+smoke run of everything.
 Every process binds to 127.0.0.1, runs in its own process group and is stopped
 (SIGTERM, then SIGKILL) on exit and on Ctrl-C.
 """
@@ -69,6 +77,8 @@ import time
 import urllib.request
 from pathlib import Path
 from typing import Any
+
+from hilgw.runtime.timing import MIN_S, RATIO, LatenessStats
 
 BENCH = "gpu12-hb"
 TRENDS = 12
@@ -426,16 +436,23 @@ def station_window(
 # -- one bench: interleaved rounds with and without the station (measure 5) --
 
 
+#: the runs of each round of (5): without the station, with it and no browser, with both
+ARMS = ("without", "station", "browser")
+
+
 def one_run(
-    playwright: Any, procs: Procs, profile: str | None, seconds: float, with_ui: bool
-) -> tuple[dict[str, Any], float]:
-    """(timing of the run's --status-json, gateway CPU % over the run)."""
+    playwright: Any, procs: Procs, profile: str | None, seconds: float, arm: str
+) -> tuple[LatenessStats, float]:
+    """(the run's lateness, from its --status-json; gateway CPU % over the run) for one
+    of :data:`ARMS`."""
     zenoh = free_port()
     status = procs.folder / f"status-{zenoh}.json"
     ui = browser = None
+    base = ""
     try:
-        if with_ui:
+        if arm != "without":
             ui, base = start_ui(procs, zenoh)  # a client: it retries until the gateway is up
+        if arm == "browser":
             browser = playwright.chromium.launch(
                 executable_path=chromium_executable(procs.folder), headless=True, args=CHROMIUM_ARGS
             )
@@ -443,8 +460,9 @@ def one_run(
         args = gateway_args(zenoh, profile, "--duration", str(seconds))
         gateway = procs.start("round", [*args, "--status-json", str(status)])
         started = time.monotonic()
-        if with_ui:
+        if arm != "without":
             record = wait_for_bench(base, gateway, 30.0)
+        if arm == "browser":
             page.goto(overview_url(base, trend_channels(record)))
             wait_for_charts(page)
         cpu = (0.0, started)
@@ -456,8 +474,9 @@ def one_run(
         if gateway.popen.returncode != 0 or not status.exists():
             raise RuntimeError(f"hilgw run failed:\n{gateway.output()[-2000:]}")
         procs.stop(gateway)
-        timing = json.loads(status.read_text())["timing"]
-        return timing, 100 * cpu[0] / max(1e-9, cpu[1] - started)
+        record = json.loads(status.read_text())
+        lateness = LatenessStats.from_histogram(record["lateness_histogram"])
+        return lateness, 100 * cpu[0] / max(1e-9, cpu[1] - started)
     finally:
         if browser is not None:
             browser.close()
@@ -467,82 +486,112 @@ def one_run(
 
 def rounds(
     playwright: Any, procs: Procs, profile: str | None, args: argparse.Namespace
-) -> dict[str, list[tuple[float, float]]]:
-    """{"with": [(p99 ms, gateway CPU %)...], "without": [...]}, one per round each."""
-    runs: dict[str, list[tuple[float, float]]] = {"with": [], "without": []}
+) -> dict[str, list[tuple[LatenessStats, float]]]:
+    """{arm: [(lateness, gateway CPU %)...]} for each of :data:`ARMS`, one per round each
+    (the arms' order rotates, so none always follows another)."""
+    runs: dict[str, list[tuple[LatenessStats, float]]] = {arm: [] for arm in ARMS}
     for index in range(args.rounds):
-        order = (False, True) if index % 2 == 0 else (True, False)
-        for with_ui in order:
-            timing, cpu = one_run(playwright, procs, profile, args.round_seconds, with_ui)
-            runs["with" if with_ui else "without"].append((timing["lateness_p99_ms"], cpu))
+        shift = index % len(ARMS)
+        for arm in ARMS[shift:] + ARMS[:shift]:
+            runs[arm].append(one_run(playwright, procs, profile, args.round_seconds, arm))
     return runs
 
 
 # -- the table --
 
 
-def report(name: str, station: dict[str, Any], runs: dict[str, Any], minutes: float) -> None:
-    lat = station["latencies"]
-    p50, p99 = percentile(lat, 50), percentile(lat, 99)
-    heap = station["heap"]
-    values = [v for _, v in heap]
-    slope = slope_mb_per_10min(heap, 60.0 if station["window_s"] > 120 else 0.0)
-    with_p99 = [p for p, _ in runs["with"]]
-    without_p99 = [p for p, _ in runs["without"]]
-    m_with, m_without = statistics.median(with_p99), statistics.median(without_p99)
-    ratio = m_with / m_without if m_without > 0 else math.nan
-    cpu_with = statistics.median(c for _, c in runs["with"])
-    cpu_without = statistics.median(c for _, c in runs["without"])
+def late_share(stats: LatenessStats, threshold_s: float) -> float:
+    """The share of cycles that started more than ``threshold_s`` late (to a bin's 2 %)."""
+    if stats.count == 0:
+        return math.nan
+    first = max(0, math.ceil(math.log(threshold_s / MIN_S) / math.log(RATIO)) + 1)
+    return sum(stats.bins[first:]) / stats.count
+
+
+def report(name: str, station: dict[str, Any] | None, runs: dict[str, Any], minutes: float) -> None:
+    """The table of measures 1-4 (the window; None with --lateness-only) and 5 (the runs)."""
     ok = {True: "ok", False: "MISSED"}
-    rates = sorted({r for _, r in station["channels"]}, reverse=True)
-    count = {r: sum(1 for _, x in station["channels"] if x == r) for r in rates}
-    trends = ", ".join(f"{count[r]} x {r:g} Hz" for r in rates)
-    print(f"### {name}: {TRENDS} trends ({trends}) + mnemonic, window {station['window_s']:.0f} s")
+    pooled = {arm: LatenessStats() for arm in ARMS}
+    for arm in ARMS:
+        for lateness, _ in runs[arm]:
+            pooled[arm].merge(lateness)
+    p99_us = {arm: 1e6 * pooled[arm].percentile(99.0) for arm in ARMS}
+    run_p99_us = {arm: [1e6 * run.percentile(99.0) for run, _ in runs[arm]] for arm in ARMS}
+    median_us = {arm: statistics.median(run_p99_us[arm]) for arm in ARMS}
+    cpu = {arm: statistics.median(c for _, c in runs[arm]) for arm in ARMS}
+    print(f"### {name}")
     print()
     print("| measure | with the station | without / limit | goal |")
     print("|---|---|---|---|")
-    print(
-        f"| 1. sample-to-screen latency p50 / p99, ms (page A, {len(lat)} chart redraws) | "
-        f"{p50:.1f} / {p99:.1f} | floor: a history row every 20 ms, pushed on arrival | "
-        f"p99 <= 100 ({ok[p99 <= 100]}) |"
-    )
-    print(
-        f"| 2. rAF frames/s / chart redraws/s (page A) | {station['fps']:.1f} / "
-        f"{station['dps']:.1f} | redraws <= ~50/s: the push's rate (a row / 20 ms) | "
-        f">= 30 fps ({ok[station['fps'] >= 30]}) |"
-    )
-    print(
-        f"| 3. hilgw ui CPU, % of one core, two browsers on the overview | "
-        f"{station['ui_cpu']:.1f} | {station['ui_cpu_idle']:.1f} with no browser | "
-        f"<= 15 ({ok[station['ui_cpu'] <= 15]}) |"
-    )
-    print(
-        f"| gateway CPU, % of one core (window / rounds' median) | {station['gw_cpu']:.1f} / "
-        f"{cpu_with:.1f} | {station['gw_cpu_idle']:.1f} before any browser / "
-        f"{cpu_without:.1f} | |"
-    )
-    growth = f"{slope:+.2f} MB/10 min"
-    print(
-        f"| 4. JS heap of page B after GC, first / last / max MB ({len(heap)} samples over "
-        f"{minutes:g} min) | {values[0]:.2f} / {values[-1]:.2f} / {max(values):.2f}, slope "
-        f"{growth} | | <= +1 MB/10 min ({ok[not slope > 1.0]}) |"
-    )
-    print(
-        f"| 5. gateway lateness p99, ms: median of {len(with_p99)} runs with / without | "
-        f"{m_with:.3f} | {m_without:.3f} | ratio {ratio:.2f}x <= 1.25x ({ok[ratio <= 1.25]}) |"
-    )
+    if station is not None:
+        lat = station["latencies"]
+        p50, p99 = percentile(lat, 50), percentile(lat, 99)
+        heap = station["heap"]
+        values = [v for _, v in heap]
+        slope = slope_mb_per_10min(heap, 60.0 if station["window_s"] > 120 else 0.0)
+        rates = sorted({r for _, r in station["channels"]}, reverse=True)
+        count = {r: sum(1 for _, x in station["channels"] if x == r) for r in rates}
+        trends = ", ".join(f"{count[r]} x {r:g} Hz" for r in rates)
+        print(
+            f"| window: {TRENDS} trends ({trends}) + mnemonic | {station['window_s']:.0f} s | | |"
+        )
+        print(
+            f"| 1. sample-to-screen latency p50 / p99, ms (page A, {len(lat)} chart redraws) | "
+            f"{p50:.1f} / {p99:.1f} | floor: a history row every 20 ms, pushed on arrival | "
+            f"p99 <= 100 ({ok[p99 <= 100]}) |"
+        )
+        print(
+            f"| 2. rAF frames/s / chart redraws/s (page A) | {station['fps']:.1f} / "
+            f"{station['dps']:.1f} | redraws <= ~50/s: the push's rate (a row / 20 ms) | "
+            f">= 30 fps ({ok[station['fps'] >= 30]}) |"
+        )
+        print(
+            f"| 3. hilgw ui CPU, % of one core, two browsers on the overview | "
+            f"{station['ui_cpu']:.1f} | {station['ui_cpu_idle']:.1f} with no browser | "
+            f"<= 15 ({ok[station['ui_cpu'] <= 15]}) |"
+        )
+        print(
+            f"| gateway CPU, % of one core (window / rounds' median) | {station['gw_cpu']:.1f} / "
+            f"{cpu['browser']:.1f} | {station['gw_cpu_idle']:.1f} before any browser / "
+            f"{cpu['without']:.1f} | |"
+        )
+        print(
+            f"| 4. JS heap of page B after GC, first / last / max MB ({len(heap)} samples over "
+            f"{minutes:g} min) | {values[0]:.2f} / {values[-1]:.2f} / {max(values):.2f}, slope "
+            f"{slope:+.2f} MB/10 min | | <= +1 MB/10 min ({ok[not slope > 1.0]}) |"
+        )
+    base, base_median = p99_us["without"], median_us["without"]
+    for arm, what in (
+        ("station", "5a. hilgw ui attached, no browser on this machine"),
+        ("browser", "5b. hilgw ui and a browser page, both on this machine"),
+    ):
+        ratio = p99_us[arm] / base if base > 0 else math.nan
+        print(
+            f"| {what}: gateway lateness p99 of {len(runs[arm])} runs pooled, µs (median of "
+            f"the runs' p99s) | {p99_us[arm]:.2f} ({median_us[arm]:.2f}) | {base:.2f} "
+            f"({base_median:.2f}) | ratio {ratio:.2f}x <= 1.25x ({ok[ratio <= 1.25]}) |"
+        )
     print()
     print(
-        "lateness p99 per round (without / with), ms: "
+        "lateness p99 per round ("
+        + " / ".join(ARMS)
+        + "), µs: "
         + ", ".join(
-            f"{a:.3f} / {b:.3f}"
-            for (a, _), (b, _) in zip(runs["without"], runs["with"], strict=True)
+            " / ".join(f"{run_p99_us[arm][k]:.2f}" for arm in ARMS)
+            for k in range(len(runs["without"]))
         )
     )
     print(
-        "heap samples (s: MB): " + ", ".join(f"{t:.0f}: {v:.2f}" for t, v in heap),
-        flush=True,
+        "cycles late by > 2 µs, pooled ("
+        + " / ".join(ARMS)
+        + "): "
+        + " / ".join(f"{late_share(pooled[arm], 2e-6):.2%}" for arm in ARMS)
     )
+    if station is not None:
+        print(
+            "heap samples (s: MB): " + ", ".join(f"{t:.0f}: {v:.2f}" for t, v in station["heap"]),
+            flush=True,
+        )
     print()
 
 
@@ -560,6 +609,9 @@ def main() -> None:
     parser.add_argument("--idle-seconds", type=float, default=20.0, help="station, no browser")
     parser.add_argument("--modes", default="default,rcp", help="default, rcp or both")
     parser.add_argument("--quick", action="store_true", help="a ~3 min smoke run")
+    parser.add_argument(
+        "--lateness-only", action="store_true", help="measure (5) alone, without the window"
+    )
     parser.add_argument(
         "--cpu",
         type=int,
@@ -598,7 +650,9 @@ def main() -> None:
                     t0 = time.monotonic()
                     profile = rcp_profile(folder) if mode == "rcp" else None
                     name = "(b) 24 RCP ch x 102.4 kS/s" if mode == "rcp" else "(a) default bench"
-                    station = station_window(playwright, procs, profile, args)
+                    station = None
+                    if not args.lateness_only:
+                        station = station_window(playwright, procs, profile, args)
                     runs = rounds(playwright, procs, profile, args)
                     report(name, station, runs, args.minutes)
                     print(f"({name}: {time.monotonic() - t0:.0f} s)\n", flush=True)

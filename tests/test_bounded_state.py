@@ -63,6 +63,29 @@ def test_histogram_copy_and_merge() -> None:
     assert math.isnan(LatenessStats().percentile(50.0))
 
 
+def test_histogram_survives_json_and_pools_runs() -> None:
+    """The end-of-run status file carries the histogram, so a benchmark pools its runs
+    (as benchmarks/loop.py merges rounds) rather than taking the median of their p99s."""
+    quiet, noisy = LatenessStats(), LatenessStats()
+    for k in range(10_000):
+        quiet.add(2e-7)
+        noisy.add(15e-6 if k % 50 == 0 else 2e-7)  # 2 % of cycles late by 15 µs
+    noisy.overruns = 3
+    back = [
+        LatenessStats.from_histogram(json.loads(json.dumps(s.histogram()))) for s in (quiet, noisy)
+    ]
+    assert [b.summary() for b in back] == [quiet.summary(), noisy.summary()]
+    assert noisy.percentile(99.0) > 10e-6  # this run alone: its p99 is in the late tail
+    pooled = LatenessStats()
+    for run in (*back, LatenessStats.from_histogram(quiet.histogram())):
+        pooled.merge(run)
+    assert pooled.count == 30_000 and pooled.overruns == 3
+    assert pooled.percentile(99.0) < 1e-6  # 200 late of 30,000 cycles: under 1 %
+    other = quiet.histogram() | {"ratio": 1.05}
+    with pytest.raises(ValueError, match="not this version's"):
+        LatenessStats.from_histogram(other)
+
+
 def test_event_log_rate_limits_each_kind_and_summarises() -> None:
     log = EventLog(capacity=1000, burst=5, window_s=1.0)
     logged = [log.add(k * 0.0006, "watchdog", f"fired {k}") for k in range(1500)]

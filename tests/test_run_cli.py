@@ -16,6 +16,7 @@ from pymodbus.client import ModbusTcpClient
 
 from hilgw.launch import build_gateway
 from hilgw.runtime.gateway import Gateway
+from hilgw.runtime.timing import LatenessStats
 
 RUN = [
     *(sys.executable, "-m", "hilgw.cli", "run", "--socketcand-port", "0", "--modbus-port", "0"),
@@ -68,6 +69,10 @@ def test_signal_stops_the_realtime_run_cleanly(tmp_path: Path, sig: signal.Signa
     record = json.loads(status.read_text())
     assert record["status"]["bench_time_s"] > 0.5
     assert record["timing"]["cycles"] > 400
+    # the lateness histogram itself: what the summary says, for pooling runs afterwards
+    run = LatenessStats.from_histogram(record["lateness_histogram"])
+    assert run.count == record["timing"]["cycles"]
+    assert run.summary()["lateness_p99_ms"] == pytest.approx(record["timing"]["lateness_p99_ms"])
     # the drift the run had (stalls are skipped, so within a cycle or two of 1 ms), not
     # the shutdown's time between the last cycle and the report
     assert 0.0 <= record["timing"]["max_drift_ms"] <= 2.0

@@ -221,6 +221,8 @@ def run(args: argparse.Namespace) -> int:
         record = {
             "status": asdict(final),
             "timing": stats,
+            # the lateness histogram itself, so runs can be pooled (benchmarks/ui.py)
+            "lateness_histogram": gateway.clock.stats.histogram(),
             "drift_s": gateway.drift_s(),
             "governor_mode": gateway.bench.governor.mode,
             "dyno_mode": gateway.bench.dyno.mode,

@@ -92,6 +92,18 @@ class DurationStats:
         return twin
 
 
+class Histogram(TypedDict):
+    """A :class:`LatenessStats` as JSON (the end-of-run status file): the non-empty bins
+    by index, so runs can be pooled afterwards (a pooled percentile is not the median of
+    the runs' percentiles). Bin k > 0 holds durations up to ``min_s * ratio**k``."""
+
+    min_s: float
+    ratio: float
+    counts: dict[str, int]
+    max_s: float
+    overruns: int
+
+
 class LatenessStats(DurationStats):
     """How late each cycle started against its deadline, and the deadlines missed."""
 
@@ -110,6 +122,31 @@ class LatenessStats(DurationStats):
         twin.bins = self.bins.copy()
         twin.count, twin.max_s, twin.overruns = self.count, self.max_s, self.overruns
         return twin
+
+    def histogram(self) -> Histogram:
+        """The bins that hold samples, for a JSON record (:meth:`from_histogram` reads it)."""
+        return Histogram(
+            min_s=MIN_S,
+            ratio=RATIO,
+            counts={str(k): n for k, n in enumerate(self.bins) if n},
+            max_s=self.max_s,
+            overruns=self.overruns,
+        )
+
+    @classmethod
+    def from_histogram(cls, record: Histogram) -> LatenessStats:
+        """The statistics :meth:`histogram` wrote (same bins: refused if they differ)."""
+        if record["min_s"] != MIN_S or record["ratio"] != RATIO:
+            raise ValueError(
+                f"histogram bins of {record['min_s']} s x {record['ratio']} are not this "
+                f"version's {MIN_S} s x {RATIO}"
+            )
+        stats = cls()
+        for key, n in record["counts"].items():
+            stats.bins[int(key)] = n
+        stats.count = sum(stats.bins)
+        stats.max_s, stats.overruns = record["max_s"], record["overruns"]
+        return stats
 
     def summary(self) -> LatenessSummary:
         """Counts as integers, durations in ms (the status record and the end-of-run line)."""
