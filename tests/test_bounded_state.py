@@ -10,6 +10,7 @@ import sys
 
 import pytest
 
+from hilgw.errors import ConfigError
 from hilgw.runtime.events import EventLog
 from hilgw.runtime.timing import BINS, LatenessStats
 from test_commands import _state
@@ -82,8 +83,11 @@ def test_histogram_survives_json_and_pools_runs() -> None:
     assert pooled.count == 30_000 and pooled.overruns == 3
     assert pooled.percentile(99.0) < 1e-6  # 200 late of 30,000 cycles: under 1 %
     other = quiet.histogram() | {"ratio": 1.05}
-    with pytest.raises(ValueError, match="not this version's"):
+    with pytest.raises(ConfigError, match=r"lateness_histogram: bins of .* not this version's"):
         LatenessStats.from_histogram(other)
+    for counts in ({str(BINS + 1): 1}, {"-3": 1}, {"x": 1}, {"5": -1}, {"5": 1.5}):
+        with pytest.raises(ConfigError, match=r"lateness_histogram: bin .* no count"):
+            LatenessStats.from_histogram(quiet.histogram() | {"counts": counts})
 
 
 def test_event_log_rate_limits_each_kind_and_summarises() -> None:

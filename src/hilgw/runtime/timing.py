@@ -21,6 +21,8 @@ from bisect import bisect_left
 from itertools import accumulate
 from typing import TypedDict
 
+from hilgw.errors import ConfigError
+
 MIN_S = 1e-8
 RATIO = 1.02
 MAX_S = 10.0
@@ -135,17 +137,23 @@ class LatenessStats(DurationStats):
 
     @classmethod
     def from_histogram(cls, record: Histogram) -> LatenessStats:
-        """The statistics :meth:`histogram` wrote (same bins: refused if they differ)."""
+        """The statistics :meth:`histogram` wrote. Other bins (another version's), a bin
+        index out of range or a negative count raise a ConfigError naming the field."""
+        field = "lateness_histogram"
         if record["min_s"] != MIN_S or record["ratio"] != RATIO:
-            raise ValueError(
-                f"histogram bins of {record['min_s']} s x {record['ratio']} are not this "
-                f"version's {MIN_S} s x {RATIO}"
+            raise ConfigError(
+                f"bins of {record['min_s']} s x {record['ratio']} are not this version's "
+                f"{MIN_S} s x {RATIO}",
+                field=field,
             )
         stats = cls()
         for key, n in record["counts"].items():
-            stats.bins[int(key)] = n
+            k = int(key) if key.isdigit() else -1
+            if not 0 <= k <= BINS or not isinstance(n, int) or n < 0:
+                raise ConfigError(f"bin {key!r}: {n!r} is no count of bin 0..{BINS}", field=field)
+            stats.bins[k] = n
         stats.count = sum(stats.bins)
-        stats.max_s, stats.overruns = record["max_s"], record["overruns"]
+        stats.max_s, stats.overruns = float(record["max_s"]), int(record["overruns"])
         return stats
 
     def summary(self) -> LatenessSummary:
