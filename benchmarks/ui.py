@@ -38,7 +38,7 @@ Measured for each bench:
    neither's start-up falls into the run. Each run's JSON carries its lateness
    histogram; an arm's runs are pooled (benchmarks/loop.py merges its rounds the same way)
    and the goal is the pooled p99's ratio. The median of the runs' own p99s is printed
-   beside it: on this machine a run's p99 is either ~0.2 µs or 12-50 µs, in every arm
+   beside it: on this machine a run's p99 is either ~0.2 µs or 12-110 µs, in every arm
    (the late cycles come in some runs only), so a median of a few runs turns on one run.
    ``--lateness-only`` measures (5) alone.
 
