@@ -82,6 +82,9 @@ def test_histogram_survives_json_and_pools_runs() -> None:
         pooled.merge(run)
     assert pooled.count == 30_000 and pooled.overruns == 3
     assert pooled.percentile(99.0) < 1e-6  # 200 late of 30,000 cycles: under 1 %
+    cut = {k: v for k, v in quiet.histogram().items() if k != "max_s"}
+    with pytest.raises(ConfigError, match="lateness_histogram: missing max_s"):
+        LatenessStats.from_histogram(cut)  # type: ignore[arg-type]
     other = quiet.histogram() | {"ratio": 1.05}
     with pytest.raises(ConfigError, match=r"lateness_histogram: bins of .* not this version's"):
         LatenessStats.from_histogram(other)

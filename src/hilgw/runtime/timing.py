@@ -137,9 +137,13 @@ class LatenessStats(DurationStats):
 
     @classmethod
     def from_histogram(cls, record: Histogram) -> LatenessStats:
-        """The statistics :meth:`histogram` wrote. Other bins (another version's), a bin
-        index out of range or a negative count raise a ConfigError naming the field."""
+        """The statistics :meth:`histogram` wrote. A missing field, other bins (another
+        version's), a bin index out of range or a negative count raise a ConfigError
+        naming the field."""
         field = "lateness_histogram"
+        missing = sorted(set(Histogram.__annotations__) - set(record))
+        if missing:
+            raise ConfigError(f"missing {', '.join(missing)}", field=field)
         if record["min_s"] != MIN_S or record["ratio"] != RATIO:
             raise ConfigError(
                 f"bins of {record['min_s']} s x {record['ratio']} are not this version's "
