@@ -15,6 +15,7 @@ from pathlib import Path
 import cantools
 import yaml
 
+from hilgw.endpoints.base import Endpoint
 from hilgw.endpoints.can.dbc import dbc_text
 from hilgw.endpoints.modbus.register_map import register_map_csv
 from hilgw.launch import build_gateway
@@ -87,6 +88,10 @@ def _split_profile(tmp_path: Path) -> Path:
     return path
 
 
+def _accepted(*endpoints: Endpoint) -> int:
+    return sum(e.counters["accepted"] for e in endpoints)
+
+
 def test_one_loop_on_can_the_other_on_modbus(tmp_path: Path) -> None:
     path = _split_profile(tmp_path)
     artifacts = build_artifacts(load_profile(path))
@@ -115,7 +120,7 @@ def test_one_loop_on_can_the_other_on_modbus(tmp_path: Path) -> None:
     running = Running(gateway, start_timeout_s=60.0).start()
     can_server = next(e for e in gateway.endpoints if e.kind == "socketcand")
     modbus = next(e for e in gateway.endpoints if e.kind == "modbus")
-    speeds = []
+    samples = []  # (n_FR, commands the gateway had accepted when it was read)
     try:
         controller = subprocess.Popen(
             [
@@ -141,11 +146,19 @@ def test_one_loop_on_can_the_other_on_modbus(tmp_path: Path) -> None:
         )
         while controller.poll() is None:
             time.sleep(0.25)
-            speeds.append(gateway.status().n_fr_rpm)
+            n_fr = gateway.status().n_fr_rpm
+            samples.append((n_fr, _accepted(can_server, modbus)))
         _, err = controller.communicate(timeout=30)
     finally:
         running.stop()
     assert controller.returncode == 0, err
+    # the loop's samples: those a command followed. After its last period the controller's
+    # process still has to exit (tearing down python-can's imports, asammdf and pandas
+    # among them, took 0.3 s on an idle machine and up to 1.2 s beside the gateway on a
+    # 2-vCPU guest), its heartbeat silent: past the 0.5-s timeout the watchdog trips the
+    # bench as it should (fuel off), and a sample then read the run-down, not the loop.
+    last = _accepted(can_server, modbus)
+    speeds = [n_fr for n_fr, accepted in samples if accepted < last]
     assert min(speeds[len(speeds) // 2 :]) > 6400.0 and max(speeds) < 6600.0
     assert can_server.counters["accepted"] > 500  # the governor's frames
     assert modbus.counters["accepted"] > 500  # the dynamometer's writes
