@@ -16,10 +16,12 @@ from typing import ClassVar, Literal
 import pytest
 
 from hilgw.control.pi import PiController
-from hilgw.control.torque_loops import TorqueLoop, TorqueLoopParams
+from hilgw.control.torque_loops import TorqueLoop
+from hilgw.control.torque_loops_params import TorqueLoopParams
 from hilgw.errors import ConfigError, OperatingPointError
 from hilgw.plant.faults import FaultSwitches
-from hilgw.plant.loads.base import DeviceParams, LoadingDevice, first_order
+from hilgw.plant.loads.base import LoadingDevice, first_order
+from hilgw.plant.loads.base_params import DeviceParams
 from hilgw.plant.plant import Plant
 from hilgw.profile.loader import load_profile
 from hilgw.profile.schema import Profile

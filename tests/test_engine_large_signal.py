@@ -13,7 +13,8 @@ from pydantic import ValidationError
 
 from hilgw.errors import ConfigError
 from hilgw.plant.ambient import Ambient
-from hilgw.plant.gas_turbine import GasGenerator, LargeSignalParams
+from hilgw.plant.gas_turbine import GasGenerator
+from hilgw.plant.gas_turbine_params import LargeSignalParams
 from hilgw.profile.loader import load_profile
 from hilgw.runtime.bench import Bench
 from hilgw.scenarios.loader import load_scenario

@@ -14,7 +14,7 @@ from pydantic import ValidationError
 from hilgw.endpoints.faults import BusFault, BusFaultKind
 from hilgw.errors import ScenarioError
 from hilgw.plant.faults import BrakeFaults
-from hilgw.plant.loads.hydraulic_brake import HydraulicBrakeParams
+from hilgw.plant.loads.hydraulic_brake_params import HydraulicBrakeParams
 from hilgw.profile.loader import load_profile
 from hilgw.runtime.bench import Bench
 from hilgw.scenarios.fault_specs import (

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from hilgw.control.governor import LIMITER_CODES, GovernorParams
+from hilgw.control.governor import LIMITER_CODES
+from hilgw.control.governor_params import GovernorParams
 from hilgw.plant.ambient import Ambient
 from hilgw.profile.loader import load_profile
 from hilgw.runtime.bench import Bench

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import itertools
 
-from hilgw.plant.loads.thermal import ThermalNodeParams
+from hilgw.plant.loads.thermal_params import ThermalNodeParams
 
 
 def test_thermal_node_rate_equals_its_parameters_rate() -> None:

@@ -14,7 +14,8 @@ the actuator is the torque itself, its lag tens of ms.
 from __future__ import annotations
 
 from hilgw.control.pi import PiController
-from hilgw.control.torque_loops import TorqueLoop, TorqueLoopParams
+from hilgw.control.torque_loops import TorqueLoop
+from hilgw.control.torque_loops_params import TorqueLoopParams
 from hilgw.plant.loads.synchronous_drive import SynchronousDrive
 
 

@@ -31,29 +31,11 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import Field
-
+from hilgw.control.dynamometer_params import DynamometerParams
 from hilgw.control.pi import PiController, RateLimiter
-from hilgw.schema import NonNegativeFloat, PositiveFloat, StrictModel
 
 DynoMode = Literal["off", "speed", "torque", "power", "cubic"]
 RPM_TO_RAD_S = math.pi / 30.0
-
-
-class DynamometerParams(StrictModel):
-    """Tuning of the loading-system controller."""
-
-    speed_kp_nm_per_rpm: PositiveFloat = 15.0
-    speed_ti_s: PositiveFloat = 8.0
-    speed_rate_rpm_s: PositiveFloat = Field(25.0, description="speed setpoint ramp")
-    torque_rate_knm_s: PositiveFloat = Field(2.0, description="torque demand ramp")
-    max_torque_knm: PositiveFloat = 28.0
-    min_speed_for_power_rpm: PositiveFloat = Field(
-        500.0, description="power modes and the load law take this speed below it"
-    )
-    load_law_exponent: NonNegativeFloat = Field(
-        2.0, description="k: the speed loop's integral follows M ~ n_ref^k along a ramp"
-    )
 
 
 class DynamometerController:

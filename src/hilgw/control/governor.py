@@ -29,7 +29,7 @@ min/max select:
   rpm/s, ``n_t_rate_rpm_s``); the fuel is kept between ``decel_fuel_ratio`` and
   ``accel_fuel_ratio`` times the steady fuel at the measured speed. The floor keeps the
   flame above the lean blow-out ratio (the engine's flame goes out below 0.3 of the
-  steady fuel, :class:`hilgw.plant.gas_turbine.LargeSignalParams`), the ceiling keeps a
+  steady fuel, :class:`hilgw.plant.gas_turbine_params.LargeSignalParams`), the ceiling keeps a
   fast acceleration off surge and over-temperature. Both are max/min selects on A_DIZ;
   the PI integral is then re-preset to the selected output (tracking anti-windup).
 
@@ -42,11 +42,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, model_validator
-
+from hilgw.control.governor_params import GovernorParams
 from hilgw.control.pi import PiController, RateLimiter
 from hilgw.plant.gas_turbine import GasGenerator, inverse_table
-from hilgw.schema import PositiveFloat, StrictModel
 
 GovernorMode = Literal["off", "angle", "n_t", "power"]
 Limiter = Literal["none", "n_t_physical", "n_t_corrected", "egt", "acceleration", "deceleration"]
@@ -63,45 +61,6 @@ LIMITER_CODES: dict[str, float] = {
 RESCHEDULE_RPM = 2.0
 #: the fuel schedules' angles are re-evaluated when the measured n_T moves this far
 SCHEDULE_RPM = 5.0
-
-
-class GovernorParams(StrictModel):
-    """Tuning and limits of the fuel governor."""
-
-    crossover_rad_s: PositiveFloat = Field(1.0, description="n_T loop crossover frequency")
-    ti_s: PositiveFloat = Field(1.5, description="integral time (about T_NT)")
-    n_t_rate_rpm_s: PositiveFloat = Field(
-        40.0, description="corrected n_T setpoint rate (acceleration/deceleration schedule)"
-    )
-    n_t_max_rpm: PositiveFloat = Field(10900.0, description="corrected n_T limit")
-    n_t_physical_max_rpm: PositiveFloat = Field(
-        10900.0, description="physical n_T limit (the rotor's mechanical speed limit)"
-    )
-    egt_max_c: PositiveFloat = Field(500.0, description="exhaust-gas temperature limit T4")
-    egt_kp_rpm_per_k: PositiveFloat = Field(3.0, description="T4 loop: rpm of n_T per K")
-    egt_ki_rpm_per_k_s: PositiveFloat = Field(
-        3.0, description="T4 loop integral gain (crossover ~0.25 rad/s at ~0.08 K/rpm)"
-    )
-    egt_headroom_rpm: PositiveFloat = Field(
-        30.0, description="how far above the reference the idle T4 loop's demand waits"
-    )
-    decel_fuel_ratio: PositiveFloat = Field(
-        0.5, description="fuel floor / steady fuel (lean blow-out is at 0.3)"
-    )
-    accel_fuel_ratio: PositiveFloat = Field(
-        1.6, description="fuel ceiling / steady fuel (surge and over-temperature margin)"
-    )
-    egt_sample_s: PositiveFloat = Field(
-        0.05,
-        description="T4 sampling period (20 Hz; the thermocouples lag ~2 s, faster adds nothing)",
-    )
-    min_slope_rpm_per_deg: PositiveFloat = 5.0
-
-    @model_validator(mode="after")
-    def _check_schedules(self) -> GovernorParams:
-        if self.decel_fuel_ratio >= 1.0 or self.accel_fuel_ratio <= 1.0:
-            raise ValueError("need decel_fuel_ratio < 1 < accel_fuel_ratio")
-        return self
 
 
 class Governor:

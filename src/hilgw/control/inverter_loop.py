@@ -17,7 +17,8 @@ small demands (the start, the run-up).
 from __future__ import annotations
 
 from hilgw.control.pi import PiController
-from hilgw.control.torque_loops import TorqueLoop, TorqueLoopParams
+from hilgw.control.torque_loops import TorqueLoop
+from hilgw.control.torque_loops_params import TorqueLoopParams
 from hilgw.plant.loads.dc_inverter import DcInverter
 
 

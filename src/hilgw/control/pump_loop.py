@@ -21,7 +21,8 @@ inverse plus a PI trim on the relative torque error:
 from __future__ import annotations
 
 from hilgw.control.pi import PiController
-from hilgw.control.torque_loops import TorqueLoop, TorqueLoopParams
+from hilgw.control.torque_loops import TorqueLoop
+from hilgw.control.torque_loops_params import TorqueLoopParams
 from hilgw.plant.loads.water_pump import WaterPumpSet
 
 

@@ -14,9 +14,8 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 
-from pydantic import Field
-
 from hilgw.control.pi import PiController
+from hilgw.control.torque_loops_params import TorqueLoopParams
 from hilgw.plant.loads.base import RPM_TO_RAD_S, LoadingDevice
 from hilgw.plant.loads.electric import ElectricMachine
 from hilgw.plant.loads.hydraulic_brake import (
@@ -26,15 +25,6 @@ from hilgw.plant.loads.hydraulic_brake import (
     WATER_DENSITY_KG_M3,
     HydraulicBrake,
 )
-from hilgw.schema import PositiveFloat, StrictModel
-
-
-class TorqueLoopParams(StrictModel):
-    """Tuning of the inner torque loop (gain per unit of relative torque error)."""
-
-    kp: PositiveFloat = Field(0.6, description="actuator units per relative torque error")
-    ti_s: PositiveFloat = 15.0
-    torque_floor_knm: PositiveFloat = Field(1.0, description="normalises small demands")
 
 
 class TorqueLoop(ABC):

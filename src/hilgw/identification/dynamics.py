@@ -32,7 +32,7 @@ import numpy as np
 
 from hilgw.errors import ConfigError
 from hilgw.identification.records import FloatArray
-from hilgw.plant.gas_turbine import GasGeneratorParams
+from hilgw.plant.gas_turbine_params import GasGeneratorParams
 from hilgw.plant.params import RisingTableParams
 
 

@@ -76,7 +76,7 @@ from hilgw.identification.steady_points import (
     find_steady_points,
 )
 from hilgw.plant.ambient import Ambient
-from hilgw.plant.gas_turbine import FieldUnitParams
+from hilgw.plant.gas_turbine_params import FieldUnitParams
 from hilgw.plant.params import RisingTableParams
 from hilgw.profile.schema import Profile
 

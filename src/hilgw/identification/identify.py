@@ -74,7 +74,8 @@ from hilgw.identification.steady_points import (
     noise_sigma,
 )
 from hilgw.plant.ambient import Ambient
-from hilgw.plant.gas_turbine import RPM_TO_RAD_S, GasTurbineParams
+from hilgw.plant.gas_turbine import RPM_TO_RAD_S
+from hilgw.plant.gas_turbine_params import GasTurbineParams
 from hilgw.plant.params import RisingTableParams
 from hilgw.profile.schema import Profile
 

@@ -30,13 +30,8 @@ from operator import add
 from hilgw.errors import ConfigError, PlantError
 from hilgw.plant.ambient import Ambient
 from hilgw.plant.faults import FaultSwitches, PlantFaults
-from hilgw.plant.gas_turbine import (
-    RPM_TO_RAD_S,
-    BenchFreeTurbine,
-    FieldFreeTurbine,
-    GasGenerator,
-    GasTurbineParams,
-)
+from hilgw.plant.gas_turbine import RPM_TO_RAD_S, BenchFreeTurbine, FieldFreeTurbine, GasGenerator
+from hilgw.plant.gas_turbine_params import GasTurbineParams
 from hilgw.plant.loads.base import LoadingDevice
 
 GG = 0  # offset of the gas generator's states

@@ -40,7 +40,8 @@ from pydantic import TypeAdapter, ValidationError
 
 from hilgw.errors import ConfigError
 from hilgw.files import MAX_CONFIG_BYTES, read_text_file
-from hilgw.plant.gas_turbine import RPM_TO_RAD_S, GasTurbineParams
+from hilgw.plant.gas_turbine import RPM_TO_RAD_S
+from hilgw.plant.gas_turbine_params import GasTurbineParams
 from hilgw.plant.params import TableParams
 from hilgw.profile.loader import validate
 from hilgw.profile.schema import LoadingDeviceParams, Profile

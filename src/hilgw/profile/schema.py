@@ -12,19 +12,19 @@ from pydantic import Field, model_validator
 
 from hilgw.channels.schema import AcquisitionParams
 from hilgw.channels.value_tables import name_trip_causes
-from hilgw.control.dynamometer import DynamometerParams
-from hilgw.control.governor import GovernorParams
+from hilgw.control.dynamometer_params import DynamometerParams
+from hilgw.control.governor_params import GovernorParams
 from hilgw.control.start_sequence import StartSequenceParams
-from hilgw.control.torque_loops import TorqueLoopParams
+from hilgw.control.torque_loops_params import TorqueLoopParams
 from hilgw.endpoints.registry import EndpointsParamsBase, endpoint_kinds, endpoints_model
 from hilgw.limits import BENCH_ID_PATTERN
-from hilgw.plant.gas_turbine import GasTurbineParams
-from hilgw.plant.loads.dc_generator import DcGeneratorParams
-from hilgw.plant.loads.dc_inverter import DcInverterParams
-from hilgw.plant.loads.hydraulic_brake import HydraulicBrakeParams
-from hilgw.plant.loads.synchronous_drive import SynchronousDriveParams
-from hilgw.plant.loads.synchronous_generator import SynchronousGeneratorParams
-from hilgw.plant.loads.water_pump import WaterPumpParams
+from hilgw.plant.gas_turbine_params import GasTurbineParams
+from hilgw.plant.loads.dc_generator_params import DcGeneratorParams
+from hilgw.plant.loads.dc_inverter_params import DcInverterParams
+from hilgw.plant.loads.hydraulic_brake_params import HydraulicBrakeParams
+from hilgw.plant.loads.synchronous_drive_params import SynchronousDriveParams
+from hilgw.plant.loads.synchronous_generator_params import SynchronousGeneratorParams
+from hilgw.plant.loads.water_pump_params import WaterPumpParams
 from hilgw.profile.runtime_params import RuntimeParams
 from hilgw.protection.params import ProtectionParams
 from hilgw.schema import PositiveFloat, StrictModel

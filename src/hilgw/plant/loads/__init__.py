@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from hilgw.plant.loads.base import DeviceParams, LoadingDevice
+from hilgw.plant.loads.base import LoadingDevice
+from hilgw.plant.loads.base_params import DeviceParams
 
 
 def build_device(params: DeviceParams) -> LoadingDevice:

@@ -5,8 +5,9 @@ measurable quantities come out. A device owns a contiguous slice of the plant's 
 vector, ``x[i:i+len(state_names)]``, and writes the rates of those states.
 
 Everything the runtime needs to know about a device it asks the device, so a new device is
-one subclass (and its parameters one :class:`DeviceParams` subclass), not a branch in the
-plant, the bench or the scenario layer: its inner torque loop (:meth:`LoadingDevice.torque_loop`),
+one subclass (and its parameters one
+:class:`~hilgw.plant.loads.base_params.DeviceParams` subclass), not a branch in the plant,
+the bench or the scenario layer: its inner torque loop (:meth:`LoadingDevice.torque_loop`),
 the commands an external controller may set directly in loading mode ``valves``
 (:attr:`LoadingDevice.direct_commands`) and its fault switches (:attr:`LoadingDevice.faults`,
 which a scenario's device faults look up by name).
@@ -19,10 +20,9 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
-from hilgw.schema import StrictModel
-
 if TYPE_CHECKING:  # the torque loops import the devices; only their types are needed here
-    from hilgw.control.torque_loops import TorqueLoop, TorqueLoopParams
+    from hilgw.control.torque_loops import TorqueLoop
+    from hilgw.control.torque_loops_params import TorqueLoopParams
     from hilgw.plant.faults import FaultSwitches
 
 RPM_TO_RAD_S = math.pi / 30.0
@@ -43,17 +43,6 @@ def first_order(target: float, value: float, time_constant_s: float, rate_limit:
     if rate < -rate_limit:
         return -rate_limit
     return rate
-
-
-class DeviceParams(StrictModel):
-    """Base of a loading device's parameters: each kind builds its own device, so
-    :func:`~hilgw.plant.loads.build_device` needs no list of kinds."""
-
-    kind: str
-
-    @abstractmethod
-    def build(self) -> LoadingDevice:
-        """A fresh device with these parameters (standstill, healthy)."""
 
 
 class LoadingDevice(ABC):

@@ -33,75 +33,31 @@ cooler lost, each leaving its node the natural-convection share of its conductan
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
-
-from pydantic import Field
+from typing import TYPE_CHECKING
 
 from hilgw.errors import OperatingPointError
 from hilgw.plant.loads.base import RPM_TO_RAD_S
-from hilgw.plant.loads.dc_generator import DcMachine, DcMachineFaults, DcMachineParams
-from hilgw.plant.loads.electric import MACHINE_STATE_COUNT, MACHINE_STATE_NAMES, ExcitationCommands
-from hilgw.plant.loads.thermal import ThermalNodeParams
-from hilgw.schema import PositiveFloat
+from hilgw.plant.loads.dc_generator import DcMachine
+from hilgw.plant.loads.dc_inverter_params import (
+    DcInverterCommands,
+    DcInverterFaults,
+    DcInverterParams,
+)
+from hilgw.plant.loads.electric import MACHINE_STATE_COUNT, MACHINE_STATE_NAMES
 
 if TYPE_CHECKING:
-    from hilgw.control.torque_loops import TorqueLoop, TorqueLoopParams
+    from hilgw.control.torque_loops import TorqueLoop
+    from hilgw.control.torque_loops_params import TorqueLoopParams
 
 SQRT3 = math.sqrt(3.0)
 
 #: the armature winding and its core of a 15 MW machine (C = 3 MJ/K) with forced air
 #: (G = 5 kW/K): its 500 kW at the 5,000 A rating rise 100 K, inside class F (105 K
 #: over 40 degC air); time constant 10 min
-DEFAULT_WINDING = ThermalNodeParams(
-    heat_capacity_j_per_k=3.0e6, conductance_w_per_k=5000.0, coolant_c=40.0
-)
 
 #: the armature current's and the winding temperature's states after the machine's
 CURRENT = MACHINE_STATE_COUNT
 WINDING = MACHINE_STATE_COUNT + 1
-
-
-class DcInverterParams(DcMachineParams):
-    """The DC generator and its regenerating converter (Fig. 2)."""
-
-    kind: Literal["dc_generator_inverter"] = "dc_generator_inverter"
-    rated_current_a: PositiveFloat = Field(5000.0, description="the machine's rated I_a")
-    max_current_a: PositiveFloat = Field(
-        7500.0, description="the converter's short-time current limit"
-    )
-    current_time_constant_s: PositiveFloat = Field(
-        0.03, description="T_I: the current loop and the armature circuit, lumped"
-    )
-    converter_efficiency: float = Field(
-        0.975, gt=0.0, le=1.0, description="eta_c: switches, filter, network transformer"
-    )
-    network_voltage_v: PositiveFloat = Field(6000.0, description="U_N, line to line")
-    network_power_factor: float = Field(
-        0.98, gt=0.0, le=1.0, description="cos(phi) of the converter's network side"
-    )
-    winding: ThermalNodeParams = Field(
-        DEFAULT_WINDING, description="the armature winding, heated by I^2*R_a"
-    )
-
-    def build(self) -> DcInverter:
-        return DcInverter(self)
-
-
-@dataclass(slots=True)
-class DcInverterCommands(ExcitationCommands):
-    """The exciter's control voltage (held at rated flux), the converter's current
-    reference and its enable (with the network breaker)."""
-
-    current_reference_a: float = 0.0
-    inverter_enabled: bool = True
-
-
-@dataclass(slots=True)
-class DcInverterFaults(DcMachineFaults):
-    """... and the armature winding's ventilation."""
-
-    winding_cooling_lost: bool = False
 
 
 class DcInverter(DcMachine):

@@ -8,7 +8,7 @@ throttle the water through the control valve (all of the pump shaft power, the u
 head and the pump's own losses, ends up as heat in the water) and return it over the
 tower's fill, which drops it back into the basin.
 
-* Basin: one lumped thermal node (:class:`~hilgw.plant.loads.thermal.ThermalNodeParams`),
+* Basin: one lumped thermal node (:class:`~hilgw.plant.loads.thermal_params.ThermalNodeParams`),
   C = V_basin * rho * c_p, heated by the absorbed power P and cooled by the tower,
   C * dT_basin/dt = P - G * (T_basin - T_coolant). The tower's conductance G lumps its
   heat rejection per kelvin above the coolant temperature, which for a wet tower is the
@@ -38,7 +38,7 @@ import math
 
 from pydantic import Field
 
-from hilgw.plant.loads.thermal import ThermalNodeParams
+from hilgw.plant.loads.thermal_params import ThermalNodeParams
 from hilgw.schema import NonNegativeFloat, PositiveFloat, StrictModel
 
 WATER_DENSITY_KG_M3 = 998.0

@@ -21,7 +21,7 @@ scheme. The paper only names the scheme; the readings below are ours.
   6,000 V EMF, terminal power factor 0.93): our reading; a drive that held the terminal
   voltage instead would shift the current angle, not the power flow.
 * Losses, each with its own path: the reducer (1 - eta_R) of the power it transmits
-  (heats the gearbox oil, :class:`~hilgw.plant.loads.electric.ReducerParams`' nodes),
+  (heats the gearbox oil, :class:`~hilgw.plant.loads.electric_params.ReducerParams`' nodes),
   bearing friction on the free-turbine shaft (heats the bearing node), the machine's iron
   and excitation losses (a brushless exciter on the shaft, so both come off the shaft;
   lumped as P_core = P_core,rated*(n_G/n_rated)^2, a braking torque proportional to
@@ -42,77 +42,26 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
-
-from pydantic import Field
+from typing import TYPE_CHECKING
 
 from hilgw.errors import OperatingPointError
-from hilgw.plant.loads.base import RPM_TO_RAD_S, DeviceParams, LoadingDevice, coulomb_friction_nm
-from hilgw.plant.loads.electric import ReducerParams
-from hilgw.plant.loads.thermal import ThermalNodeParams
-from hilgw.schema import NonNegativeFloat, PositiveFloat
+from hilgw.plant.loads.base import RPM_TO_RAD_S, LoadingDevice, coulomb_friction_nm
+from hilgw.plant.loads.synchronous_drive_params import (
+    SynchronousDriveCommands,
+    SynchronousDriveParams,
+)
 
 if TYPE_CHECKING:
-    from hilgw.control.torque_loops import TorqueLoop, TorqueLoopParams
+    from hilgw.control.torque_loops import TorqueLoop
+    from hilgw.control.torque_loops_params import TorqueLoopParams
 
 SQRT3 = math.sqrt(3.0)
 
 #: the stator winding of a ~16 MW air-water cooled machine: ~6 t of copper and insulation
 #: (C ~ 2.4 MJ/K) cooled to 40 degC air; rated copper loss ~60 kW at a 60 K rise (G = 1 kW/K):
 #: time constant 40 min
-DEFAULT_WINDING = ThermalNodeParams(
-    heat_capacity_j_per_k=2.4e6, conductance_w_per_k=1000.0, coolant_c=40.0
-)
 #: the converter's water-cooled heat sinks: ~400 kW of losses at rated power over a 30 K
 #: rise above 35 degC cooling water (G = 13.3 kW/K), a few minutes' lag
-DEFAULT_CONVERTER = ThermalNodeParams(
-    heat_capacity_j_per_k=2.0e6, conductance_w_per_k=13300.0, coolant_c=35.0
-)
-
-
-class SynchronousDriveParams(DeviceParams):
-    """A 16 MW, 2-pole synchronous machine with a 16 MW converter on a 10 kV network."""
-
-    kind: Literal["synchronous_drive"] = "synchronous_drive"
-    reducer: ReducerParams = ReducerParams(ratio=6500.0 / 3000.0)
-    generator_inertia_kg_m2: PositiveFloat = 250.0
-    pole_pairs: int = Field(1, ge=1, le=8)
-    rated_speed_rpm: PositiveFloat = Field(3000.0, description="n_G at rated frequency")
-    emf_v_per_rpm: PositiveFloat = Field(
-        1.1547, description="k_E: phase EMF per rpm (6,000 V line at 3,000 rpm)"
-    )
-    stator_resistance_ohm: PositiveFloat = Field(0.008, description="R_S per phase")
-    synchronous_inductance_h: NonNegativeFloat = Field(0.004, description="L_S per phase")
-    core_loss_kw: NonNegativeFloat = Field(
-        120.0, description="iron and excitation losses at rated speed (scale with n_G^2)"
-    )
-    max_torque_knm: PositiveFloat = Field(
-        60.0, description="the drive's torque limit on the machine shaft"
-    )
-    max_power_kw: PositiveFloat = Field(16000.0, description="the drive's power limit")
-    torque_time_constant_s: PositiveFloat = Field(
-        0.03, description="T_d: the drive's current-loop lag of the air-gap torque"
-    )
-    converter_efficiency: float = Field(0.975, gt=0.0, le=1.0, description="eta_C")
-    network_voltage_v: PositiveFloat = Field(10000.0, description="U_net, line (6 or 10 kV)")
-    network_reactive_kvar: NonNegativeFloat = Field(
-        250.0, description="Q_0: transformer magnetising and line filter, not compensated"
-    )
-    friction_nm: NonNegativeFloat = Field(60.0, description="on the free-turbine shaft")
-    friction_smoothing_rpm: PositiveFloat = 5.0
-    winding: ThermalNodeParams = Field(DEFAULT_WINDING, description="stator winding node")
-    converter: ThermalNodeParams = Field(DEFAULT_CONVERTER, description="converter heat sinks")
-
-    def build(self) -> SynchronousDrive:
-        return SynchronousDrive(self)
-
-
-@dataclass(slots=True)
-class SynchronousDriveCommands:
-    """The drive's torque reference (machine shaft) and its enable / network breaker."""
-
-    torque_reference_knm: float = 0.0
-    drive_enabled: bool = True
 
 
 @dataclass(slots=True, frozen=True)
