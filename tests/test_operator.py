@@ -640,7 +640,7 @@ def test_a_scenario_an_operator_started_never_ends_the_run(tmp_path: Path) -> No
     assert driver.done and driver.aborted is None
     assert gateway.clock.bench_time_s >= 1.0 - 1e-9  # ran on past the scenario's end
     assert not gateway.stop_event.is_set()
-    assert gateway.bench.control == driver._bench_control  # unhooked at its end
+    assert gateway.bench.after_next_control == []  # nothing of it left on the bench
 
 
 def test_a_scenario_that_does_not_fit_the_bench_is_refused(tmp_path: Path) -> None:

@@ -19,6 +19,7 @@ Every Bench owns its objects; two benches in one process share nothing.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -189,6 +190,10 @@ class Bench:
         self._egt_every = max(1, round(controllers.governor.egt_sample_s / self.dt_s))
         self._egt_c = self.ambient.temperature_c
         self.torque_demand_nm = 0.0
+        #: called once after the next control step, then dropped: a scenario completes the
+        #: row it saved with the commands that step computed
+        #: (:meth:`~hilgw.scenarios.driver.ScenarioDriver._save_row`)
+        self.after_next_control: list[Callable[[], None]] = []
 
     def set_ambient(self, ambient: Ambient) -> None:
         """Change the engine inlet conditions for plant and governor alike."""
@@ -224,6 +229,11 @@ class Bench:
     def step(self) -> None:
         """Advance controllers and plant by one solver step."""
         self.control()
+        if self.after_next_control:
+            hooks = self.after_next_control
+            self.after_next_control = []
+            for hook in hooks:
+                hook()
         self.plant.step(self.dt_s)
         self.steps += 1
         self.time_s = self.steps * self.dt_s

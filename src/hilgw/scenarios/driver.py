@@ -133,15 +133,11 @@ class ScenarioDriver:
         self._a_diz_column = self.record.columns.index("a_diz_deg")
         # the row saved last, whose commands the next control step completes (_save_row)
         self._pending_row: list[float] | None = None
-        control: Callable[[], None] = bench.control
-        finished = getattr(control, "__self__", None)
-        if isinstance(finished, ScenarioDriver) and finished.done:
-            # a program that ended this cycle, its last row still waiting for the next
-            # control step: that row keeps the commands before it, and no chain grows
-            finished._pending_row = None
-            control = finished._bench_control
-        self._bench_control: Callable[[], None] = control
-        bench.control = self._control  # type: ignore[method-assign]
+        # a program that ended this cycle, its last row still waiting for the next control
+        # step: that row keeps the commands before it
+        bench.after_next_control = [
+            hook for hook in bench.after_next_control if not _of_a_finished_program(hook)
+        ]
 
     # -- names --
 
@@ -490,7 +486,7 @@ class ScenarioDriver:
         ones the controllers compute from the state at ``t_s``. They do not exist yet
         when the row is saved (this runs at the start of the cycle, before its solver
         steps), so the row first takes the commands of the step before and
-        :meth:`_control` puts in the new ones right after the next control step. Held
+        :meth:`_complete_row` puts in the new ones right after the next control step. Held
         until the next row (:func:`hilgw.identification.replay.replay` holds A_DIZ the
         same way), they reproduce the run exactly wherever the commands change only at
         save instants; the commands of the step before, as saved until issue 14, made
@@ -505,6 +501,8 @@ class ScenarioDriver:
         row += [values[k] for k in self._row_channels]
         self._put_commands(row)
         self.record.add(row)
+        if self._pending_row is None:  # one completion per control step, however many rows
+            bench.after_next_control.append(self._complete_row)
         self._pending_row = row
 
     def _put_commands(self, row: list[float]) -> None:
@@ -516,18 +514,13 @@ class ScenarioDriver:
         row[4] = governor.n_t_ref.value if governor.mode in ("n_t", "power") else 0.0
         row[self._a_diz_column] = bench.plant.a_diz_deg
 
-    def _control(self) -> None:
-        """The bench's control step, then the commands it computed into the row saved last
-        (they are that row's inputs: see :meth:`_save_row`)."""
-        self._bench_control()
+    def _complete_row(self) -> None:
+        """The commands the control step just computed into the row saved last (they are
+        that row's inputs: see :meth:`_save_row`)."""
         row = self._pending_row
         if row is not None:
             self._pending_row = None
             self._put_commands(row)
-        if self.done and self._pending_row is None:  # the last row is complete: unhook
-            bench = self.gateway.bench
-            if bench.control == self._control:  # unless another hooked in after this one
-                bench.control = self._bench_control  # type: ignore[method-assign]
 
     # -- results --
 
@@ -539,3 +532,9 @@ class ScenarioDriver:
         """Share of the planned scenario time done (waits count at their timeouts)."""
         total = self.scenario.duration_s
         return 1.0 if self.done or total <= 0 else min(self._last_t_s / total, 1.0)
+
+
+def _of_a_finished_program(hook: Callable[[], None]) -> bool:
+    """True for a finished program's row completion (:meth:`ScenarioDriver._complete_row`)."""
+    owner = getattr(hook, "__self__", None)
+    return isinstance(owner, ScenarioDriver) and owner.done
