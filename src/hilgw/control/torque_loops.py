@@ -13,6 +13,9 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from typing import Any
+
+from mypy_extensions import mypyc_attr
 
 from hilgw.control.pi import PiController
 from hilgw.control.torque_loops_params import TorqueLoopParams
@@ -27,6 +30,7 @@ from hilgw.plant.loads.hydraulic_brake import (
 )
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)  # a bench's own device's loop, when compiled
 class TorqueLoop(ABC):
     """Turns a torque demand into the device's commands."""
 
@@ -145,7 +149,7 @@ class ExcitationTorqueLoop(TorqueLoop):
     full-flux current into the load (which trips the armature overcurrent).
     """
 
-    def __init__(self, params: TorqueLoopParams, machine: ElectricMachine) -> None:
+    def __init__(self, params: TorqueLoopParams, machine: ElectricMachine[Any, Any, Any]) -> None:
         super().__init__(params)
         self.machine = machine
         limit = machine.params.excitation.control_max_v
@@ -164,7 +168,7 @@ class ExcitationTorqueLoop(TorqueLoop):
         self.pi.preset(self.machine.commands.excitation_control_v)
 
 
-def torque_loop_for(device: LoadingDevice, params: TorqueLoopParams) -> TorqueLoop:
+def torque_loop_for(device: LoadingDevice[Any, Any], params: TorqueLoopParams) -> TorqueLoop:
     """The inner loop that fits ``device`` (each device declares its own:
     :meth:`~hilgw.plant.loads.base.LoadingDevice.torque_loop`)."""
     return device.torque_loop(params)

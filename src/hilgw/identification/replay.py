@@ -47,10 +47,12 @@ from hilgw.plant.plant import FT, GG, Plant
 from hilgw.profile.schema import Profile
 
 
-class PrescribedLoad(LoadingDevice):
+class PrescribedLoad(LoadingDevice[None, None]):
     """A loading device that absorbs a given power (no states of its own)."""
 
     def __init__(self, inertia_kg_m2: float, n_floor_rpm: float = 300.0) -> None:
+        self.commands = None
+        self.faults = None
         self._inertia_kg_m2 = inertia_kg_m2
         self.n_floor_rpm = n_floor_rpm
         #: the power to absorb now, W (set by the caller before each step)

@@ -154,7 +154,9 @@ class Characteristic:
         self._last = (x, y)
         return y
 
-    __call__ = value
+    def __call__(self, x: float) -> float:
+        """The same as :meth:`value` (a def, not an alias: mypyc compiles no alias)."""
+        return self.value(x)
 
     def slope(self, x: float) -> float:
         """dy/dx at x (zero outside the table, where the value is held)."""

@@ -112,6 +112,7 @@ from __future__ import annotations
 
 import math
 from itertools import pairwise
+from typing import ClassVar
 
 from hilgw.plant.ambient import Ambient
 from hilgw.plant.characteristic import Characteristic
@@ -135,7 +136,7 @@ class GasGenerator:
     standstill, without fuel or air, the first :meth:`update_flame` puts it out.
     """
 
-    state_names = ("a_di_deg", "g_f_kg_s", "n_t_rpm")
+    state_names: ClassVar[tuple[str, ...]] = ("a_di_deg", "g_f_kg_s", "n_t_rpm")
 
     def __init__(self, params: GasGeneratorParams, ambient: Ambient) -> None:
         self.params = params
@@ -393,7 +394,7 @@ def inverse_table(characteristic: Characteristic, name: str) -> Characteristic:
 class BenchFreeTurbine:
     """Eq. 7: states ``n_fr_rpm, p_imbalance_lag_w`` at ``x[i:i+2]``."""
 
-    state_names = ("n_fr_rpm", "p_imbalance_lag_w")
+    state_names: ClassVar[tuple[str, ...]] = ("n_fr_rpm", "p_imbalance_lag_w")
 
     def __init__(self, params: FreeTurbineParams, device_inertia_kg_m2: float) -> None:
         self.params = params
@@ -429,7 +430,7 @@ class BenchFreeTurbine:
 class FieldFreeTurbine:
     """Eq. 8: state ``n_fr_rpm`` at ``x[i]``."""
 
-    state_names = ("n_fr_rpm",)
+    state_names: ClassVar[tuple[str, ...]] = ("n_fr_rpm",)
 
     def __init__(self, params: FieldUnitParams, ambient: Ambient) -> None:
         self.params = params

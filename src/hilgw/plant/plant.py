@@ -25,7 +25,7 @@ the torque arm) reports them, so they follow a drifting load cell, while
 from __future__ import annotations
 
 import math
-from operator import add
+from typing import Any
 
 from hilgw.errors import ConfigError, PlantError
 from hilgw.plant.ambient import Ambient
@@ -44,7 +44,7 @@ class Plant:
     def __init__(
         self,
         engine: GasTurbineParams,
-        device: LoadingDevice | None,
+        device: LoadingDevice[Any, Any] | None,
         ambient: Ambient | None = None,
     ) -> None:
         ambient = ambient or Ambient()
@@ -197,10 +197,12 @@ class Plant:
         dx = self._rates
         start = self.state
         self.evaluate(start, dx)
-        # x = start + dt*dx, element by element: map with the float's own multiply is the
-        # same arithmetic as the comprehension [v + dt_s*r for v, r in zip(start, dx)]
-        # (the same two roundings in the same order) at about half its cost per step
-        x = list(map(add, start, map(float(dt_s).__mul__, dx)))
+        # a comprehension, not map(add, ...): compiled (HILGW_MYPYC=1) it is a native loop,
+        # where map calls operator.add through Python for every state (the program ran
+        # 2.95 s against 2.11 s); interpreted, the two cost the same within the noise. zip
+        # without strict=, which mypyc compiles as a Python call (both lists have one
+        # entry per state, by construction)
+        x = [v + dt_s * r for v, r in zip(start, dx)]  # noqa: B905
         self.clamp(x)
         self.gas_generator.update_flame(x, GG)
         self.state = x

@@ -238,6 +238,12 @@ class Bench:
         self.steps += 1
         self.time_s = self.steps * self.dt_s
 
+    def step_to(self, steps: int) -> None:
+        """Step until :attr:`steps` reaches ``steps`` (the loop inside the bench, so a
+        compiled bench runs it natively)."""
+        while self.steps < steps:
+            self.step()
+
     def run_for(self, duration_s: float) -> None:
         """Step for ``duration_s`` (rounded to whole solver steps)."""
         for _ in range(round(duration_s / self.dt_s)):

@@ -245,8 +245,7 @@ class Gateway:
         self._events(t_s)
         self.protection.enforce()
         target_steps = int(self.clock.cycle * self._solver_steps_per_cycle + 1e-6)
-        while self.bench.steps < target_steps:
-            self.bench.step()
+        self.bench.step_to(target_steps)
         snapshot = self.bench.plant.snapshot()
         if not self.lower_level:
             self.acquisition.quantities = snapshot

@@ -18,12 +18,19 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar, Generic, TypeVar
+
+from mypy_extensions import mypyc_attr
 
 if TYPE_CHECKING:  # the torque loops import the devices; only their types are needed here
     from hilgw.control.torque_loops import TorqueLoop
     from hilgw.control.torque_loops_params import TorqueLoopParams
     from hilgw.plant.faults import FaultSwitches
+
+#: a device's commands (a dataclass) and fault switches (None: it has none). Type
+#: parameters rather than narrower redeclarations in each subclass, which mypyc refuses
+CommandsT = TypeVar("CommandsT")
+FaultsT = TypeVar("FaultsT", bound="FaultSwitches | None")
 
 RPM_TO_RAD_S = math.pi / 30.0
 
@@ -45,28 +52,29 @@ def first_order(target: float, value: float, time_constant_s: float, rate_limit:
     return rate
 
 
-class LoadingDevice(ABC):
+@mypyc_attr(allow_interpreted_subclasses=True)  # a bench's own device, in the compiled build
+class LoadingDevice(ABC, Generic[CommandsT, FaultsT]):
     """A loading device on the free-turbine shaft."""
 
     #: names of the device's states, in the order of its slice of the state vector
-    state_names: tuple[str, ...] = ()
+    state_names: ClassVar[tuple[str, ...]] = ()
     #: names of the commands the device accepts (attributes of ``self.commands``)
-    command_names: tuple[str, ...] = ()
+    command_names: ClassVar[tuple[str, ...]] = ()
     #: loading mode ``valves`` (direct drive): (command channel, command attribute) pairs
     #: an external controller sets itself, bypassing the torque loop; empty: the device
     #: has no direct drive and the mode leaves it to its torque loop
-    direct_commands: tuple[tuple[str, str], ...] = ()
+    direct_commands: ClassVar[tuple[tuple[str, str], ...]] = ()
     #: settings an external controller (or operator) holds in every loading mode, as
     #: (command channel, command attribute) pairs: a breaker, the resistor stages, the
     #: pumps in service. They are not part of any torque loop: the loop works with what
     #: the settings leave it. A channel's profile default is the value until a controller
     #: sends one, so a bench run by its internal controllers keeps the device's own.
-    setting_commands: tuple[tuple[str, str], ...] = ()
+    setting_commands: ClassVar[tuple[tuple[str, str], ...]] = ()
     #: the device's commands (a dataclass whose fields are :attr:`command_names`)
-    commands: object
+    commands: CommandsT
     #: the device's fault switches (None: it has none); plant faults that only this kind of
     #: device has (a brake's water supply, say) are switches here, found by name
-    faults: FaultSwitches | None = None
+    faults: FaultsT
 
     def torque_loop(self, params: TorqueLoopParams) -> TorqueLoop:
         """The inner loop that turns a torque demand into this device's commands (a bench

@@ -9,7 +9,7 @@ interpreted bases do not compile, so this module stays Python in every build.
 from __future__ import annotations
 
 from abc import abstractmethod
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from hilgw.schema import StrictModel
 
@@ -24,5 +24,5 @@ class DeviceParams(StrictModel):
     kind: str
 
     @abstractmethod
-    def build(self) -> LoadingDevice:
+    def build(self) -> LoadingDevice[Any, Any]:
         """A fresh device with these parameters (standstill, healthy)."""

@@ -23,14 +23,21 @@ own share likewise.
 
 from __future__ import annotations
 
-from hilgw.plant.loads.base import RPM_TO_RAD_S
+from typing import ClassVar, TypeVar
+
+from hilgw.plant.loads.base import RPM_TO_RAD_S, FaultsT
 from hilgw.plant.loads.dc_generator_params import (
     DcGeneratorCommands,
     DcGeneratorFaults,
     DcGeneratorParams,
     DcMachineParams,
 )
-from hilgw.plant.loads.electric import MACHINE_STATE_COUNT, MACHINE_STATE_NAMES, ElectricMachine
+from hilgw.plant.loads.electric import (
+    MACHINE_STATE_COUNT,
+    MACHINE_STATE_NAMES,
+    ElectricMachine,
+    ExcitationCommandsT,
+)
 
 #: a 15 MW bank of steel-grid stages with forced air: about 18 t of steel (C = 9 MJ/K)
 #: and fans sized for 300 K rise at 15 MW (G = 50 kW/K): time constant 3 min
@@ -39,12 +46,13 @@ from hilgw.plant.loads.electric import MACHINE_STATE_COUNT, MACHINE_STATE_NAMES,
 RESISTOR = MACHINE_STATE_COUNT
 
 
-class DcMachine(ElectricMachine):
+DcParamsT = TypeVar("DcParamsT", bound=DcMachineParams)
+
+
+class DcMachine(ElectricMachine[DcParamsT, ExcitationCommandsT, FaultsT]):
     """The DC machine both benches share: the EMF and torque constants (eq. 3), folded."""
 
-    params: DcMachineParams
-
-    def __init__(self, params: DcMachineParams) -> None:
+    def __init__(self, params: DcParamsT) -> None:
         super().__init__(params)
         reducer = params.reducer
         # evaluate() runs on every solver step: its constants, folded once
@@ -58,16 +66,15 @@ class DcMachine(ElectricMachine):
         self._natural = params.natural_cooling_share
 
 
-class DcGenerator(DcMachine):
+class DcGenerator(DcMachine[DcGeneratorParams, DcGeneratorCommands, DcGeneratorFaults]):
     """States: exciter voltage, relative flux, reducer oil, bearing, load resistor degC."""
 
-    state_names = (*MACHINE_STATE_NAMES, "load_resistor_c")
-    command_names = ("excitation_control_v", "load_resistor_stages")
+    state_names: ClassVar[tuple[str, ...]] = (*MACHINE_STATE_NAMES, "load_resistor_c")
+    command_names: ClassVar[tuple[str, ...]] = ("excitation_control_v", "load_resistor_stages")
     #: every loading mode: the stages a controller (or operator) holds in circuit
-    setting_commands = (("load_resistor_stages", "load_resistor_stages"),)
-    params: DcGeneratorParams
-    commands: DcGeneratorCommands
-    faults: DcGeneratorFaults
+    setting_commands: ClassVar[tuple[tuple[str, str], ...]] = (
+        ("load_resistor_stages", "load_resistor_stages"),
+    )
 
     def __init__(self, params: DcGeneratorParams) -> None:
         super().__init__(params)

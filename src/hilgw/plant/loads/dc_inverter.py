@@ -33,7 +33,7 @@ cooler lost, each leaving its node the natural-convection share of its conductan
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 from hilgw.errors import OperatingPointError
 from hilgw.plant.loads.base import RPM_TO_RAD_S
@@ -60,19 +60,28 @@ CURRENT = MACHINE_STATE_COUNT
 WINDING = MACHINE_STATE_COUNT + 1
 
 
-class DcInverter(DcMachine):
+class DcInverter(DcMachine[DcInverterParams, DcInverterCommands, DcInverterFaults]):
     """States: exciter voltage, relative flux, reducer oil and bearing degC, armature
     current A, winding degC."""
 
-    state_names = (*MACHINE_STATE_NAMES, "armature_current_a", "winding_c")
-    command_names = ("excitation_control_v", "current_reference_a", "inverter_enabled")
+    state_names: ClassVar[tuple[str, ...]] = (
+        *MACHINE_STATE_NAMES,
+        "armature_current_a",
+        "winding_c",
+    )
+    command_names: ClassVar[tuple[str, ...]] = (
+        "excitation_control_v",
+        "current_reference_a",
+        "inverter_enabled",
+    )
     #: loading mode ``valves``: the controller sets the converter's current reference
-    direct_commands = (("inverter_current_cmd_a", "current_reference_a"),)
+    direct_commands: ClassVar[tuple[tuple[str, str], ...]] = (
+        ("inverter_current_cmd_a", "current_reference_a"),
+    )
     #: every loading mode: the converter released and its network breaker closed
-    setting_commands = (("inverter_enable", "inverter_enabled"),)
-    params: DcInverterParams
-    commands: DcInverterCommands
-    faults: DcInverterFaults
+    setting_commands: ClassVar[tuple[tuple[str, str], ...]] = (
+        ("inverter_enable", "inverter_enabled"),
+    )
 
     def __init__(self, params: DcInverterParams) -> None:
         super().__init__(params)

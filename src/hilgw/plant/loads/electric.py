@@ -19,10 +19,15 @@ of minutes, as on a real bench.
 from __future__ import annotations
 
 from abc import abstractmethod
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar, Generic, TypeVar
 
 from hilgw.errors import OperatingPointError
-from hilgw.plant.loads.base import RPM_TO_RAD_S, LoadingDevice, coulomb_friction_nm
+from hilgw.plant.loads.base import (
+    RPM_TO_RAD_S,
+    FaultsT,
+    LoadingDevice,
+    coulomb_friction_nm,
+)
 from hilgw.plant.loads.electric_params import (
     ElectricMachineParams,
     ExcitationCommands,
@@ -44,7 +49,7 @@ if TYPE_CHECKING:
 class Excitation:
     """States ``exciter_v, flux_rel`` at ``x[i:i+2]``."""
 
-    state_names = ("exciter_v", "flux_rel")
+    state_names: ClassVar[tuple[str, ...]] = ("exciter_v", "flux_rel")
 
     def __init__(self, params: ExcitationParams) -> None:
         self.params = params
@@ -112,7 +117,15 @@ MACHINE_STATE_NAMES: tuple[str, ...] = (
 MACHINE_STATE_COUNT = len(MACHINE_STATE_NAMES)
 
 
-class ElectricMachine(LoadingDevice):
+#: a machine's parameters and commands, as its subclass has them (see CommandsT in base)
+MachineParamsT = TypeVar("MachineParamsT", bound=ElectricMachineParams)
+ExcitationCommandsT = TypeVar("ExcitationCommandsT", bound=ExcitationCommands)
+
+
+class ElectricMachine(
+    LoadingDevice[ExcitationCommandsT, FaultsT],
+    Generic[MachineParamsT, ExcitationCommandsT, FaultsT],
+):
     """A generator load: states ``exciter_v, flux_rel, reducer_oil_c, reducer_bearing_c``.
 
     Subclasses give the electromagnetic torque at unit flux scaling through
@@ -123,13 +136,14 @@ class ElectricMachine(LoadingDevice):
     :meth:`machine_measurements`.
     """
 
-    state_names = MACHINE_STATE_NAMES
+    state_names: ClassVar[tuple[str, ...]] = MACHINE_STATE_NAMES
     #: loading mode ``valves``: an external controller drives the exciter itself
-    direct_commands = (("excitation_control_cmd_v", "excitation_control_v"),)
-    params: ElectricMachineParams
-    commands: ExcitationCommands
+    direct_commands: ClassVar[tuple[tuple[str, str], ...]] = (
+        ("excitation_control_cmd_v", "excitation_control_v"),
+    )
+    params: MachineParamsT
 
-    def __init__(self, params: ElectricMachineParams) -> None:
+    def __init__(self, params: MachineParamsT) -> None:
         self.params = params
         self.excitation = Excitation(params.excitation)
         reducer = params.reducer

@@ -49,7 +49,7 @@ Model (one lumped water ring, gauge pressures in kPa):
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 from hilgw.errors import OperatingPointError
 from hilgw.plant.faults import BrakeFaults
@@ -78,10 +78,10 @@ def sqrt_fill(fill: float) -> float:
     return fill / SQRT_LINEAR_FILL_BELOW if fill > 0.0 else 0.0
 
 
-class HydraulicBrake(LoadingDevice):
+class HydraulicBrake(LoadingDevice[BrakeCommands, BrakeFaults]):
     """States: valve positions, fill, outlet temperature, air volume and relative air mass."""
 
-    state_names = (
+    state_names: ClassVar[tuple[str, ...]] = (
         "inlet_valve",
         "outlet_valve",
         "fill",
@@ -89,14 +89,12 @@ class HydraulicBrake(LoadingDevice):
         "air_volume_m3",
         "air_mass_rel",
     )
-    command_names = ("inlet_valve", "outlet_valve", "water_supply_on")
+    command_names: ClassVar[tuple[str, ...]] = ("inlet_valve", "outlet_valve", "water_supply_on")
     #: loading mode ``valves``: the controller positions both valves itself
-    direct_commands = (
+    direct_commands: ClassVar[tuple[tuple[str, str], ...]] = (
         ("brake_inlet_valve_cmd", "inlet_valve"),
         ("brake_outlet_valve_cmd", "outlet_valve"),
     )
-    commands: BrakeCommands
-    faults: BrakeFaults
 
     def __init__(self, params: HydraulicBrakeParams) -> None:
         self.params = params

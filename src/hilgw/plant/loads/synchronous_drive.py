@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 from hilgw.errors import OperatingPointError
 from hilgw.plant.loads.base import RPM_TO_RAD_S, LoadingDevice, coulomb_friction_nm
@@ -83,27 +83,28 @@ class DrivePoint:
     network_power_factor: float
 
 
-class SynchronousDrive(LoadingDevice):
+class SynchronousDrive(LoadingDevice[SynchronousDriveCommands, None]):
     """States ``airgap_torque_nm, winding_c, converter_c, reducer_oil_c, reducer_bearing_c``."""
 
-    state_names = (
+    state_names: ClassVar[tuple[str, ...]] = (
         "airgap_torque_nm",
         "winding_c",
         "converter_c",
         "reducer_oil_c",
         "reducer_bearing_c",
     )
-    command_names = ("torque_reference_knm", "drive_enabled")
+    command_names: ClassVar[tuple[str, ...]] = ("torque_reference_knm", "drive_enabled")
     #: loading mode ``valves``: the controller sets the drive's torque reference itself
-    direct_commands = (("drive_torque_ref_knm", "torque_reference_knm"),)
+    direct_commands: ClassVar[tuple[tuple[str, str], ...]] = (
+        ("drive_torque_ref_knm", "torque_reference_knm"),
+    )
     #: held in every loading mode: the drive enable (pulses and network breaker)
-    setting_commands = (("drive_enable", "drive_enabled"),)
-    params: SynchronousDriveParams
-    commands: SynchronousDriveCommands
+    setting_commands: ClassVar[tuple[tuple[str, str], ...]] = (("drive_enable", "drive_enabled"),)
 
     def __init__(self, params: SynchronousDriveParams) -> None:
         self.params = params
         self.commands = SynchronousDriveCommands()
+        self.faults = None
         p = params
         reducer = p.reducer
         self.winding = p.winding

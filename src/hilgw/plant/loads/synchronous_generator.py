@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from hilgw.plant.loads.base import RPM_TO_RAD_S
 from hilgw.plant.loads.electric import MACHINE_STATE_COUNT, MACHINE_STATE_NAMES, ElectricMachine
@@ -66,22 +67,31 @@ class StatorPoint:
     reactance_ohm: float
 
 
-class SynchronousGenerator(ElectricMachine):
+class SynchronousGenerator(
+    ElectricMachine[SynchronousGeneratorParams, SynchronousGeneratorCommands, None]
+):
     """States: exciter voltage, relative flux, reducer oil and bearing, stator winding and
     resistor bank temperatures."""
 
-    state_names = (*MACHINE_STATE_NAMES, "stator_winding_c", "resistor_c")
-    command_names = ("excitation_control_v", "sections_connected", "breaker_closed")
+    state_names: ClassVar[tuple[str, ...]] = (
+        *MACHINE_STATE_NAMES,
+        "stator_winding_c",
+        "resistor_c",
+    )
+    command_names: ClassVar[tuple[str, ...]] = (
+        "excitation_control_v",
+        "sections_connected",
+        "breaker_closed",
+    )
     #: held in every loading mode: the generator breaker and the resistor sections in circuit
-    setting_commands = (
+    setting_commands: ClassVar[tuple[tuple[str, str], ...]] = (
         ("breaker_close_cmd", "breaker_closed"),
         ("resistor_sections_cmd", "sections_connected"),
     )
-    params: SynchronousGeneratorParams
-    commands: SynchronousGeneratorCommands
 
     def __init__(self, params: SynchronousGeneratorParams) -> None:
         super().__init__(params)
+        self.faults = None
         self.commands = SynchronousGeneratorCommands(
             sections_connected=params.sections_at_start,
             breaker_closed=params.breaker_closed_at_start,

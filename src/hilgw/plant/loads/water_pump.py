@@ -69,7 +69,7 @@ control valve could not catch. Between none and one pump it is the coupling's, a
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, ClassVar, NamedTuple
 
 from hilgw.errors import OperatingPointError
 from hilgw.plant.loads.base import RPM_TO_RAD_S, LoadingDevice, coulomb_friction_nm
@@ -115,18 +115,23 @@ class PumpPoint(NamedTuple):
     system_head_m: float
 
 
-class WaterPumpSet(LoadingDevice):
+class WaterPumpSet(LoadingDevice[PumpCommands, PumpFaults]):
     """States: valve position, the header's flow (m^3/s), the basin's temperature (°C) and
     the pumps engaged (0, or 1 to pump_count: a pump changing over counts in part)."""
 
-    state_names = ("pump_valve", "pump_flow_m3_s", "basin_water_c", "pumps_engaged")
-    command_names = ("valve", "pumps_in_service")
+    state_names: ClassVar[tuple[str, ...]] = (
+        "pump_valve",
+        "pump_flow_m3_s",
+        "basin_water_c",
+        "pumps_engaged",
+    )
+    command_names: ClassVar[tuple[str, ...]] = ("valve", "pumps_in_service")
     #: loading mode ``valves``: the controller positions the control valve itself
-    direct_commands = (("pump_valve_cmd", "valve"),)
+    direct_commands: ClassVar[tuple[tuple[str, str], ...]] = (("pump_valve_cmd", "valve"),)
     #: every loading mode: the pumps switched into the parallel set
-    setting_commands = (("pumps_in_service_cmd", "pumps_in_service"),)
-    commands: PumpCommands
-    faults: PumpFaults
+    setting_commands: ClassVar[tuple[tuple[str, str], ...]] = (
+        ("pumps_in_service_cmd", "pumps_in_service"),
+    )
 
     def __init__(self, params: WaterPumpParams) -> None:
         self.params = params
