@@ -3,9 +3,10 @@
 The test that the compiled build computes what the interpreted one does, and the plant
 benchmark that times both, need the same thing: a virtual environment holding a wheel of
 this source tree built with mypyc. :func:`build_compiled_env` makes one. It sees the
-packages of the interpreter that creates it (``--system-site-packages``), so only hilgw
-itself is installed into it, and hilgw there is the compiled wheel, which comes first on
-that environment's path. The build runs in pip's isolated build environment, which pip
+site-packages of the interpreter that creates it (a ``.pth`` file naming them: a venv's
+``--system-site-packages`` would reach only the base interpreter's), so only hilgw itself
+is installed into it, and hilgw there is the compiled wheel, which comes first on that
+environment's path. The build runs in pip's isolated build environment, which pip
 fills from the package index (mypy, setuptools, pydantic, hatchling), and needs a C
 compiler and the Python headers.
 """
@@ -55,12 +56,16 @@ def build_compiled_env(root: Path, env_dir: Path, timeout_s: float = 900.0) -> P
     """A virtual environment at ``env_dir`` with the compiled wheel of the source tree at
     ``root`` installed; returns its Python. Raises :class:`subprocess.CalledProcessError`
     (with pip's output) when the build fails."""
-    subprocess.run(
-        [sys.executable, "-m", "venv", "--system-site-packages", str(env_dir)],
-        check=True,
-        timeout=timeout_s,
-    )
+    subprocess.run([sys.executable, "-m", "venv", str(env_dir)], check=True, timeout=timeout_s)
     python = env_dir / "bin" / "python"
+    purelib = subprocess.run(
+        [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
+    ours = [entry for entry in sys.path if entry.endswith(("site-packages", "dist-packages"))]
+    (Path(purelib) / "hilgw-dependencies.pth").write_text("".join(f"{e}\n" for e in ours))
     wheels = env_dir / "wheel"
     env = {**os.environ, "HILGW_MYPYC": "1"}
     pip = [str(python), "-m", "pip", "--disable-pip-version-check"]
