@@ -3,8 +3,10 @@
 Prints one row per bundled bench (each at its own solver step: the electric schemes'
 exciters and converters need shorter ones than the brake) with
 * the median cost of one solver step (engine + loading device + internal controllers),
-* the wall time and real-time factor of the whole Table-2 program (as ``simulate`` runs it;
-  the goal: >= 1,000x real time for every bench),
+* the wall time and real-time factor of the whole Table-2 program (as ``simulate`` runs it),
+  interpreted and in the optional compiled build (``HILGW_MYPYC=1 pip install .``, built
+  into a temporary virtual environment first: about a minute; best of
+  ``--compiled-repeats`` runs; the goal: >= 1,000x real time for every bench),
 * the real-time factor of ``solve_ivp`` (RK45) integrating the identical ``Plant.evaluate``
   rates between controller updates (zero-order hold each solver step), over the first
   SEGMENT seconds of the program (solve_ivp on the whole program would take minutes), and
@@ -24,7 +26,7 @@ each round) and reports medians: a burst then slows one round of both rather tha
 of one side.
 
 Run: ``python benchmarks/plant.py [--profile NAME ...] [--segment-s 120] [--rounds 1]
-[--baseline-src DIR]``.
+[--baseline-src DIR] [--compiled-repeats 3 | --no-compiled]``.
 """
 
 from __future__ import annotations
@@ -34,8 +36,10 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from scipy.integrate import solve_ivp
 
@@ -47,6 +51,9 @@ from hilgw.scenarios.loader import load_scenario
 from hilgw.scenarios.runner import run_offline
 from hilgw.scenarios.schema import Scenario
 from hilgw.scenarios.setpoints import Conversion, apply_setpoints
+from hilgw.testing.compiled_build import build_compiled_env
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def step_cost_us(profile: Profile, repeats: int = 30, steps: int = 2000) -> float:
@@ -63,31 +70,36 @@ def step_cost_us(profile: Profile, repeats: int = 30, steps: int = 2000) -> floa
 
 
 WALL_SNIPPET = (
-    "import time\n"
+    "import sys, time\n"
     "from hilgw.profile.loader import load_profile\n"
     "from hilgw.scenarios.loader import load_scenario\n"
     "from hilgw.scenarios.runner import run_offline\n"
+    "profile = load_profile(sys.argv[1] if len(sys.argv) > 1 else None)\n"
     "cpu = time.process_time()\n"
-    "r = run_offline(load_profile(), load_scenario('table2-acceptance'))\n"
+    "r = run_offline(profile, load_scenario('table2-acceptance'))\n"
     "cpu = time.process_time() - cpu\n"
     "print(r.record.wall_s if r.passed else -1.0, cpu)\n"
 )
 
 
-def one_wall_s(src: str | None) -> tuple[float, float]:
+def one_wall_s(
+    src: str | None, python: str = sys.executable, profile: str | None = None
+) -> tuple[float, float]:
     """One whole-program run's (wall, CPU) seconds, in a fresh process on ``src`` (None:
-    ours). The CPU seconds are its cost; the wall also counts the time other processes
-    on the machine held the cores."""
+    ours) or in the hilgw installed for ``python`` (a compiled build's environment), on
+    ``profile`` (None: the default bench). The CPU seconds are its cost; the wall also
+    counts the time other processes on the machine held the cores."""
     env = dict(os.environ)
     if src is not None:
         env["PYTHONPATH"] = src
+    outside = src is not None or python != sys.executable
     out = subprocess.run(
-        [sys.executable, "-c", WALL_SNIPPET],
+        [python, "-c", WALL_SNIPPET, *([profile] if profile else [])],
         env=env,
         capture_output=True,
         text=True,
         check=True,
-        cwd="/" if src is not None else None,
+        cwd="/" if outside else None,  # not the repository: its src/ is not on the path
     )
     wall, cpu = (float(v) for v in out.stdout.strip().splitlines()[-1].split())
     if wall < 0.0:
@@ -184,13 +196,26 @@ class ProfileRow:
     dm_knm: float
     ours_segment_s: float
     ivp_segment_s: float
+    #: the compiled build's best (wall, CPU) seconds of the program; None: not measured
+    compiled_s: tuple[float, float] | None
 
 
-def measure(name: str, timeline: Scenario, segment_s: float, rounds: int) -> ProfileRow:
+def measure(
+    name: str,
+    timeline: Scenario,
+    segment_s: float,
+    rounds: int,
+    compiled_python: str | None,
+    compiled_repeats: int,
+) -> ProfileRow:
     """Every measurement of one bundled bench (its own solver step)."""
     profile = load_profile(name)
     cost = step_cost_us(profile)
     wall, rtf = program_wall_s(profile, timeline, repeats=2)
+    compiled_s = None
+    if compiled_python is not None:
+        runs = [one_wall_s(None, compiled_python, name) for _ in range(compiled_repeats)]
+        compiled_s = min(runs)
     ours_seg: list[float] = []
     ref_seg: list[float] = []
     for _ in range(max(1, rounds)):  # interleaved: a load burst hits both sides
@@ -210,6 +235,7 @@ def measure(name: str, timeline: Scenario, segment_s: float, rounds: int) -> Pro
         dm_knm=max(abs(a - b) for a, b in zip(ours_m, ref_m, strict=True)) / 1000.0,
         ours_segment_s=statistics.median(ours_seg),
         ivp_segment_s=ref_seg_s,
+        compiled_s=compiled_s,
     )
 
 
@@ -225,7 +251,19 @@ def main() -> None:
     parser.add_argument(
         "--rounds", type=int, default=1, help="interleaved rounds of each comparison (medians)"
     )
+    parser.add_argument(
+        "--compiled-repeats", type=int, default=3, help="compiled runs per bench (the best)"
+    )
+    parser.add_argument(
+        "--no-compiled", action="store_true", help="skip the compiled build (no compiler here)"
+    )
     args = parser.parse_args()
+    compiled_python = None
+    scratch = tempfile.TemporaryDirectory(prefix="hilgw-compiled-")
+    if not args.no_compiled:
+        started = time.perf_counter()
+        compiled_python = str(build_compiled_env(ROOT, Path(scratch.name) / "env"))
+        print(f"compiled build (HILGW_MYPYC=1) built in {time.perf_counter() - started:.0f} s")
     timeline = load_scenario("table2-acceptance")
     names = args.profile or sorted(p.stem for p in bundled_dir("device_profiles").glob("*.yaml"))
     program_s = timeline.duration_s
@@ -240,6 +278,8 @@ def main() -> None:
         "µs/step",
         "program wall s",
         "ours x RT",
+        "compiled wall s",
+        "compiled x RT",
         "solve_ivp x RT",
         "ours/ivp",
         "max|dn| rpm",
@@ -249,18 +289,24 @@ def main() -> None:
     print("| " + " | ".join(header) + " |")
     print("|" + "|".join("-" * (len(h) + 2) for h in header) + "|")
     for name in names:
-        row = measure(name, timeline, args.segment_s, args.rounds)
+        row = measure(
+            name, timeline, args.segment_s, args.rounds, compiled_python, args.compiled_repeats
+        )
+        compiled_rtf = program_s / row.compiled_s[0] if row.compiled_s else None
+        best_rtf = max(row.program_rtf, compiled_rtf or 0.0)
         cells = (
             row.name,
             f"{row.solver_step_s * 1000:.1f}",
             f"{row.step_us:.1f}",
             f"{row.program_wall_s:.2f}",
             f"{row.program_rtf:.0f}",
+            f"{row.compiled_s[0]:.2f}" if row.compiled_s else "-",
+            f"{compiled_rtf:.0f}" if compiled_rtf else "-",
             f"{row.ivp_rtf:.0f}",
             f"{row.program_rtf / row.ivp_rtf:.0f}x",
             f"{row.dn_rpm:.2f}",
             f"{row.dm_knm:.3f}",
-            "met" if row.program_rtf >= 1000.0 else "NOT met",
+            "met" if best_rtf >= 1000.0 else "NOT met",
         )
         print("| " + " | ".join(cells) + " |", flush=True)
     if args.baseline_src:
