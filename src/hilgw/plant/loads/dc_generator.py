@@ -39,9 +39,6 @@ from hilgw.plant.loads.electric import (
     ExcitationCommandsT,
 )
 
-#: a 15 MW bank of steel-grid stages with forced air: about 18 t of steel (C = 9 MJ/K)
-#: and fans sized for 300 K rise at 15 MW (G = 50 kW/K): time constant 3 min
-
 #: the resistor's state after the machine's (exciter, flux, reducer oil and bearing)
 RESISTOR = MACHINE_STATE_COUNT
 

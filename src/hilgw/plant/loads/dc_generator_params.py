@@ -22,6 +22,8 @@ from hilgw.plant.loads.electric_params import (
 from hilgw.plant.loads.thermal_params import ThermalNodeParams
 from hilgw.schema import Fraction, PositiveFloat
 
+#: a 15 MW bank of steel-grid stages with forced air: about 18 t of steel (C = 9 MJ/K)
+#: and fans sized for 300 K rise at 15 MW (G = 50 kW/K): time constant 3 min
 DEFAULT_RESISTOR = ThermalNodeParams(
     heat_capacity_j_per_k=9.0e6, conductance_w_per_k=50000.0, coolant_c=25.0
 )

@@ -51,10 +51,6 @@ if TYPE_CHECKING:
 
 SQRT3 = math.sqrt(3.0)
 
-#: the armature winding and its core of a 15 MW machine (C = 3 MJ/K) with forced air
-#: (G = 5 kW/K): its 500 kW at the 5,000 A rating rise 100 K, inside class F (105 K
-#: over 40 degC air); time constant 10 min
-
 #: the armature current's and the winding temperature's states after the machine's
 CURRENT = MACHINE_STATE_COUNT
 WINDING = MACHINE_STATE_COUNT + 1

@@ -18,6 +18,9 @@ from hilgw.plant.loads.electric_params import ExcitationCommands
 from hilgw.plant.loads.thermal_params import ThermalNodeParams
 from hilgw.schema import PositiveFloat
 
+#: the armature winding and its core of a 15 MW machine (C = 3 MJ/K) with forced air
+#: (G = 5 kW/K): its 500 kW at the 5,000 A rating rise 100 K, inside class F (105 K
+#: over 40 degC air); time constant 10 min
 DEFAULT_WINDING = ThermalNodeParams(
     heat_capacity_j_per_k=3.0e6, conductance_w_per_k=5000.0, coolant_c=40.0
 )

@@ -39,13 +39,6 @@ if TYPE_CHECKING:
     from hilgw.control.torque_loops_params import TorqueLoopParams
 
 
-#: the gearbox oil of a ~15 MW reducer: ~1.5 t of oil and the casing's steel (C ~ 3.6 MJ/K)
-#: on an oil cooler sized for its 2 % loss at rated load (~300 kW at 40 K over the
-#: 35 degC cooling water, G = 7.5 kW/K): time constant 8 min
-#: the bearing metal (white-metal shells, ~90 s lag as the base's bearing RTDs), cooled by
-#: its oil flow: 60 N*m friction at 6,500 rpm (41 kW) lifts it ~45 K over the oil supply
-
-
 class Excitation:
     """States ``exciter_v, flux_rel`` at ``x[i:i+2]``."""
 

@@ -19,10 +19,15 @@ from hilgw.schema import NonNegativeFloat, PositiveFloat, StrictModel
 
 DEFAULT_MAGNETISATION = RisingTableParams(x=[0.0, 0.5, 1.0, 1.5, 2.0], y=[0.0, 0.55, 1.0, 1.2, 1.3])
 
+#: the gearbox oil of a ~15 MW reducer: ~1.5 t of oil and the casing's steel (C ~ 3.6 MJ/K)
+#: on an oil cooler sized for its 2 % loss at rated load (~300 kW at 40 K over the
+#: 35 degC cooling water, G = 7.5 kW/K): time constant 8 min
 DEFAULT_REDUCER_OIL = ThermalNodeParams(
     heat_capacity_j_per_k=3.6e6, conductance_w_per_k=7500.0, coolant_c=35.0
 )
 
+#: the bearing metal (white-metal shells, ~90 s lag as the base's bearing RTDs), cooled by
+#: its oil flow: 60 N*m friction at 6,500 rpm (41 kW) lifts it ~45 K over the oil supply
 DEFAULT_REDUCER_BEARING = ThermalNodeParams(
     heat_capacity_j_per_k=81000.0, conductance_w_per_k=900.0, coolant_c=35.0
 )

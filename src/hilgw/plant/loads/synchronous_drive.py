@@ -57,12 +57,6 @@ if TYPE_CHECKING:
 
 SQRT3 = math.sqrt(3.0)
 
-#: the stator winding of a ~16 MW air-water cooled machine: ~6 t of copper and insulation
-#: (C ~ 2.4 MJ/K) cooled to 40 degC air; rated copper loss ~60 kW at a 60 K rise (G = 1 kW/K):
-#: time constant 40 min
-#: the converter's water-cooled heat sinks: ~400 kW of losses at rated power over a 30 K
-#: rise above 35 degC cooling water (G = 13.3 kW/K), a few minutes' lag
-
 
 @dataclass(slots=True, frozen=True)
 class DrivePoint:

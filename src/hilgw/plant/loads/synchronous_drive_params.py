@@ -18,10 +18,15 @@ from hilgw.plant.loads.electric_params import ReducerParams
 from hilgw.plant.loads.thermal_params import ThermalNodeParams
 from hilgw.schema import NonNegativeFloat, PositiveFloat
 
+#: the stator winding of a ~16 MW air-water cooled machine: ~6 t of copper and insulation
+#: (C ~ 2.4 MJ/K) cooled to 40 degC air; rated copper loss ~60 kW at a 60 K rise (G = 1 kW/K):
+#: time constant 40 min
 DEFAULT_WINDING = ThermalNodeParams(
     heat_capacity_j_per_k=2.4e6, conductance_w_per_k=1000.0, coolant_c=40.0
 )
 
+#: the converter's water-cooled heat sinks: ~400 kW of losses at rated power over a 30 K
+#: rise above 35 degC cooling water (G = 13.3 kW/K), a few minutes' lag
 DEFAULT_CONVERTER = ThermalNodeParams(
     heat_capacity_j_per_k=2.0e6, conductance_w_per_k=13300.0, coolant_c=35.0
 )

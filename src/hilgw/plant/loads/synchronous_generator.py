@@ -48,12 +48,6 @@ from hilgw.plant.loads.synchronous_generator_params import (
 
 SQRT3 = math.sqrt(3.0)
 
-#: the stator winding of a ~16 MVA air-cooled generator: ~5 t of copper and insulation
-#: (C ~ 2 MJ/K) cooled to 40 degC air, a 60 K rise at its 1,500 A rated current
-#: (34 kW, G = 560 W/K): an hour's time constant
-#: a 16 MW forced-air grid resistor bank: ~10 t of stainless grids (C ~ 5 MJ/K), a 375 K
-#: element rise at 16 MW (G = 42.7 kW/K) above 25 degC air: a two-minute time constant
-
 
 @dataclass(slots=True, frozen=True)
 class StatorPoint:

@@ -21,10 +21,15 @@ from hilgw.plant.loads.electric_params import (
 from hilgw.plant.loads.thermal_params import ThermalNodeParams
 from hilgw.schema import NonNegativeFloat, PositiveFloat
 
+#: the stator winding of a ~16 MVA air-cooled generator: ~5 t of copper and insulation
+#: (C ~ 2 MJ/K) cooled to 40 degC air, a 60 K rise at its 1,500 A rated current
+#: (34 kW, G = 560 W/K): an hour's time constant
 DEFAULT_STATOR_WINDING = ThermalNodeParams(
     heat_capacity_j_per_k=2.0e6, conductance_w_per_k=560.0, coolant_c=40.0
 )
 
+#: a 16 MW forced-air grid resistor bank: ~10 t of stainless grids (C ~ 5 MJ/K), a 375 K
+#: element rise at 16 MW (G = 42.7 kW/K) above 25 degC air: a two-minute time constant
 DEFAULT_RESISTOR_BANK = ThermalNodeParams(
     heat_capacity_j_per_k=5.0e6, conductance_w_per_k=42700.0, coolant_c=25.0
 )
