@@ -194,3 +194,22 @@ def test_a_device_switch_is_range_checked(profile: Profile) -> None:
     plant = Plant(profile.engine, Fan(FanParams()))
     with pytest.raises(ConfigError, match=r"outside \[0, 1\)"):
         plant.set_fault("blade_loss", 1.5)
+
+
+class ForgetfulFan(Fan):
+    """A fan whose ``__init__`` leaves out one of the attributes every device sets."""
+
+    def __init__(self, params: FanParams, forgets: str) -> None:  # no super().__init__
+        self.params = params
+        if forgets != "commands":
+            self.commands = FanCommands()
+        if forgets != "faults":
+            self.faults = FanFaults()
+
+
+@pytest.mark.parametrize("attribute", ["commands", "faults"])
+def test_a_device_that_sets_no_commands_or_faults_is_refused_by_name(
+    profile: Profile, attribute: str
+) -> None:
+    with pytest.raises(ConfigError, match=rf"ForgetfulFan sets no self\.{attribute} in "):
+        Plant(profile.engine, ForgetfulFan(FanParams(), forgets=attribute))

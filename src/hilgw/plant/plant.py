@@ -48,6 +48,13 @@ class Plant:
         ambient: Ambient | None = None,
     ) -> None:
         ambient = ambient or Ambient()
+        for attribute in ("commands", "faults"):  # no class default: LoadingDevice is generic
+            if device is not None and not hasattr(device, attribute):
+                raise ConfigError(
+                    f"{type(device).__name__} sets no self.{attribute} in __init__ "
+                    "(None when it has none)",
+                    field="loading_device",
+                )
         self.engine_params = engine
         self.gas_generator = GasGenerator(engine.gas_generator, ambient)
         self.device = device
