@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import json
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
-from hilgw.profile.loader import bundled_dir, load_profile
-from hilgw.scenarios.loader import load_scenario
-from hilgw.scenarios.runner import run_offline
+from hilgw.errors import ConfigError
+from hilgw.profile.loader import bundled_dir
 from hilgw.testing.compiled_build import build_compiled_env, compiled_modules, mypyc_modules
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,16 +42,18 @@ print(json.dumps(out))
 """
 
 
-def program_digest(name: str) -> list[object]:
-    """The snippet's [passed, rows, digest] of bench ``name``, in this (interpreted) process."""
-    import hashlib
-    import struct
-
-    result = run_offline(load_profile(name), load_scenario("table2-acceptance"))
-    digest = hashlib.sha256()
-    for row in result.record.rows:
-        digest.update(struct.pack(f"{len(row)}d", *row))
-    return [result.passed, len(result.record.rows), digest.hexdigest()]
+def program_digests(python: Path | str, cwd: Path) -> dict[str, list[object]]:
+    """PROGRAM_SNIPPET's [passed, rows, digest] of every bench, in ``python``'s hilgw."""
+    out = subprocess.run(
+        [str(python), "-c", PROGRAM_SNIPPET, *BENCHES],
+        cwd=cwd,
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    digests: dict[str, list[object]] = json.loads(out.stdout)
+    return digests
 
 
 @pytest.fixture(scope="module")
@@ -73,20 +75,12 @@ def test_every_bench_records_its_program_bit_for_bit_as_interpreted(
     compiled_python: Path, tmp_path: Path
 ) -> None:
     assert len(BENCHES) == 7
-    out = subprocess.run(
-        [str(compiled_python), "-c", PROGRAM_SNIPPET, *BENCHES],
-        cwd=tmp_path,
-        check=True,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    compiled = json.loads(out.stdout)
+    compiled = program_digests(compiled_python, tmp_path)
+    interpreted = program_digests(sys.executable, tmp_path)  # this process's hilgw
     for name in BENCHES:
-        interpreted = program_digest(name)
-        assert interpreted[0] is True, name
-        assert interpreted[1] > 28_000, name  # a row per 0.1 s of the 2,820-s program
-        assert compiled[name] == interpreted, name
+        assert interpreted[name][0] is True, name
+        assert interpreted[name][1] > 28_000, name  # a row per 0.1 s of the 2,820-s program
+        assert compiled[name] == interpreted[name], name
 
 
 def test_a_bench_own_device_subclasses_the_compiled_device_base(compiled_python: Path) -> None:
@@ -99,3 +93,21 @@ def test_a_bench_own_device_subclasses_the_compiled_device_base(compiled_python:
     )
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     assert " passed" in out.stdout and "skipped" not in out.stdout
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[project]\nname = 'x'\n", "no mypyc-files list"),
+        (
+            "[tool.hatch.build.targets.wheel.hooks.custom]\nmypyc-files = ['lib/x.py']\n",
+            "lib/x.py is not under src/",
+        ),
+    ],
+)
+def test_a_pyproject_without_a_usable_module_list_is_refused(
+    tmp_path: Path, text: str, message: str
+) -> None:
+    (tmp_path / "pyproject.toml").write_text(text)
+    with pytest.raises(ConfigError, match=message):
+        mypyc_modules(tmp_path)
